@@ -1,0 +1,66 @@
+"""Pictures of the decision layer: the Q-table heatmap (Fig. 9) and the reward curve (Fig. 8)."""
+
+from __future__ import annotations
+
+import io
+from collections.abc import Sequence
+from pathlib import Path
+
+import numpy as np
+
+from hredm.decision.qtable import QTable
+from hredm.emotions import EMOTIONS
+from hredm.files import atomic_write_bytes
+
+
+def _pyplot():  # type: ignore[no-untyped-def]
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    return plt
+
+
+def _save(fig, path: str | Path) -> Path:  # type: ignore[no-untyped-def]
+    buffer = io.BytesIO()
+    fig.savefig(buffer, format="png", dpi=120, bbox_inches="tight")
+    _pyplot().close(fig)
+    return atomic_write_bytes(path, buffer.getvalue())
+
+
+def plot_qtable(table: QTable, path: str | Path, title: str | None = None) -> Path:
+    """A heatmap laid out as Fig. 9: rows behaviors, columns emotions, each cell's value written in it."""
+    plt = _pyplot()
+    values = table.values.T
+    fig, ax = plt.subplots(figsize=(1.3 * len(EMOTIONS) + 3, 0.55 * len(table.behaviors) + 1.5))
+    limit = float(np.abs(values).max()) or 1.0
+    image = ax.imshow(values, cmap="RdYlGn", vmin=-limit, vmax=limit, aspect="auto")
+    ax.set_xticks(range(len(EMOTIONS)), [e.label for e in EMOTIONS])
+    ax.set_yticks(range(len(table.behaviors)), [b.replace("_", " ") for b in table.behaviors])
+    best = values.argmax(axis=0)
+    for row in range(values.shape[0]):
+        for column in range(values.shape[1]):
+            weight = "bold" if best[column] == row else "normal"
+            ax.text(column, row, f"{values[row, column]:.3f}", ha="center", va="center", fontsize=8, weight=weight)
+    ax.set_title(title or f"Q-table ({table.catalog})")
+    fig.colorbar(image, ax=ax, label="Q(s, a)")
+    return _save(fig, path)
+
+
+def plot_rewards(rewards: Sequence[float], path: str | Path, title: str = "Reward per episode") -> Path:
+    """Total reward per training episode with a moving average, as Fig. 8."""
+    plt = _pyplot()
+    fig, ax = plt.subplots(figsize=(7, 3.5))
+    episodes = np.arange(1, len(rewards) + 1)
+    ax.plot(episodes, rewards, color="tab:blue", alpha=0.45, label="episode reward")
+    window = max(1, min(10, len(rewards) // 5))
+    if window > 1:
+        smooth = np.convolve(rewards, np.ones(window) / window, mode="valid")
+        ax.plot(episodes[window - 1 :], smooth, color="tab:blue", label=f"mean of {window}")
+    ax.axhline(0.0, color="grey", linewidth=0.8)
+    ax.set_xlabel("episode")
+    ax.set_ylabel("reward")
+    ax.set_title(title)
+    ax.legend(loc="lower right")
+    return _save(fig, path)
