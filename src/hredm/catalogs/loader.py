@@ -96,9 +96,7 @@ def load_catalog(name_or_path: str | Path) -> Catalog:
         except (OSError, UnicodeDecodeError) as exc:
             raise DataFileError(path, f"cannot read catalog: {exc}") from exc
         return _parse(path, raw)
-    raise ConfigError(
-        f"unknown catalog {text!r}; expected one of {', '.join(available_catalogs())} or a .yaml file"
-    )
+    raise ConfigError(f"unknown catalog {text!r}; expected one of {', '.join(available_catalogs())} or a .yaml file")
 
 
 def _parse(path: Path, raw: str) -> Catalog:

@@ -53,8 +53,10 @@ def demo(
     typer.echo(
         table(
             ["policy", "mean reward", "success rate", "steps to happiness"],
-            [[name, r.mean_reward, r.success_rate, r.mean_steps_to_happiness]
-             for name, r in (("HREDM (greedy)", greedy), ("random", rand))],
+            [
+                [name, r.mean_reward, r.success_rate, r.mean_steps_to_happiness]
+                for name, r in (("HREDM (greedy)", greedy), ("random", rand))
+            ],
         )
     )
     write_training_run(learned, result, out, force=True)
@@ -62,5 +64,3 @@ def demo(
     atomic_write_text(out / MARKER, json.dumps(summary, indent=2) + "\n")
     typer.echo(f"\nWrote {', '.join(OUTPUT_FILES)} and {MARKER} to {out.resolve()}")
     typer.echo("Reproduce over 20 seeds and both paper users with: hredm policy reproduce")
-
-

@@ -5,6 +5,7 @@ from __future__ import annotations
 import dataclasses
 import json
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 import typer
@@ -84,10 +85,19 @@ def train(
     check_output_dir(out, force=force)
     catalog = resolve_catalog(behaviors, catalog_file)
     model = resolve_user(user, catalog)
-    overrides = {"episodes": episodes, "epsilon": epsilon, "learning_rate": learning_rate, "discount": discount}
+    overrides: dict[str, Any] = {
+        "episodes": episodes,
+        "epsilon": epsilon,
+        "learning_rate": learning_rate,
+        "discount": discount,
+    }
     config = dataclasses.replace(get_preset(preset), **{k: v for k, v in overrides.items() if v is not None})
     with tqdm(total=config.episodes, desc="training", unit="episode", leave=False, disable=None) as bar:
-        learned, result = train_qtable(catalog, model, config, seed, on_episode=lambda i, r: bar.update())
+
+        def advance(episode: int, reward: float) -> None:
+            bar.update()
+
+        learned, result = train_qtable(catalog, model, config, seed, on_episode=advance)
     write_training_run(learned, result, out, force=force)
     typer.echo(f"Trained {config.episodes} episodes on catalog {catalog.name!r} against user {model.name!r}.")
     typer.echo(table(best_behavior_headers(catalog.name), best_behavior_rows(learned)))
@@ -119,7 +129,9 @@ def evaluate(
         "random": evaluate_policy(env, random_policy(len(catalog), np.random.default_rng(seed)), episodes, seed),
     }
     if as_json:
-        typer.echo(json.dumps({"user": model.name, "qtable": str(qtable), **{k: v.to_dict() for k, v in results.items()}}))
+        typer.echo(
+            json.dumps({"user": model.name, "qtable": str(qtable), **{k: v.to_dict() for k, v in results.items()}})
+        )
         return
     rows = [
         [name, r.mean_reward, r.success_rate, r.mean_steps_to_happiness, r.preferred_rate]
@@ -154,8 +166,15 @@ def reproduce(
             table(
                 ["emotion", f"paper ({figure})", "paper Q", "learned (most seeds)", "match", "mean Q", "std Q"],
                 [
-                    [r.emotion, r.paper_behavior, r.paper_q, r.learned_behavior, f"{r.match_rate:.0%}",
-                     r.mean_q_preferred, r.std_q_preferred]
+                    [
+                        r.emotion,
+                        r.paper_behavior,
+                        r.paper_q,
+                        r.learned_behavior,
+                        f"{r.match_rate:.0%}",
+                        r.mean_q_preferred,
+                        r.std_q_preferred,
+                    ]
                     for r in part
                 ],
             )

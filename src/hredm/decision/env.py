@@ -55,7 +55,7 @@ class SimulatedUserEnv(gym.Env[np.int64, np.int64]):
     100), ``render_mode`` (``"ansi"`` or ``None``).
     """
 
-    metadata = {"render_modes": ["ansi"]}
+    metadata = {"render_modes": ["ansi"], "render_fps": 4}
 
     def __init__(
         self,
@@ -76,8 +76,8 @@ class SimulatedUserEnv(gym.Env[np.int64, np.int64]):
         self.render_mode = render_mode
         self.transitions = self.user.transition_matrix(self.catalog)
         self.accept = self.user.acceptance(self.catalog)
-        self.observation_space = spaces.Discrete(len(EMOTIONS))
-        self.action_space = spaces.Discrete(len(self.catalog))
+        self.observation_space: spaces.Discrete = spaces.Discrete(len(EMOTIONS))
+        self.action_space: spaces.Discrete = spaces.Discrete(len(self.catalog))
         self._rewards = reward.as_array()
         self.emotion = Emotion.NEUTRAL
         self.steps = 0

@@ -54,9 +54,12 @@ class QLearningConfig:
 
 QLEARNING_PRESETS: dict[str, QLearningConfig] = {
     "paper": QLearningConfig(),
-    "long": QLearningConfig(episodes=3000, learning_rate=0.05),
+    "long": QLearningConfig(episodes=2000, epsilon=0.5, learning_rate=0.1),
 }
-"""``paper``: Section IV.C's settings. ``long``: enough experience for the greedy policy to settle."""
+"""``paper``: Section IV.C's settings. ``long``: enough experience and exploration for the greedy policy to
+settle on the user's preferences in every state, the happy one included (a happy user is seen rarely, and with
+discounting a behavior that turns them neutral is worth almost as much as the preferred one, so the greedy
+policy needs more exploration there than ε = 0.9 gives in 100 episodes)."""
 
 
 def get_preset(name: str) -> QLearningConfig:
@@ -134,7 +137,8 @@ def train(
         on_episode: Called after each episode with its index and total reward (for progress bars).
     """
     agent_seed, env_seed = np.random.SeedSequence(seed).spawn(2)
-    agent = QLearningAgent(env.observation_space.n, env.action_space.n, config, np.random.default_rng(agent_seed))
+    n_states, n_actions = int(env.observation_space.n), int(env.action_space.n)
+    agent = QLearningAgent(n_states, n_actions, config, np.random.default_rng(agent_seed))
     result = TrainingResult(agent)
     state, _ = env.reset(seed=int(env_seed.generate_state(1)[0]))
     for episode in range(config.episodes):

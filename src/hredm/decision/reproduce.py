@@ -33,7 +33,9 @@ class ReproductionRow:
 PAPER_USERS = {"paper-sim": "simulation", "paper-real": "real"}
 
 
-def reproduce(config: QLearningConfig, seeds: Iterable[int], users: Iterable[str] = PAPER_USERS) -> list[ReproductionRow]:
+def reproduce(
+    config: QLearningConfig, seeds: Iterable[int], users: Iterable[str] = PAPER_USERS
+) -> list[ReproductionRow]:
     """Train ``config`` once per seed for each paper user and compare the greedy behaviors with the paper's.
 
     ``learned_behavior`` is the most frequent greedy behavior over seeds; ``match_rate`` the fraction of seeds

@@ -79,9 +79,7 @@ class UserModel:
     def check_catalog(self, catalog: Catalog) -> None:
         """Raise :class:`ConfigError` unless every preferred id is a behavior of ``catalog``."""
         if catalog.name != self.catalog:
-            raise ConfigError(
-                f"user {self.name!r} is defined for catalog {self.catalog!r}, not {catalog.name!r}"
-            )
+            raise ConfigError(f"user {self.name!r} is defined for catalog {self.catalog!r}, not {catalog.name!r}")
         for emotion, ranked in self.preferences.items():
             for behavior_id in ranked:
                 if behavior_id not in catalog.ids:
