@@ -5,7 +5,7 @@ from __future__ import annotations
 import typer
 
 from hredm import __version__
-from hredm.cli import demo, policy
+from hredm.cli import demo, emotion, policy
 
 app = typer.Typer(
     name="hredm",
@@ -15,6 +15,7 @@ app = typer.Typer(
     pretty_exceptions_enable=False,
 )
 app.add_typer(policy.app, name="policy")
+app.add_typer(emotion.app, name="emotion")
 app.command("demo")(demo.demo)
 
 

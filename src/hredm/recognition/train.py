@@ -1,0 +1,269 @@
+"""Train an emotion network on face crops: seeded, bf16 on CPU, checkpointed every epoch and resumable."""
+
+from __future__ import annotations
+
+import csv
+import io
+import math
+import time
+from collections.abc import Callable
+from dataclasses import asdict, dataclass, field, replace
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import torch
+import torch.nn.functional as F
+
+from hredm.errors import ConfigError, DataFileError, OutputExistsError
+from hredm.files import atomic_write_bytes, atomic_write_text
+from hredm.recognition.augment import AugmentConfig, augment
+from hredm.recognition.data import CLASS_NAMES, FaceDataset
+from hredm.recognition.metrics import ClassificationReport
+from hredm.recognition.network import MODELS, SEResNet, build_model
+from hredm.recognition.preprocess import Preprocessing
+
+CHECKPOINT_FORMAT = "hredm.emotion-checkpoint"
+LAST, BEST, METRICS, CURVE = "last.pt", "best.pt", "metrics.csv", "curve.png"
+
+
+@dataclass(frozen=True)
+class TrainConfig:
+    """The training recipe (the defaults are the shipped model's; see its model card).
+
+    The paper fine-tunes a pretrained model for 400 epochs at lr 1e-4 with batch 100; no pretrained weights may
+    be downloaded here, so the network trains from scratch with AdamW, a linear warm-up and a cosine decay,
+    label smoothing and zero-initialised residual branches.
+    """
+
+    model: str = "se_resnet50"
+    epochs: int = 30
+    batch_size: int = 64
+    learning_rate: float = 2e-3
+    weight_decay: float = 0.05
+    warmup_epochs: float = 1.0
+    label_smoothing: float = 0.1
+    bf16: bool = True
+    seed: int = 0
+    threads: int | None = None
+    augment: AugmentConfig = field(default_factory=AugmentConfig)
+    preprocessing: Preprocessing = field(default_factory=Preprocessing)
+
+    def __post_init__(self) -> None:
+        if self.model not in MODELS:
+            raise ConfigError(f"unknown model {self.model!r}; expected one of {', '.join(MODELS)}")
+        if self.epochs < 1:
+            raise ConfigError(f"epochs must be at least 1, got {self.epochs}")
+        if self.batch_size < 2:
+            raise ConfigError(f"batch size must be at least 2, got {self.batch_size}")
+        if not 0 < self.learning_rate < 1:
+            raise ConfigError(f"learning rate must be in (0, 1), got {self.learning_rate}")
+
+    def to_dict(self) -> dict[str, Any]:
+        return asdict(self)
+
+    @classmethod
+    def from_dict(cls, data: dict[str, Any]) -> TrainConfig:
+        data = dict(data)
+        data["augment"] = AugmentConfig(**data.get("augment", {}))
+        data["preprocessing"] = Preprocessing.from_dict(data["preprocessing"])
+        return cls(**data)
+
+
+@dataclass
+class EpochMetrics:
+    epoch: int
+    train_loss: float
+    train_accuracy: float
+    val_loss: float
+    val_accuracy: float
+    val_macro_f1: float
+    learning_rate: float
+    seconds: float
+
+
+def learning_rate_at(step: int, total_steps: int, warmup_steps: int, peak: float) -> float:
+    """Linear warm-up to ``peak``, then cosine decay to zero (stateless, so a resumed run continues exactly)."""
+    if step < warmup_steps:
+        return peak * (step + 1) / warmup_steps
+    progress = (step - warmup_steps) / max(1, total_steps - warmup_steps)
+    return peak * 0.5 * (1 + math.cos(math.pi * min(1.0, progress)))
+
+
+def to_input(images: torch.Tensor, prep: Preprocessing) -> torch.Tensor:
+    """``N×1×S×S`` intensities in [0, 1] → normalised ``N×C×S×S`` network input (as :func:`preprocess.normalize`)."""
+    x = (images - prep.mean) / prep.std
+    return x.expand(-1, prep.channels, -1, -1).contiguous(memory_format=torch.channels_last)
+
+
+@torch.no_grad()
+def predict_logits(model: SEResNet, images: np.ndarray, prep: Preprocessing, bf16: bool, batch: int = 256) -> np.ndarray:
+    """Logits for uint8 ``N×S×S`` images, in batches."""
+    model.eval()
+    out = []
+    for start in range(0, len(images), batch):
+        x = torch.from_numpy(images[start : start + batch]).float().div_(255)[:, None]
+        with torch.autocast("cpu", dtype=torch.bfloat16, enabled=bf16):
+            out.append(model(to_input(x, prep)).float())
+    return torch.cat(out).numpy()
+
+
+def evaluate_model(
+    model: SEResNet, data: FaceDataset, prep: Preprocessing, bf16: bool
+) -> tuple[float, ClassificationReport]:
+    """Cross-entropy and the classification report on a dataset."""
+    logits = predict_logits(model, data.images, prep, bf16)
+    loss = float(F.cross_entropy(torch.from_numpy(logits), torch.from_numpy(data.labels)))
+    return loss, ClassificationReport.from_predictions(data.labels, logits.argmax(1), CLASS_NAMES)
+
+
+def save_checkpoint(path: Path, state: dict[str, Any]) -> None:
+    """``torch.save`` through a temporary file and a rename: an interruption never leaves a broken checkpoint."""
+    buffer = io.BytesIO()
+    torch.save(state, buffer)
+    atomic_write_bytes(path, buffer.getvalue())
+
+
+def load_checkpoint(path: str | Path) -> dict[str, Any]:
+    """Read and check a training checkpoint.
+
+    Raises:
+        DataFileError: If the file is missing, corrupt, not an hredm checkpoint, or of another class list.
+    """
+    path = Path(path)
+    if not path.is_file():
+        raise DataFileError(path, "checkpoint not found")
+    try:
+        state = torch.load(path, map_location="cpu", weights_only=True)
+    except Exception as exc:  # torch raises many types for a corrupt file
+        raise DataFileError(path, f"not a readable checkpoint ({type(exc).__name__}: {exc})") from None
+    if not isinstance(state, dict) or state.get("format") != CHECKPOINT_FORMAT:
+        raise DataFileError(path, f"not an hredm emotion checkpoint (field 'format' is not {CHECKPOINT_FORMAT!r})")
+    if tuple(state.get("class_names", ())) != CLASS_NAMES:
+        raise DataFileError(path, f"checkpoint classes {state.get('class_names')} differ from {list(CLASS_NAMES)}")
+    return state
+
+
+def model_from_checkpoint(state: dict[str, Any]) -> tuple[SEResNet, TrainConfig]:
+    config = TrainConfig.from_dict(state["config"])
+    model = build_model(config.model, len(CLASS_NAMES))
+    model.load_state_dict(state["model"])
+    return model, config
+
+
+def train(
+    config: TrainConfig,
+    train_set: FaceDataset,
+    val_set: FaceDataset,
+    out: str | Path,
+    *,
+    resume: bool = False,
+    force: bool = False,
+    data_description: str = "",
+    on_epoch: Callable[[EpochMetrics], None] | None = None,
+    progress: Callable[[int, int], Any] | None = None,
+) -> list[EpochMetrics]:
+    """Train, writing ``last.pt`` and ``metrics.csv`` every epoch and ``best.pt`` at the best validation accuracy.
+
+    Args:
+        resume: Continue from ``out/last.pt`` (its recipe wins; ``config.epochs`` may extend it).
+        force: Start afresh in a non-empty ``out``.
+        progress: Called as ``progress(done, total)`` after every batch (for progress bars).
+    """
+    out = Path(out)
+    history: list[EpochMetrics] = []
+    last = out / LAST
+    if resume and last.is_file():
+        state = load_checkpoint(last)
+        saved = TrainConfig.from_dict(state["config"])
+        config = replace(saved, epochs=max(config.epochs, saved.epochs), threads=config.threads)
+        history = [EpochMetrics(**row) for row in state["history"]]
+    elif out.is_dir() and any(out.iterdir()) and not force:
+        raise OutputExistsError(f"output folder {out} is not empty; pass --resume to continue or --force to restart")
+    else:
+        state = None
+    out.mkdir(parents=True, exist_ok=True)
+    if config.threads:
+        torch.set_num_threads(config.threads)
+    torch.manual_seed(config.seed)
+    model = build_model(config.model, len(CLASS_NAMES)).to(memory_format=torch.channels_last)
+    decay = [p for n, p in model.named_parameters() if p.ndim > 1]
+    no_decay = [p for n, p in model.named_parameters() if p.ndim <= 1]
+    optimizer = torch.optim.AdamW(
+        [{"params": decay, "weight_decay": config.weight_decay}, {"params": no_decay, "weight_decay": 0.0}],
+        lr=config.learning_rate,
+    )
+    best = max((h.val_accuracy for h in history), default=-1.0)
+    if state is not None:
+        model.load_state_dict(state["model"])
+        optimizer.load_state_dict(state["optimizer"])
+    steps_per_epoch = len(train_set) // config.batch_size
+    total_steps = steps_per_epoch * config.epochs
+    warmup_steps = int(config.warmup_epochs * steps_per_epoch)
+    images = torch.from_numpy(train_set.images)
+    labels = torch.from_numpy(train_set.labels)
+    for epoch in range(len(history), config.epochs):
+        started = time.perf_counter()
+        generator = torch.Generator().manual_seed(config.seed * 100_003 + epoch)
+        order = torch.randperm(len(train_set), generator=generator)
+        model.train()
+        loss_sum, correct, seen = 0.0, 0, 0
+        for step in range(steps_per_epoch):
+            index = order[step * config.batch_size : (step + 1) * config.batch_size]
+            batch = augment(images[index].float().div_(255)[:, None], config.augment, generator)
+            target = labels[index]
+            lr = learning_rate_at(epoch * steps_per_epoch + step, total_steps, warmup_steps, config.learning_rate)
+            for group in optimizer.param_groups:
+                group["lr"] = lr
+            with torch.autocast("cpu", dtype=torch.bfloat16, enabled=config.bf16):
+                logits = model(to_input(batch, config.preprocessing))
+                loss = F.cross_entropy(logits.float(), target, label_smoothing=config.label_smoothing)
+            if not torch.isfinite(loss):
+                raise ConfigError(f"the loss became {loss.item()} at epoch {epoch + 1}; lower the learning rate")
+            optimizer.zero_grad(set_to_none=True)
+            loss.backward()
+            optimizer.step()
+            loss_sum += float(loss.detach()) * len(index)
+            correct += int((logits.argmax(1) == target).sum())
+            seen += len(index)
+            if progress is not None:
+                progress(step + 1, steps_per_epoch)
+        val_loss, report = evaluate_model(model, val_set, config.preprocessing, config.bf16)
+        metrics = EpochMetrics(epoch + 1, loss_sum / seen, correct / seen, val_loss, report.accuracy,
+                               report.macro_f1, lr, time.perf_counter() - started)
+        history.append(metrics)
+        checkpoint = {
+            "format": CHECKPOINT_FORMAT,
+            "class_names": list(CLASS_NAMES),
+            "config": config.to_dict(),
+            "model": model.state_dict(),
+            "optimizer": optimizer.state_dict(),
+            "history": [asdict(h) for h in history],
+            "data": data_description,
+            "train_counts": train_set.class_counts(),
+            "train_skipped": dict(train_set.skipped),
+        }
+        if report.accuracy > best:
+            best = report.accuracy
+            save_checkpoint(out / BEST, {**checkpoint, "optimizer": None, "val_report": report.to_dict()})
+        save_checkpoint(last, checkpoint)
+        write_history(out, history)
+        if on_epoch is not None:
+            on_epoch(metrics)
+    return history
+
+
+def write_history(out: Path, history: list[EpochMetrics]) -> None:
+    """``metrics.csv`` and ``curve.png`` (validation accuracy and loss per epoch, like Fig. 5)."""
+    buffer = io.StringIO()
+    writer = csv.DictWriter(buffer, fieldnames=list(asdict(history[0])), lineterminator="\n")
+    writer.writeheader()
+    for row in history:
+        writer.writerow({k: round(v, 6) if isinstance(v, float) else v for k, v in asdict(row).items()})
+    atomic_write_text(out / METRICS, buffer.getvalue())
+    from hredm.recognition.plots import plot_training_curve
+
+    plot_training_curve(history, out / CURVE)
+
+
+__all__ = ["BEST", "LAST", "TrainConfig", "load_checkpoint", "model_from_checkpoint", "train"]
