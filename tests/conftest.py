@@ -8,6 +8,8 @@ import pytest
 from typer.testing import CliRunner, Result
 
 from hredm.cli.main import app
+from hredm.recognition.data import FaceDataset
+from tests.helpers import pattern_images, tiny_config
 
 
 @pytest.fixture
@@ -24,3 +26,34 @@ def cli():
 def snapshot(folder: Path) -> dict[str, bytes]:
     """Every file under ``folder`` with its bytes, to show that nothing changed."""
     return {str(p.relative_to(folder)): p.read_bytes() for p in sorted(folder.rglob("*")) if p.is_file()}
+
+
+@pytest.fixture(scope="session")
+def pattern_dataset() -> FaceDataset:
+    images, labels = pattern_images(96)
+    return FaceDataset(images, labels, [f"gen{i}" for i in range(len(labels))])
+
+
+@pytest.fixture(scope="session")
+def tiny_run(tmp_path_factory, pattern_dataset) -> Path:
+    """A two-epoch run of the small network on generated images (a run folder with best.pt and last.pt)."""
+    from hredm.recognition.train import train
+
+    out = tmp_path_factory.mktemp("tiny-run")
+    train(
+        tiny_config(epochs=2, batch_size=16),
+        pattern_dataset,
+        pattern_dataset,
+        out,
+        force=True,
+        data_description="generated bands",
+    )
+    return out
+
+
+@pytest.fixture(scope="session")
+def tiny_onnx(tmp_path_factory, tiny_run) -> Path:
+    """The tiny run exported to ONNX."""
+    from hredm.recognition.export import export_onnx
+
+    return export_onnx(tiny_run / "best.pt", tmp_path_factory.mktemp("onnx") / "tiny.onnx")

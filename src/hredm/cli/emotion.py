@@ -12,6 +12,19 @@ from hredm.cli._errors import reports_errors
 app = typer.Typer(help="The paper's SE-ResNet emotion recogniser (Table 1).", no_args_is_help=True)
 
 
+def _require_training_extra() -> None:
+    """Training and export need PyTorch and ONNX, which inference does not: say how to get them."""
+    try:
+        import onnx  # noqa: F401
+        import torch  # noqa: F401
+    except ImportError as exc:
+        from hredm.errors import ConfigError
+
+        raise ConfigError(
+            f"this command needs the training extra ({exc.name} is missing): pip install 'hredm[train]'"
+        ) from None
+
+
 @app.command()
 @reports_errors
 def train(
@@ -31,12 +44,20 @@ def train(
 
     Example: hredm emotion train --data ../shared/data/fer2013 --out runs/emotion --epochs 30
     """
+    _require_training_extra()
     from hredm.recognition.data import load_splits
-    from hredm.recognition.train import TrainConfig
+    from hredm.recognition.train import EpochMetrics, TrainConfig
     from hredm.recognition.train import train as run_training
 
-    config = TrainConfig(model=model, epochs=epochs, batch_size=batch_size, learning_rate=learning_rate,
-                         seed=seed, threads=threads, bf16=not no_bf16)
+    config = TrainConfig(
+        model=model,
+        epochs=epochs,
+        batch_size=batch_size,
+        learning_rate=learning_rate,
+        seed=seed,
+        threads=threads,
+        bf16=not no_bf16,
+    )
     if not resume and out.is_dir() and any(out.iterdir()) and not force:
         from hredm.errors import OutputExistsError
 
@@ -56,12 +77,136 @@ def train(
             bar.close()
             bar = None
 
-    def report(m) -> None:  # type: ignore[no-untyped-def]
-        typer.echo(f"epoch {m.epoch:3d}  train loss {m.train_loss:.3f} acc {m.train_accuracy:.3f}  "
-                   f"val loss {m.val_loss:.3f} acc {m.val_accuracy:.4f} macro-F1 {m.val_macro_f1:.4f}  "
-                   f"lr {m.learning_rate:.2e}  {m.seconds:.0f}s", )
+    def report(m: EpochMetrics) -> None:
+        typer.echo(
+            f"epoch {m.epoch:3d}  train loss {m.train_loss:.3f} acc {m.train_accuracy:.3f}  "
+            f"val loss {m.val_loss:.3f} acc {m.val_accuracy:.4f} macro-F1 {m.val_macro_f1:.4f}  "
+            f"lr {m.learning_rate:.2e}  {m.seconds:.0f}s",
+        )
 
-    history = run_training(config, train_set, val_set, out, resume=resume, force=force, data_description=str(data),
-                           on_epoch=report, progress=progress)
+    history = run_training(
+        config,
+        train_set,
+        val_set,
+        out,
+        resume=resume,
+        force=force,
+        data_description=str(data),
+        on_epoch=report,
+        progress=progress,
+    )
     best = max(history, key=lambda h: h.val_accuracy)
     typer.echo(f"best epoch {best.epoch}: validation accuracy {best.val_accuracy:.4f}; checkpoint {out / 'best.pt'}")
+
+
+@app.command()
+@reports_errors
+def evaluate(
+    data: Path = typer.Option(..., "--data", help="Image folder of face crops: DIR/<class>/<image>."),
+    model: Path | None = typer.Option(None, "--model", help="An exported .onnx model (default: the shipped one)."),
+    flip: bool = typer.Option(False, "--flip", help="Test-time flip: average with the mirrored crop."),
+    out: Path | None = typer.Option(None, "--out", help="Also write report.json and confusion.png to this folder."),
+    as_json: bool = typer.Option(False, "--json", help="Print one JSON object instead of tables."),
+) -> None:
+    """Accuracy, macro-F1, per-class precision/recall/F1 and the confusion matrix on labelled face crops.
+
+    Example: hredm emotion evaluate --data ../shared/data/fer2013/val --json
+    """
+    import json
+
+    from hredm.cli._format import table
+    from hredm.files import atomic_write_text
+    from hredm.recognition.evaluate import evaluate_folder
+    from hredm.recognition.plots import plot_confusion
+    from hredm.recognition.recognizer import EmotionRecognizer
+
+    recognizer = EmotionRecognizer(model, flip_average=flip)
+    evaluation = evaluate_folder(data, recognizer)
+    report = evaluation.report
+    document = {
+        "data": str(data),
+        "model": str(recognizer.path),
+        "flip": flip,
+        **report.to_dict(),
+        "skipped": dict(evaluation.skipped),
+    }
+    if out is not None:
+        atomic_write_text(out / "report.json", json.dumps(document, indent=2) + "\n")
+        plot_confusion(report, out / "confusion.png", title=f"{Path(data).name}")
+    if as_json:
+        typer.echo(json.dumps(document))
+        return
+    skipped = ", ".join(f"{n} {k}" for k, n in sorted(evaluation.skipped.items())) or "nothing"
+    typer.echo(f"{report.n} images from {data} (skipped {skipped}); model {recognizer.path.name}")
+    typer.echo(f"accuracy {report.accuracy:.4f}   macro-F1 {report.macro_f1:.4f}\n")
+    rows = [[name, m["precision"], m["recall"], m["f1"], m["support"]] for name, m in report.per_class().items()]
+    typer.echo(table(["class", "precision", "recall", "F1", "support"], rows))
+    typer.echo("\n" + report.confusion_text())
+    if out is not None:
+        typer.echo(f"\nWrote {out / 'report.json'} and {out / 'confusion.png'}")
+
+
+@app.command()
+@reports_errors
+def export(
+    checkpoint: Path = typer.Option(..., "--checkpoint", help="A checkpoint from 'hredm emotion train' (best.pt)."),
+    out: Path = typer.Option(..., "--out", help="The .onnx file to write."),
+) -> None:
+    """Export a checkpoint to one ONNX file with its metadata (classes, input, preprocessing, data, metrics).
+
+    Example: hredm emotion export --checkpoint runs/emotion/best.pt --out emotion.onnx
+    """
+    _require_training_extra()
+    from hredm.errors import ConfigError
+    from hredm.recognition.export import export_onnx, read_metadata
+
+    if out.suffix != ".onnx":
+        raise ConfigError(f"--out must name a .onnx file, got {out}")
+    export_onnx(checkpoint, out)
+    metadata = read_metadata(out)
+    accuracy = metadata["validation"].get("accuracy")
+    typer.echo(
+        f"Wrote {out} ({out.stat().st_size / 1e6:.1f} MB): {metadata['architecture']}, best epoch "
+        f"{metadata['best_epoch']}, validation accuracy {accuracy if accuracy is None else f'{accuracy:.4f}'}"
+    )
+
+
+@app.command()
+@reports_errors
+def predict(
+    images: list[Path] = typer.Argument(..., help="Face crops (any size, grayscale or colour)."),
+    model: Path | None = typer.Option(None, "--model", help="An exported .onnx model (default: the shipped one)."),
+    as_json: bool = typer.Option(False, "--json", help="Print one JSON object per line."),
+) -> None:
+    """Probabilities over the five emotions for face crops.
+
+    Example: hredm emotion predict face1.jpg face2.png --json
+    """
+    import json
+
+    from PIL import Image, UnidentifiedImageError
+
+    from hredm.errors import DataFileError
+    from hredm.recognition.recognizer import EmotionRecognizer
+
+    faces = []
+    for path in images:
+        try:
+            with Image.open(path) as image:
+                faces.append(image.convert("RGB"))
+        except FileNotFoundError:
+            raise DataFileError(path, "image not found") from None
+        except (OSError, UnidentifiedImageError, Image.DecompressionBombError) as exc:
+            raise DataFileError(path, f"not a readable image ({type(exc).__name__})") from None
+    recognizer = EmotionRecognizer(model)
+    probabilities = recognizer.predict(faces)
+    for path, row in zip(images, probabilities, strict=True):
+        scores = {name: round(float(p), 4) for name, p in zip(recognizer.metadata["class_names"], row, strict=True)}
+        best = max(scores, key=lambda k: scores[k])
+        if as_json:
+            typer.echo(
+                json.dumps({"image": str(path), "emotion": best, "confidence": scores[best], "probabilities": scores})
+            )
+        else:
+            bars = "  ".join(f"{k} {v:.2f}" for k, v in scores.items())
+            typer.echo(f"{path}: {best} ({scores[best]:.2f})   {bars}")

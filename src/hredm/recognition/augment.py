@@ -46,9 +46,7 @@ def augment(images: torch.Tensor, config: AugmentConfig, generator: torch.Genera
     shift_x, shift_y = (uniform(-config.max_shift, config.max_shift) * 2 for _ in range(2))
     cos, sin = torch.cos(angle) * scale, torch.sin(angle) * scale
     # Output pixel -> input pixel (normalised coordinates): a scaled, rotated, shifted and maybe mirrored crop.
-    theta = torch.stack(
-        [torch.stack([cos * flip, -sin, shift_x], 1), torch.stack([sin * flip, cos, shift_y], 1)], 1
-    )
+    theta = torch.stack([torch.stack([cos * flip, -sin, shift_x], 1), torch.stack([sin * flip, cos, shift_y], 1)], 1)
     grid = F.affine_grid(theta, list(images.shape), align_corners=False)
     out = F.grid_sample(images, grid, mode="bilinear", padding_mode="reflection", align_corners=False)
     mean = out.mean(dim=(1, 2, 3), keepdim=True)

@@ -51,8 +51,9 @@ class FaceDataset:
         return {name: int(n) for name, n in zip(CLASS_NAMES, counts, strict=True)}
 
     def subset(self, keep: np.ndarray) -> FaceDataset:
-        return FaceDataset(self.images[keep], self.labels[keep], [self.sources[i] for i in np.flatnonzero(keep)],
-                           Counter(self.skipped))
+        return FaceDataset(
+            self.images[keep], self.labels[keep], [self.sources[i] for i in np.flatnonzero(keep)], Counter(self.skipped)
+        )
 
 
 def load_image_folder(root: str | Path, size: int = 64, *, dedupe: bool = True) -> FaceDataset:
@@ -112,7 +113,7 @@ def load_fer_csv(path: str | Path, usage: str | None = None, size: int = 64, *, 
                     continue
                 try:
                     pixels = np.array(row["pixels"].split(), dtype=np.uint8)
-                    side = int(round(np.sqrt(pixels.size)))
+                    side = round(np.sqrt(pixels.size))
                     if side * side != pixels.size or side == 0:
                         raise ValueError(f"{pixels.size} pixels is not a square image")
                 except (ValueError, OverflowError):
@@ -142,8 +143,11 @@ def load_splits(root: str | Path, size: int = 64) -> tuple[FaceDataset, FaceData
     train_dir = next((splits[n] for n in TRAIN_SPLITS if n in splits), None)
     val_dir = next((splits[n] for n in VAL_SPLITS if n in splits), None)
     if train_dir is None or val_dir is None:
-        raise DataFileError(root, f"expected a training and a validation split folder (train/ and val/), "
-                                  f"found: {', '.join(sorted(splits)) or 'none'}")
+        raise DataFileError(
+            root,
+            f"expected a training and a validation split folder (train/ and val/), "
+            f"found: {', '.join(sorted(splits)) or 'none'}",
+        )
     # Validation keeps every copy, so that its accuracy compares with published numbers on the same split.
     train, val = load_image_folder(train_dir, size), load_image_folder(val_dir, size, dedupe=False)
     val_hashes = {_hash(img) for img in val.images}
@@ -175,8 +179,13 @@ def _hash(image: np.ndarray) -> bytes:
 
 
 def _finish(
-    where: Path, images: list[np.ndarray], labels: list[int], sources: list[str], skipped: Counter[str],
-    size: int, dedupe: bool,
+    where: Path,
+    images: list[np.ndarray],
+    labels: list[int],
+    sources: list[str],
+    skipped: Counter[str],
+    size: int,
+    dedupe: bool,
 ) -> FaceDataset:
     if not images:
         detail = ", ".join(f"{n} {k}" for k, n in skipped.items()) or "no files"

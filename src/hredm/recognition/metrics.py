@@ -16,7 +16,9 @@ class ClassificationReport:
     confusion: np.ndarray
 
     @classmethod
-    def from_predictions(cls, labels: np.ndarray, predicted: np.ndarray, class_names: tuple[str, ...]) -> ClassificationReport:
+    def from_predictions(
+        cls, labels: np.ndarray, predicted: np.ndarray, class_names: tuple[str, ...]
+    ) -> ClassificationReport:
         k = len(class_names)
         confusion = np.bincount(labels * k + predicted, minlength=k * k).reshape(k, k)
         return cls(class_names, confusion)

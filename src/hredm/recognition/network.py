@@ -9,6 +9,7 @@ from __future__ import annotations
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from functools import partial
+from typing import cast
 
 import torch
 from torch import nn
@@ -64,15 +65,16 @@ class Bottleneck(nn.Module):
     ) -> None:
         super().__init__()
         out_channels = width * expansion
+        last = conv_bn(width, out_channels, 1)
+        # Zero-initialised last BN: each block starts as the identity, which lets a deep net train from scratch.
+        nn.init.zeros_(cast(nn.BatchNorm2d, last[1]).weight)
         self.residual = nn.Sequential(
             conv_bn(in_channels, width, 1),
             nn.ReLU(inplace=True),
             conv_bn(width, width, 3, stride),
             nn.ReLU(inplace=True),
-            conv_bn(width, out_channels, 1),
+            last,
         )
-        # Zero-initialised last BN: each block starts as the identity, which lets a deep net train from scratch.
-        nn.init.zeros_(self.residual[-1][1].weight)
         self.attention = attention(out_channels) if attention is not None else nn.Identity()
         self.shortcut: nn.Module = nn.Identity()
         if stride != 1 or in_channels != out_channels:
@@ -154,14 +156,20 @@ def _build(spec: ModelSpec, num_classes: int) -> SEResNet:
 
 MODELS: dict[str, ModelSpec] = {
     "se_resnet50": ModelSpec(
-        "se_resnet50", (3, 4, 6, 3), (32, 64, 128, 256), partial(SqueezeExcite, reduction=16),
+        "se_resnet50",
+        (3, 4, 6, 3),
+        (32, 64, 128, 256),
+        partial(SqueezeExcite, reduction=16),
         "Table 1: SE-ResNet-50 with widths 32/64/128/256 (outputs 128/256/512/1024), SE reduction 16",
     ),
     "resnet50": ModelSpec(
         "resnet50", (3, 4, 6, 3), (32, 64, 128, 256), None, "Table 1 without SE: the plain ResNet variant"
     ),
     "se_resnet_small": ModelSpec(
-        "se_resnet_small", (2, 2, 2, 2), (16, 32, 64, 128), partial(SqueezeExcite, reduction=16),
+        "se_resnet_small",
+        (2, 2, 2, 2),
+        (16, 32, 64, 128),
+        partial(SqueezeExcite, reduction=16),
         "A smaller SE-ResNet for slow machines: 2 blocks per stage, half the widths",
     ),
 }

@@ -16,8 +16,14 @@ def plot_training_curve(history: Sequence[Any], path: str | Path) -> Path:
     epochs = [h.epoch for h in history]
     fig, acc_ax = plt.subplots(figsize=(7, 3.8))
     acc_ax.plot(epochs, [h.val_accuracy for h in history], "o-", color="tab:green", label="validation accuracy")
-    acc_ax.plot(epochs, [h.train_accuracy for h in history], "--", color="tab:green", alpha=0.5,
-                label="training accuracy (augmented)")
+    acc_ax.plot(
+        epochs,
+        [h.train_accuracy for h in history],
+        "--",
+        color="tab:green",
+        alpha=0.5,
+        label="training accuracy (augmented)",
+    )
     acc_ax.set_xlabel("epoch")
     acc_ax.set_ylabel("accuracy")
     acc_ax.set_ylim(0, 1)
@@ -45,8 +51,15 @@ def plot_confusion(report: ClassificationReport, path: str | Path, title: str = 
     ax.set_ylabel("true")
     for i in range(len(names)):
         for j in range(len(names)):
-            ax.text(j, i, f"{matrix[i, j]}\n{rates[i, j]:.0%}", ha="center", va="center", fontsize=7,
-                    color="white" if rates[i, j] > 0.5 else "black")
+            ax.text(
+                j,
+                i,
+                f"{matrix[i, j]}\n{rates[i, j]:.0%}",
+                ha="center",
+                va="center",
+                fontsize=7,
+                color="white" if rates[i, j] > 0.5 else "black",
+            )
     ax.set_title(f"{title}: accuracy {report.accuracy:.3f}")
     fig.colorbar(image, ax=ax)
     return _save(fig, path)

@@ -1,8 +1,15 @@
 """The one preprocessing of face crops, shared by training and inference (numpy and Pillow only, no torch).
 
-A crop of any size, grayscale or colour, becomes a ``size``×``size`` grayscale image (FER2013-like); the network
-sees it replicated to three channels and scaled to ``(x/255 - mean) / std``. The parameters travel inside every
-checkpoint and exported model, so nothing downstream hard-codes them.
+A crop of any size, grayscale or colour, becomes a ``size``×``size`` grayscale image (FER2013-like), is low-passed
+with a Gaussian of ``blur_sigma`` pixels, and is replicated to three channels and scaled to
+``(x/255 - mean) / std``. The parameters travel inside every checkpoint and exported model, so nothing downstream
+hard-codes them.
+
+Why the low-pass: the training split of the FER2013 copy this project trains on is heavily blurred (its images have
+the contrast and edge statistics of sharp FER2013 faces blurred with a Gaussian of σ ≈ 4.5 pixels at 64×64, while
+its validation split and any camera are sharp). Blurring every input the same way at inference puts sharp faces in
+the distribution the network was trained on. The training images themselves are not blurred again
+(``TrainConfig.blur_train``), since they already carry that blur.
 """
 
 from __future__ import annotations
@@ -11,7 +18,7 @@ from dataclasses import asdict, dataclass
 from typing import Any
 
 import numpy as np
-from PIL import Image
+from PIL import Image, ImageFilter
 
 from hredm.errors import ConfigError
 
@@ -31,13 +38,14 @@ class Preprocessing:
     channels: int = 3
     mean: float = 0.5
     std: float = 0.5
+    blur_sigma: float = 0.0
 
     def to_dict(self) -> dict[str, Any]:
         return asdict(self)
 
     @classmethod
     def from_dict(cls, data: dict[str, Any]) -> Preprocessing:
-        return cls(**{k: data[k] for k in ("size", "channels", "mean", "std")})
+        return cls(**{k: data[k] for k in ("size", "channels", "mean", "std", "blur_sigma") if k in data})
 
 
 def to_gray_square(image: np.ndarray | Image.Image, size: int) -> np.ndarray:
@@ -65,7 +73,15 @@ def to_gray_square(image: np.ndarray | Image.Image, size: int) -> np.ndarray:
     return np.asarray(gray, dtype=np.uint8)
 
 
+def low_pass(gray: np.ndarray, sigma: float) -> np.ndarray:
+    """Gaussian blur of ``sigma`` pixels on each ``S×S`` uint8 image of an ``N×S×S`` batch (a copy; 0: unchanged)."""
+    if sigma <= 0:
+        return gray
+    blur = ImageFilter.GaussianBlur(sigma)
+    return np.stack([np.asarray(Image.fromarray(image).filter(blur)) for image in gray])
+
+
 def normalize(gray: np.ndarray, prep: Preprocessing) -> np.ndarray:
-    """``N×S×S`` uint8 grayscale → ``N×C×S×S`` float32 network input."""
-    x = (gray.astype(np.float32) / 255.0 - prep.mean) / prep.std
+    """``N×S×S`` uint8 grayscale → low-passed, ``N×C×S×S`` float32 network input."""
+    x = (low_pass(gray, prep.blur_sigma).astype(np.float32) / 255.0 - prep.mean) / prep.std
     return np.repeat(x[:, None, :, :], prep.channels, axis=1)

@@ -21,7 +21,7 @@ from hredm.recognition.augment import AugmentConfig, augment
 from hredm.recognition.data import CLASS_NAMES, FaceDataset
 from hredm.recognition.metrics import ClassificationReport
 from hredm.recognition.network import MODELS, SEResNet, build_model
-from hredm.recognition.preprocess import Preprocessing
+from hredm.recognition.preprocess import Preprocessing, low_pass
 
 CHECKPOINT_FORMAT = "hredm.emotion-checkpoint"
 LAST, BEST, METRICS, CURVE = "last.pt", "best.pt", "metrics.csv", "curve.png"
@@ -33,7 +33,8 @@ class TrainConfig:
 
     The paper fine-tunes a pretrained model for 400 epochs at lr 1e-4 with batch 100; no pretrained weights may
     be downloaded here, so the network trains from scratch with AdamW, a linear warm-up and a cosine decay,
-    label smoothing and zero-initialised residual branches.
+    label smoothing and zero-initialised residual branches. ``blur_train`` applies the preprocessing's low-pass
+    to the training images too (for sharp training data; the FER2013 copy's training split is blurred already).
     """
 
     model: str = "se_resnet50"
@@ -44,10 +45,11 @@ class TrainConfig:
     warmup_epochs: float = 1.0
     label_smoothing: float = 0.1
     bf16: bool = True
+    blur_train: bool = False
     seed: int = 0
     threads: int | None = None
     augment: AugmentConfig = field(default_factory=AugmentConfig)
-    preprocessing: Preprocessing = field(default_factory=Preprocessing)
+    preprocessing: Preprocessing = field(default_factory=lambda: Preprocessing(blur_sigma=4.5))
 
     def __post_init__(self) -> None:
         if self.model not in MODELS:
@@ -97,9 +99,12 @@ def to_input(images: torch.Tensor, prep: Preprocessing) -> torch.Tensor:
 
 
 @torch.no_grad()
-def predict_logits(model: SEResNet, images: np.ndarray, prep: Preprocessing, bf16: bool, batch: int = 256) -> np.ndarray:
-    """Logits for uint8 ``N×S×S`` images, in batches."""
+def predict_logits(
+    model: SEResNet, images: np.ndarray, prep: Preprocessing, bf16: bool, batch: int = 256
+) -> np.ndarray:
+    """Logits for uint8 ``N×S×S`` images (low-passed here as at inference), in batches."""
     model.eval()
+    images = low_pass(images, prep.blur_sigma)
     out = []
     for start in range(0, len(images), batch):
         x = torch.from_numpy(images[start : start + batch]).float().div_(255)[:, None]
@@ -136,7 +141,8 @@ def load_checkpoint(path: str | Path) -> dict[str, Any]:
     try:
         state = torch.load(path, map_location="cpu", weights_only=True)
     except Exception as exc:  # torch raises many types for a corrupt file
-        raise DataFileError(path, f"not a readable checkpoint ({type(exc).__name__}: {exc})") from None
+        first_line = (str(exc).splitlines() or [""])[0][:160]
+        raise DataFileError(path, f"not a readable checkpoint ({type(exc).__name__}: {first_line})") from None
     if not isinstance(state, dict) or state.get("format") != CHECKPOINT_FORMAT:
         raise DataFileError(path, f"not an hredm emotion checkpoint (field 'format' is not {CHECKPOINT_FORMAT!r})")
     if tuple(state.get("class_names", ())) != CLASS_NAMES:
@@ -186,7 +192,8 @@ def train(
     if config.threads:
         torch.set_num_threads(config.threads)
     torch.manual_seed(config.seed)
-    model = build_model(config.model, len(CLASS_NAMES)).to(memory_format=torch.channels_last)
+    model = build_model(config.model, len(CLASS_NAMES))
+    model.to(memory_format=torch.channels_last)  # type: ignore[call-overload]  # missing from torch's stubs
     decay = [p for n, p in model.named_parameters() if p.ndim > 1]
     no_decay = [p for n, p in model.named_parameters() if p.ndim <= 1]
     optimizer = torch.optim.AdamW(
@@ -200,7 +207,8 @@ def train(
     steps_per_epoch = len(train_set) // config.batch_size
     total_steps = steps_per_epoch * config.epochs
     warmup_steps = int(config.warmup_epochs * steps_per_epoch)
-    images = torch.from_numpy(train_set.images)
+    # The preprocessing's low-pass is applied to the training images only on request: see preprocess.py.
+    images = torch.from_numpy(low_pass(train_set.images, config.preprocessing.blur_sigma if config.blur_train else 0))
     labels = torch.from_numpy(train_set.labels)
     for epoch in range(len(history), config.epochs):
         started = time.perf_counter()
@@ -229,8 +237,16 @@ def train(
             if progress is not None:
                 progress(step + 1, steps_per_epoch)
         val_loss, report = evaluate_model(model, val_set, config.preprocessing, config.bf16)
-        metrics = EpochMetrics(epoch + 1, loss_sum / seen, correct / seen, val_loss, report.accuracy,
-                               report.macro_f1, lr, time.perf_counter() - started)
+        metrics = EpochMetrics(
+            epoch + 1,
+            loss_sum / seen,
+            correct / seen,
+            val_loss,
+            report.accuracy,
+            report.macro_f1,
+            lr,
+            time.perf_counter() - started,
+        )
         history.append(metrics)
         checkpoint = {
             "format": CHECKPOINT_FORMAT,

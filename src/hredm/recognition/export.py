@@ -1,0 +1,152 @@
+"""Export a trained checkpoint to a single-file ONNX model that carries its own metadata."""
+
+from __future__ import annotations
+
+import contextlib
+import json
+import logging
+import tempfile
+import warnings
+from collections.abc import Iterator
+from datetime import UTC, datetime
+from pathlib import Path
+from typing import Any
+
+import torch
+from torch import nn
+
+from hredm.errors import DataFileError
+from hredm.files import atomic_write_bytes
+from hredm.recognition.data import CLASS_NAMES
+from hredm.recognition.train import load_checkpoint, model_from_checkpoint
+
+MODEL_FORMAT = "hredm.emotion-model"
+MODEL_VERSION = 1
+METADATA_KEY = "hredm"
+OPSET = 18
+
+
+class _WithSoftmax(nn.Module):
+    """The network followed by a softmax: the ONNX model outputs probabilities over the five emotions."""
+
+    def __init__(self, network: nn.Module) -> None:
+        super().__init__()
+        self.network = network
+
+    def forward(self, x: torch.Tensor) -> torch.Tensor:
+        return torch.softmax(self.network(x), dim=1)
+
+
+@contextlib.contextmanager
+def _quiet_exporter() -> Iterator[None]:
+    """The dynamo exporter logs warnings about torchvision operators this network does not use."""
+    logger = logging.getLogger("torch.onnx")
+    level = logger.level
+    logger.setLevel(logging.ERROR)
+    try:
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")
+            yield
+    finally:
+        logger.setLevel(level)
+
+
+def model_metadata(state: dict[str, Any]) -> dict[str, Any]:
+    """What the exported model says about itself (class names, input, preprocessing, data, metrics)."""
+    config = state["config"]
+    history = state.get("history", [])
+    best = max(history, key=lambda h: h["val_accuracy"]) if history else {}
+    return {
+        "format": MODEL_FORMAT,
+        "version": MODEL_VERSION,
+        "class_names": list(CLASS_NAMES),
+        "architecture": config["model"],
+        "input": {
+            "name": "input",
+            "layout": "NCHW",
+            "dtype": "float32",
+            "channels": config["preprocessing"]["channels"],
+            "size": config["preprocessing"]["size"],
+        },
+        "output": {"name": "probabilities", "meaning": "softmax over class_names"},
+        "preprocessing": {
+            **config["preprocessing"],
+            "color": "grayscale (ITU-R 601 luma), replicated to channels",
+            "resize": "bilinear to size x size",
+            "scale": "(x / 255 - mean) / std",
+        },
+        "training_data": {
+            "source": state.get("data", ""),
+            "class_counts": state.get("train_counts", {}),
+            "skipped": state.get("train_skipped", {}),
+        },
+        "recipe": config,
+        "epochs_trained": len(history),
+        "best_epoch": best.get("epoch"),
+        "validation": state.get("val_report", {}),
+        "exported": datetime.now(UTC).isoformat(timespec="seconds"),
+    }
+
+
+def export_onnx(checkpoint: str | Path, out: str | Path) -> Path:
+    """Write ``out`` (one ``.onnx`` file, weights inside) from a training checkpoint.
+
+    Raises:
+        DataFileError: If the checkpoint is missing, corrupt or of another class list.
+    """
+    import onnx
+
+    state = load_checkpoint(checkpoint)
+    network, config = model_from_checkpoint(state)
+    model = _WithSoftmax(network).eval()
+    prep = config.preprocessing
+    example = torch.zeros(2, prep.channels, prep.size, prep.size)
+    with tempfile.TemporaryDirectory() as tmp, _quiet_exporter():
+        path = Path(tmp) / "model.onnx"
+        torch.onnx.export(
+            model,
+            (example,),
+            str(path),
+            input_names=["input"],
+            output_names=["probabilities"],
+            dynamic_shapes={"x": {0: torch.export.Dim("batch", min=1, max=4096)}},
+            opset_version=OPSET,
+            dynamo=True,
+            external_data=False,
+            verbose=False,
+        )
+        proto = onnx.load(str(path))
+    metadata = proto.metadata_props.add()
+    metadata.key = METADATA_KEY
+    metadata.value = json.dumps(model_metadata(state))
+    proto.doc_string = f"hredm emotion recogniser ({config.model}), classes {', '.join(CLASS_NAMES)}"
+    return atomic_write_bytes(out, proto.SerializeToString())
+
+
+def read_metadata(path: str | Path) -> dict[str, Any]:
+    """The metadata embedded in an exported model.
+
+    Raises:
+        DataFileError: If the file is not an ONNX model exported by hredm.
+    """
+    import onnx
+
+    path = Path(path)
+    try:
+        proto = onnx.load(str(path), load_external_data=False)
+    except Exception as exc:  # onnx raises DecodeError and others for a corrupt file
+        raise DataFileError(path, f"not a readable ONNX model ({type(exc).__name__})") from None
+    return parse_metadata(path, {p.key: p.value for p in proto.metadata_props})
+
+
+def parse_metadata(path: str | Path, props: dict[str, str]) -> dict[str, Any]:
+    """Validate the ``hredm`` metadata entry of a model's properties."""
+    try:
+        metadata = json.loads(props[METADATA_KEY])
+    except (KeyError, json.JSONDecodeError):
+        raise DataFileError(path, "ONNX model has no hredm metadata; export it with 'hredm emotion export'") from None
+    if metadata.get("format") != MODEL_FORMAT or metadata.get("version") != MODEL_VERSION:
+        raise DataFileError(path, f"not an {MODEL_FORMAT} version {MODEL_VERSION} model")
+    if tuple(metadata.get("class_names", ())) != CLASS_NAMES:
+        raise DataFileError(path, f"model classes {metadata.get('class_names')} differ from {list(CLASS_NAMES)}")
+    return metadata

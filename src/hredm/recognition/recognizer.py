@@ -1,0 +1,98 @@
+"""Emotion recognition at inference time: the exported ONNX model on onnxruntime (no torch needed)."""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from dataclasses import dataclass
+from importlib import resources
+from pathlib import Path
+
+import numpy as np
+from PIL import Image
+
+from hredm.emotions import EMOTIONS, Emotion
+from hredm.errors import DataFileError
+from hredm.recognition.export import parse_metadata
+from hredm.recognition.preprocess import Preprocessing, normalize, to_gray_square
+
+SHIPPED_MODEL = "emotion_se_resnet50.onnx"
+
+FaceImage = np.ndarray | Image.Image
+
+
+def shipped_model_path() -> Path:
+    """The model that ships inside the package (see ``weights/MODEL_CARD.md``)."""
+    return Path(str(resources.files("hredm.recognition") / "weights" / SHIPPED_MODEL))
+
+
+@dataclass(frozen=True)
+class EmotionPrediction:
+    """The recogniser's answer for one face crop."""
+
+    emotion: Emotion
+    confidence: float
+    probabilities: dict[str, float]
+
+
+class EmotionRecognizer:
+    """Probabilities over the five emotions for face crops.
+
+    Args:
+        model_path: An ONNX model exported by ``hredm emotion export``; the shipped model by default.
+        threads: onnxruntime intra-op threads.
+        flip_average: Also classify the mirrored crop and average (test-time flip; twice the compute).
+
+    Raises:
+        DataFileError: If the model is missing, corrupt, or not an hredm model of the five emotions.
+    """
+
+    def __init__(self, model_path: str | Path | None = None, threads: int = 2, flip_average: bool = False) -> None:
+        import onnxruntime as ort
+
+        path = Path(model_path) if model_path is not None else shipped_model_path()
+        if not path.is_file():
+            raise DataFileError(path, "emotion model not found")
+        options = ort.SessionOptions()
+        options.intra_op_num_threads = threads
+        options.inter_op_num_threads = 1
+        options.log_severity_level = 3
+        try:
+            self.session = ort.InferenceSession(str(path), options, providers=["CPUExecutionProvider"])
+        except Exception as exc:  # onnxruntime raises its own exception types for a corrupt model
+            raise DataFileError(path, f"not a readable ONNX model ({type(exc).__name__})") from None
+        self.metadata = parse_metadata(path, self.session.get_modelmeta().custom_metadata_map)
+        self.preprocessing = Preprocessing.from_dict(self.metadata["preprocessing"])
+        self.path = path
+        self.flip_average = flip_average
+        self._input = self.session.get_inputs()[0].name
+
+    def predict(self, faces: Sequence[FaceImage], batch_size: int = 64) -> np.ndarray:
+        """Probabilities ``N×5`` (Table 4's order) for face crops of any size, grayscale or colour.
+
+        Raises:
+            ConfigError: If a face is not an image array of a supported shape.
+        """
+        gray = np.stack([to_gray_square(face, self.preprocessing.size) for face in faces]) if faces else None
+        if gray is None:
+            return np.zeros((0, len(EMOTIONS)), dtype=np.float32)
+        return self.predict_gray(gray, batch_size)
+
+    def predict_gray(self, gray: np.ndarray, batch_size: int = 64) -> np.ndarray:
+        """Probabilities for already preprocessed uint8 ``N×S×S`` crops."""
+        out = []
+        for start in range(0, len(gray), batch_size):
+            x = normalize(gray[start : start + batch_size], self.preprocessing)
+            probabilities = self.session.run(None, {self._input: x})[0]
+            if self.flip_average:
+                mirrored = self.session.run(None, {self._input: np.ascontiguousarray(x[..., ::-1])})[0]
+                probabilities = (probabilities + mirrored) / 2
+            out.append(probabilities)
+        return np.concatenate(out).astype(np.float32)
+
+    def predict_one(self, face: FaceImage) -> EmotionPrediction:
+        """The most likely emotion of one crop, with its probability and all five."""
+        probabilities = self.predict([face])[0]
+        best = int(np.argmax(probabilities))
+        return EmotionPrediction(
+            Emotion(best), float(probabilities[best]), {e.label: float(probabilities[e]) for e in EMOTIONS}
+        )
