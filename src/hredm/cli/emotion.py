@@ -105,6 +105,7 @@ def evaluate(
     data: Path = typer.Option(..., "--data", help="Image folder of face crops: DIR/<class>/<image>."),
     model: Path | None = typer.Option(None, "--model", help="An exported .onnx model (default: the shipped one)."),
     flip: bool = typer.Option(False, "--flip", help="Test-time flip: average with the mirrored crop."),
+    blur_sigma: float | None = typer.Option(None, "--blur-sigma", help="Override the model's input low-pass."),
     out: Path | None = typer.Option(None, "--out", help="Also write report.json and confusion.png to this folder."),
     as_json: bool = typer.Option(False, "--json", help="Print one JSON object instead of tables."),
 ) -> None:
@@ -120,13 +121,14 @@ def evaluate(
     from hredm.recognition.plots import plot_confusion
     from hredm.recognition.recognizer import EmotionRecognizer
 
-    recognizer = EmotionRecognizer(model, flip_average=flip)
+    recognizer = EmotionRecognizer(model, flip_average=flip, blur_sigma=blur_sigma)
     evaluation = evaluate_folder(data, recognizer)
     report = evaluation.report
     document = {
         "data": str(data),
         "model": str(recognizer.path),
         "flip": flip,
+        "blur_sigma": recognizer.preprocessing.blur_sigma,
         **report.to_dict(),
         "skipped": dict(evaluation.skipped),
     }

@@ -5,7 +5,7 @@ from __future__ import annotations
 import typer
 
 from hredm import __version__
-from hredm.cli import demo, emotion, policy
+from hredm.cli import demo, emotion, policy, watch
 
 app = typer.Typer(
     name="hredm",
@@ -17,6 +17,7 @@ app = typer.Typer(
 app.add_typer(policy.app, name="policy")
 app.add_typer(emotion.app, name="emotion")
 app.command("demo")(demo.demo)
+app.command("watch")(watch.watch)
 
 
 def _version(value: bool) -> None:

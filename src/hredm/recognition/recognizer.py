@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 from collections.abc import Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from importlib import resources
 from pathlib import Path
 
@@ -41,12 +41,19 @@ class EmotionRecognizer:
         model_path: An ONNX model exported by ``hredm emotion export``; the shipped model by default.
         threads: onnxruntime intra-op threads.
         flip_average: Also classify the mirrored crop and average (test-time flip; twice the compute).
+        blur_sigma: Override the model's low-pass (see ``preprocess.py``); ``None`` keeps the model's own.
 
     Raises:
         DataFileError: If the model is missing, corrupt, or not an hredm model of the five emotions.
     """
 
-    def __init__(self, model_path: str | Path | None = None, threads: int = 2, flip_average: bool = False) -> None:
+    def __init__(
+        self,
+        model_path: str | Path | None = None,
+        threads: int = 2,
+        flip_average: bool = False,
+        blur_sigma: float | None = None,
+    ) -> None:
         import onnxruntime as ort
 
         path = Path(model_path) if model_path is not None else shipped_model_path()
@@ -62,6 +69,8 @@ class EmotionRecognizer:
             raise DataFileError(path, f"not a readable ONNX model ({type(exc).__name__})") from None
         self.metadata = parse_metadata(path, self.session.get_modelmeta().custom_metadata_map)
         self.preprocessing = Preprocessing.from_dict(self.metadata["preprocessing"])
+        if blur_sigma is not None:
+            self.preprocessing = replace(self.preprocessing, blur_sigma=blur_sigma)
         self.path = path
         self.flip_average = flip_average
         self._input = self.session.get_inputs()[0].name
