@@ -65,7 +65,8 @@ class AnnotatedOutput:
         if self._writer is None:
             self._size = (image.shape[1], image.shape[0])
             codec = "mp4v" if self.path.suffix.lower() == ".mp4" else "MJPG"
-            self._writer = cv2.VideoWriter(str(self.path), cv2.VideoWriter_fourcc(*codec)  # type: ignore[attr-defined], self.fps, self._size)
+            fourcc = cv2.VideoWriter_fourcc(*codec)  # type: ignore[attr-defined]
+            self._writer = cv2.VideoWriter(str(self.path), fourcc, self.fps, self._size)
         if (image.shape[1], image.shape[0]) != self._size:
             bgr = cv2.resize(bgr, self._size)
         self._writer.write(bgr)
