@@ -69,7 +69,7 @@ class HaarFaceDetector:
 
         if not hasattr(cv2, "CascadeClassifier"):
             raise ConfigError("OpenCV's CascadeClassifier is missing: pip install opencv-contrib-python-headless")
-        path = cv2.data.haarcascades + "haarcascade_frontalface_default.xml"
+        path = cv2.data.haarcascades + "haarcascade_frontalface_default.xml"  # type: ignore[attr-defined]
         self.cascade = cv2.CascadeClassifier(path)
         if self.cascade.empty():
             raise ConfigError(f"cannot load the Haar cascade {path}")

@@ -98,7 +98,7 @@ class PerceptionPipeline:
         clock = _lap(timings, "detect+track", clock)
         visible = [t for t in tracks if t.visible]
         crops = [face_crop(gray, t.box, self.config.crop_margin) for t in visible]
-        probabilities = self.recognizer.predict(crops) if crops else []
+        probabilities = self.recognizer.predict(crops)
         clock = _lap(timings, "recognise", clock)
         by_id = {
             t.id: self.smoother.update(t.id, t.box, p, frame.timestamp)
