@@ -240,7 +240,8 @@ class PushSource(FrameSource):
 
     def __init__(self, name: str = "pushed", maxsize: int = 8) -> None:
         self.name = name
-        self._queue: queue.Queue[Frame | None] = queue.Queue(maxsize)
+        self.maxsize = max(1, maxsize)
+        self._queue: queue.Queue[Frame | None] = queue.Queue(self.maxsize + 1)  # one slot kept for finish()
         self._index = 0
         self._start = time.monotonic()
 
@@ -254,13 +255,11 @@ class PushSource(FrameSource):
         stamp = time.monotonic() - self._start if timestamp is None else timestamp
         item = Frame(image, stamp, self._index, self.name)
         self._index += 1
-        while True:
-            try:
-                self._queue.put_nowait(item)
-                return item
-            except queue.Full:
-                with contextlib.suppress(queue.Empty):
-                    self._queue.get_nowait()
+        while self._queue.qsize() >= self.maxsize:
+            with contextlib.suppress(queue.Empty):
+                self._queue.get_nowait()
+        self._queue.put_nowait(item)
+        return item
 
     def finish(self) -> None:
         """End the stream after the frames already pushed."""
