@@ -11,7 +11,7 @@ def test_haar_finds_the_real_face_and_nothing_in_an_empty_frame():
     detector = HaarFaceDetector()
     boxes = detector.detect(to_gray(data.astronaut()))
     assert len(boxes) == 1
-    x, y, w, h = boxes[0].as_list()
+    x, y, w, _ = boxes[0].as_list()
     assert 160 < x < 200 and 50 < y < 90 and 80 < w < 120
     assert detector.detect(np.full((480, 640), 127, np.uint8)) == []
 
