@@ -1,0 +1,78 @@
+"""Proxy for whole-face photographs: FER2013 validation faces placed into larger frames.
+
+Each face crop is scaled (80–220 px), placed at a random position of a 640×480 frame over a random background
+(smooth gradients and texture), and relit (gain and an illumination ramp). The whole frame goes through the
+perception pipeline (detect, crop, recognise). Reported: how often the face is found, the five-class accuracy on
+whole frames (a frame whose face is not found counts as wrong) and on the found ones, next to the recogniser's
+accuracy on the original crops of the same faces.
+
+Run: .venv/bin/python benchmarks/perception_whole_frames.py [--data ../shared/data/fer2013/val] [--limit 1000]
+"""
+
+from __future__ import annotations
+
+import argparse
+from pathlib import Path
+
+import numpy as np
+
+from hredm.perception.faces import Box
+from hredm.perception.pipeline import PerceptionPipeline
+from hredm.perception.sources import Frame
+from hredm.recognition.data import CLASS_NAMES, load_image_folder
+
+WIDTH, HEIGHT = 640, 480
+
+
+def compose(face: np.ndarray, rng: np.random.Generator) -> tuple[np.ndarray, Box]:
+    """A 640×480 RGB frame with ``face`` (gray) somewhere in it, and where it is."""
+    import cv2
+
+    side = int(rng.integers(80, 221))
+    scaled = cv2.resize(face, (side, side), interpolation=cv2.INTER_CUBIC).astype(np.float32)
+    yy, xx = np.mgrid[0:HEIGHT, 0:WIDTH].astype(np.float32)
+    angle = rng.uniform(0, 2 * np.pi)
+    background = 60 + 120 * (0.5 + 0.5 * np.sin((xx * np.cos(angle) + yy * np.sin(angle)) / rng.uniform(80, 400)))
+    background += rng.normal(0, rng.uniform(2, 12), (HEIGHT, WIDTH))
+    x, y = int(rng.integers(0, WIDTH - side)), int(rng.integers(0, HEIGHT - side))
+    frame = background
+    frame[y : y + side, x : x + side] = scaled
+    ramp = 1 + rng.uniform(-0.25, 0.25) * (xx / WIDTH - 0.5) * 2
+    frame = np.clip(frame * rng.uniform(0.7, 1.25) * ramp, 0, 255).astype(np.uint8)
+    return np.repeat(frame[:, :, None], 3, axis=2), Box(x, y, side, side)
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--data", type=Path, default=Path("../shared/data/fer2013/val"))
+    parser.add_argument("--limit", type=int, default=1000, help="faces used (a seeded sample), 0 for all")
+    parser.add_argument("--seed", type=int, default=0)
+    args = parser.parse_args()
+    data = load_image_folder(args.data, 48, dedupe=False)
+    rng = np.random.default_rng(args.seed)
+    order = rng.permutation(len(data))[: args.limit or None]
+    pipeline = PerceptionPipeline()
+    crop_predictions = pipeline.recognizer.predict([data.images[i] for i in order]).argmax(1)
+    found, whole_correct, found_correct = 0, 0, 0
+    for n, index in enumerate(order):
+        image, placed = compose(data.images[index], rng)
+        pipeline.reset()
+        result = pipeline.process(Frame(image, 0.0, n, "proxy"))
+        hit = [f for f in result.faces if f.box is not None and f.box.iou(placed) > 0.3]
+        if hit:
+            found += 1
+            best = max(hit[0].probabilities, key=lambda k: hit[0].probabilities[k])
+            correct = best == CLASS_NAMES[data.labels[index]]
+            whole_correct += correct
+            found_correct += correct
+    total = len(order)
+    crop_accuracy = float(np.mean(crop_predictions == data.labels[order]))
+    print(f"{total} FER2013 validation faces from {args.data}, placed into 640x480 frames (seed {args.seed})")
+    print(f"  face found (IoU > 0.3 with where it was placed): {found / total:.4f}")
+    print(f"  five-class accuracy, whole frames (missed = wrong): {whole_correct / total:.4f}")
+    print(f"  five-class accuracy, frames where the face was found: {found_correct / max(found, 1):.4f}")
+    print(f"  five-class accuracy, the same faces as crops:        {crop_accuracy:.4f}")
+
+
+if __name__ == "__main__":
+    main()
