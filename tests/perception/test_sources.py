@@ -96,3 +96,41 @@ def test_push_source_keeps_the_newest_frames():
     frames = [int(f.image[0, 0, 0]) for f in source]
     assert frames == [2, 3]
     assert PushSource().push(buffer.getvalue()).image.shape == (12, 12, 3)
+
+
+class FakeCapture:
+    """Stands in for cv2.VideoCapture (no camera exists here): delivers ``frames`` reads, then fails for good."""
+
+    opened = 0
+
+    def __init__(self, index, frames=3):
+        FakeCapture.opened += 1
+        self.left = frames if FakeCapture.opened == 1 else 0
+
+    def isOpened(self):  # noqa: N802 - OpenCV's name
+        return True
+
+    def read(self):
+        if self.left <= 0:
+            return False, None
+        self.left -= 1
+        return True, np.zeros((48, 64, 3), np.uint8)
+
+    def release(self):
+        pass
+
+
+def test_camera_that_disconnects_retries_with_backoff_then_stops_cleanly(monkeypatch):
+    import cv2
+
+    from hredm.perception.sources import CameraSource
+
+    FakeCapture.opened = 0
+    sleeps = []
+    monkeypatch.setattr(cv2, "VideoCapture", FakeCapture)
+    monkeypatch.setattr("hredm.perception.sources.time.sleep", sleeps.append)
+    camera = CameraSource(0, retries=3, backoff=0.5)
+    frames = list(camera)
+    assert len(frames) == 3 and frames[0].image.shape == (48, 64, 3)
+    assert sleeps == [0.5, 1.0, 2.0]
+    assert camera.stopped_reason == "camera 0 disconnected; gave up after 3 retries"
