@@ -107,7 +107,7 @@ class FakeCapture:
         FakeCapture.opened += 1
         self.left = frames if FakeCapture.opened == 1 else 0
 
-    def isOpened(self):  # noqa: N802 - OpenCV's name
+    def isOpened(self):
         return True
 
     def read(self):
