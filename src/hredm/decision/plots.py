@@ -2,37 +2,19 @@
 
 from __future__ import annotations
 
-import io
 from collections.abc import Sequence
 from pathlib import Path
-from typing import Any
 
 import numpy as np
 
 from hredm.decision.qtable import QTable
 from hredm.emotions import EMOTIONS
-from hredm.files import atomic_write_bytes
-
-
-def _pyplot() -> Any:
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    return plt
-
-
-def _save(fig: Any, path: str | Path) -> Path:
-    buffer = io.BytesIO()
-    fig.savefig(buffer, format="png", dpi=120, bbox_inches="tight")
-    _pyplot().close(fig)
-    return atomic_write_bytes(path, buffer.getvalue())
+from hredm.plotting import pyplot, save_figure
 
 
 def plot_qtable(table: QTable, path: str | Path, title: str | None = None) -> Path:
     """A heatmap laid out as Fig. 9: rows behaviors, columns emotions, each cell's value written in it."""
-    plt = _pyplot()
+    plt = pyplot()
     values = table.values.T
     fig, ax = plt.subplots(figsize=(1.3 * len(EMOTIONS) + 3, 0.55 * len(table.behaviors) + 1.5))
     limit = float(np.abs(values).max()) or 1.0
@@ -46,12 +28,12 @@ def plot_qtable(table: QTable, path: str | Path, title: str | None = None) -> Pa
             ax.text(column, row, f"{values[row, column]:.3f}", ha="center", va="center", fontsize=8, weight=weight)
     ax.set_title(title or f"Q-table ({table.catalog})")
     fig.colorbar(image, ax=ax, label="Q(s, a)")
-    return _save(fig, path)
+    return save_figure(fig, path)
 
 
 def plot_rewards(rewards: Sequence[float], path: str | Path, title: str = "Reward per episode") -> Path:
     """Total reward per training episode with a moving average, as Fig. 8."""
-    plt = _pyplot()
+    plt = pyplot()
     fig, ax = plt.subplots(figsize=(7, 3.5))
     episodes = np.arange(1, len(rewards) + 1)
     ax.plot(episodes, rewards, color="tab:blue", alpha=0.45, label="episode reward")
@@ -64,4 +46,4 @@ def plot_rewards(rewards: Sequence[float], path: str | Path, title: str = "Rewar
     ax.set_ylabel("reward")
     ax.set_title(title)
     ax.legend(loc="lower right")
-    return _save(fig, path)
+    return save_figure(fig, path)

@@ -6,13 +6,13 @@ from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
-from hredm.decision.plots import _pyplot, _save
+from hredm.plotting import pyplot, save_figure
 from hredm.recognition.metrics import ClassificationReport
 
 
 def plot_training_curve(history: Sequence[Any], path: str | Path) -> Path:
     """Validation accuracy and loss per epoch (as Fig. 5), with training accuracy for reference."""
-    plt = _pyplot()
+    plt = pyplot()
     epochs = [h.epoch for h in history]
     fig, acc_ax = plt.subplots(figsize=(7, 3.8))
     acc_ax.plot(epochs, [h.val_accuracy for h in history], "o-", color="tab:green", label="validation accuracy")
@@ -34,12 +34,12 @@ def plot_training_curve(history: Sequence[Any], path: str | Path) -> Path:
     more = loss_ax.get_legend_handles_labels()
     acc_ax.legend(lines[0] + more[0], lines[1] + more[1], loc="center right")
     acc_ax.set_title("Emotion recognition: validation accuracy and loss")
-    return _save(fig, path)
+    return save_figure(fig, path)
 
 
 def plot_confusion(report: ClassificationReport, path: str | Path, title: str = "Confusion matrix") -> Path:
     """Row-normalised confusion matrix with counts."""
-    plt = _pyplot()
+    plt = pyplot()
     matrix = report.confusion
     rates = matrix / matrix.sum(axis=1, keepdims=True).clip(min=1)
     fig, ax = plt.subplots(figsize=(5.5, 4.8))
@@ -62,4 +62,4 @@ def plot_confusion(report: ClassificationReport, path: str | Path, title: str = 
             )
     ax.set_title(f"{title}: accuracy {report.accuracy:.3f}")
     fig.colorbar(image, ax=ax)
-    return _save(fig, path)
+    return save_figure(fig, path)
