@@ -117,3 +117,45 @@ def test_user_model_file_round_trip(tmp_path):
 def test_malformed_user_model(data, problem):
     with pytest.raises(DataFileError, match=problem):
         user_from_dict(data, "user.yaml")
+
+
+def test_explicit_transitions_replace_the_rules(tmp_path):
+    import yaml
+
+    document = get_user("paper-sim").to_dict()
+    document["transitions"] = {"sadness": {"eating": {"neutral": 0.5, "happiness": 0.25, "sadness": 0.25}}}
+    path = tmp_path / "user.yaml"
+    path.write_text(yaml.safe_dump(document))
+    user = load_user(str(path))
+    catalog = load_catalog("simulation")
+    matrix = user.transition_matrix(catalog)
+    np.testing.assert_allclose(matrix[Emotion.SADNESS, catalog.index("eating")], [0, 0.25, 0.5, 0.25, 0])
+    np.testing.assert_allclose(matrix.sum(axis=2), 1.0)
+    assert user_from_dict(user.to_dict()) == user
+
+
+@pytest.mark.parametrize(
+    ("transitions", "problem"),
+    [
+        ({"sadness": {"eating": {"neutral": 0.5}}}, "transitions.sadness.eating must sum to 1, got 0.5"),
+        ({"sadness": {"eating": {"neutral": 1.5, "anger": -0.5}}}, "must be a probability"),
+        ({"fear": {"eating": {"neutral": 1.0}}}, "unknown emotion 'fear'"),
+        ({"sadness": {"eating": "often"}}, "transitions.sadness.eating"),
+    ],
+)
+def test_bad_explicit_transitions(transitions, problem):
+    document = {**get_user("paper-sim").to_dict(), "transitions": transitions}
+    with pytest.raises(DataFileError, match=problem):
+        user_from_dict(document, "user.yaml")
+
+
+def test_explicit_transitions_must_name_catalog_behaviors():
+    base = get_user("paper-sim")
+    user = UserModel(
+        name="x",
+        catalog="simulation",
+        preferences=base.preferences,
+        transitions={Emotion.ANGER: {"dancing": {Emotion.ANGER: 1.0}}},
+    )
+    with pytest.raises(ConfigError, match="behavior 'dancing' named for anger is not in catalog"):
+        user.transition_matrix(load_catalog("simulation"))

@@ -10,6 +10,8 @@ behavior, built from a few readable parameters:
   one of the other non-happy emotions, uniformly. It never makes the user happy.
 * A happy user stays happy after a ranked behavior with probability ``p_happy_by_rank[k]`` and after any other
   behavior with probability ``p_keep_happy_other``; otherwise they turn neutral.
+* ``transitions[e][b]`` (optional) gives the next-emotion distribution of behavior ``b`` in emotion ``e``
+  outright, replacing the rules above for that pair: any chain can be written down.
 * A spoken proposal is accepted with probability ``accept_preferred`` for a ranked behavior and
   ``accept_other`` for any other (used by the interaction loop and personalisation, not by Algorithm 2).
 
@@ -49,6 +51,7 @@ class UserModel:
         p_keep_happy_other: Probability that an unranked behavior keeps a happy user happy.
         accept_preferred: Probability of accepting a proposal of a ranked behavior.
         accept_other: Probability of accepting any other proposal.
+        transitions: Explicit next-emotion distributions for some (emotion, behavior) pairs.
     """
 
     name: str
@@ -59,6 +62,7 @@ class UserModel:
     p_keep_happy_other: float = 0.0
     accept_preferred: float = 0.9
     accept_other: float = 0.3
+    transitions: Mapping[Emotion, Mapping[str, Mapping[Emotion, float]]] = field(default_factory=dict)
     description: str = field(default="", compare=False)
 
     def __post_init__(self) -> None:
@@ -71,22 +75,30 @@ class UserModel:
             _check_probability(f"p_happy_by_rank[{rank}]", p)
         for name in ("p_stay_other", "p_keep_happy_other", "accept_preferred", "accept_other"):
             _check_probability(name, getattr(self, name))
+        for emotion, by_behavior in self.transitions.items():
+            for behavior_id, distribution in by_behavior.items():
+                where = f"transitions.{Emotion(emotion).label}.{behavior_id}"
+                for next_emotion, p in distribution.items():
+                    _check_probability(f"{where}.{Emotion(next_emotion).label}", p)
+                if abs(sum(distribution.values()) - 1.0) > 1e-6:
+                    raise ConfigError(f"{where} must sum to 1, got {sum(distribution.values()):.6g}")
 
     def preferred(self, emotion: Emotion) -> str:
         """The id of the behavior this user prefers when feeling ``emotion``."""
         return self.preferences[Emotion(emotion)][0]
 
     def check_catalog(self, catalog: Catalog) -> None:
-        """Raise :class:`ConfigError` unless every preferred id is a behavior of ``catalog``."""
+        """Raise :class:`ConfigError` unless every behavior id the user names is a behavior of ``catalog``."""
         if catalog.name != self.catalog:
             raise ConfigError(f"user {self.name!r} is defined for catalog {self.catalog!r}, not {catalog.name!r}")
-        for emotion, ranked in self.preferences.items():
-            for behavior_id in ranked:
-                if behavior_id not in catalog.ids:
-                    raise ConfigError(
-                        f"user {self.name!r}: preferred behavior {behavior_id!r} for {emotion.label} "
-                        f"is not in catalog {catalog.name!r}"
-                    )
+        named = [(e, b) for e, ranked in self.preferences.items() for b in ranked]
+        named += [(e, b) for e, by_behavior in self.transitions.items() for b in by_behavior]
+        for emotion, behavior_id in named:
+            if behavior_id not in catalog.ids:
+                raise ConfigError(
+                    f"user {self.name!r}: behavior {behavior_id!r} named for {emotion.label} "
+                    f"is not in catalog {catalog.name!r}"
+                )
 
     def rank(self, emotion: Emotion, behavior_id: str) -> int | None:
         """The rank of a behavior among the user's liked ones for ``emotion`` (0 = preferred), or ``None``."""
@@ -127,6 +139,10 @@ class UserModel:
             "p_keep_happy_other": self.p_keep_happy_other,
             "accept_preferred": self.accept_preferred,
             "accept_other": self.accept_other,
+            "transitions": {
+                Emotion(e).label: {b: {Emotion(n).label: p for n, p in d.items()} for b, d in by_behavior.items()}
+                for e, by_behavior in self.transitions.items()
+            },
         }
 
     def with_preferences(self, preferences: Mapping[Emotion, tuple[str, ...]], name: str) -> UserModel:
@@ -135,6 +151,11 @@ class UserModel:
 
     def _next_emotion_distribution(self, emotion: Emotion, behavior_id: str) -> np.ndarray:
         dist = np.zeros(len(EMOTIONS))
+        explicit = self.transitions.get(emotion, {}).get(behavior_id)
+        if explicit is not None:
+            for next_emotion, p in explicit.items():
+                dist[Emotion(next_emotion)] = p
+            return dist
         rank = self.rank(emotion, behavior_id)
         if emotion == GOAL:
             keep = self.p_keep_happy_other if rank is None else self.p_happy_by_rank[rank]
@@ -244,9 +265,11 @@ def user_from_dict(data: Any, path: str | Path = "<user model>") -> UserModel:
     ranks = data.get("p_happy_by_rank", [0.8])
     if not isinstance(ranks, list) or not all(isinstance(p, int | float) for p in ranks):
         raise DataFileError(path, "field 'p_happy_by_rank': expected a list of probabilities")
+    transitions = _parse_transitions(path, data.get("transitions") or {})
     try:
         return UserModel(
             name=data["name"],
+            transitions=transitions,
             catalog=data["catalog"],
             preferences=preferences,
             p_happy_by_rank=tuple(float(p) for p in ranks),
@@ -254,3 +277,27 @@ def user_from_dict(data: Any, path: str | Path = "<user model>") -> UserModel:
         )
     except ConfigError as exc:
         raise DataFileError(path, str(exc)) from None
+
+
+def _parse_transitions(path: str | Path, raw: Any) -> dict[Emotion, dict[str, dict[Emotion, float]]]:
+    """``{emotion: {behavior_id: {next_emotion: probability}}}`` with emotion names parsed."""
+    if not isinstance(raw, dict):
+        raise DataFileError(path, "field 'transitions': expected {emotion: {behavior: {next emotion: probability}}}")
+    parsed: dict[Emotion, dict[str, dict[Emotion, float]]] = {}
+    try:
+        for emotion, by_behavior in raw.items():
+            if not isinstance(by_behavior, dict):
+                raise DataFileError(path, f"field 'transitions.{emotion}': expected a mapping of behaviors")
+            parsed[Emotion.parse(str(emotion))] = {}
+            for behavior_id, distribution in by_behavior.items():
+                where = f"transitions.{emotion}.{behavior_id}"
+                if not isinstance(distribution, dict) or not all(
+                    isinstance(p, int | float) for p in distribution.values()
+                ):
+                    raise DataFileError(path, f"field '{where}': expected {{next emotion: probability}}")
+                parsed[Emotion.parse(str(emotion))][str(behavior_id)] = {
+                    Emotion.parse(str(n)): float(p) for n, p in distribution.items()
+                }
+    except ConfigError as exc:
+        raise DataFileError(path, f"field 'transitions': {exc}") from None
+    return parsed
