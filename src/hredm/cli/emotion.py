@@ -46,7 +46,7 @@ def train(
     """
     _require_training_extra()
     from hredm.recognition.data import load_splits
-    from hredm.recognition.train import EpochMetrics, TrainConfig
+    from hredm.recognition.train import EpochMetrics, TrainConfig, check_run_folder
     from hredm.recognition.train import train as run_training
 
     config = TrainConfig(
@@ -58,10 +58,7 @@ def train(
         threads=threads,
         bf16=not no_bf16,
     )
-    if not resume and out.is_dir() and any(out.iterdir()) and not force:
-        from hredm.errors import OutputExistsError
-
-        raise OutputExistsError(f"output folder {out} is not empty; pass --resume to continue or --force to restart")
+    check_run_folder(out, resume=resume, force=force)  # before the slow data load
     train_set, val_set = load_splits(data, config.preprocessing.size)
     for name, split in (("train", train_set), ("val", val_set)):
         skipped = ", ".join(f"{n} {reason}" for reason, n in sorted(split.skipped.items())) or "nothing"

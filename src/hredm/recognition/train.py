@@ -157,6 +157,17 @@ def model_from_checkpoint(state: dict[str, Any]) -> tuple[SEResNet, TrainConfig]
     return model, config
 
 
+def check_run_folder(out: str | Path, *, resume: bool, force: bool) -> None:
+    """Refuse to start afresh in a non-empty run folder unless ``force`` (so a run is never overwritten by mistake).
+
+    Raises:
+        OutputExistsError: If ``out`` holds files and neither ``resume`` nor ``force`` is given.
+    """
+    out = Path(out)
+    if not resume and not force and out.is_dir() and any(out.iterdir()):
+        raise OutputExistsError(f"output folder {out} is not empty; pass --resume to continue or --force to restart")
+
+
 def train(
     config: TrainConfig,
     train_set: FaceDataset,
@@ -184,9 +195,8 @@ def train(
         saved = TrainConfig.from_dict(state["config"])
         config = replace(saved, epochs=max(config.epochs, saved.epochs), threads=config.threads)
         history = [EpochMetrics(**row) for row in state["history"]]
-    elif out.is_dir() and any(out.iterdir()) and not force:
-        raise OutputExistsError(f"output folder {out} is not empty; pass --resume to continue or --force to restart")
     else:
+        check_run_folder(out, resume=False, force=force)  # nothing to resume here
         state = None
     out.mkdir(parents=True, exist_ok=True)
     if config.threads:
