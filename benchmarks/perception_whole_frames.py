@@ -53,7 +53,7 @@ def main() -> None:
     order = rng.permutation(len(data))[: args.limit or None]
     pipeline = PerceptionPipeline()
     crop_predictions = pipeline.recognizer.predict([data.images[i] for i in order]).argmax(1)
-    found, whole_correct, found_correct = 0, 0, 0
+    found, whole_correct, found_correct, found_crop_correct = 0, 0, 0, 0
     for n, index in enumerate(order):
         image, placed = compose(data.images[index], rng)
         pipeline.reset()
@@ -65,13 +65,15 @@ def main() -> None:
             correct = best == CLASS_NAMES[data.labels[index]]
             whole_correct += correct
             found_correct += correct
+            found_crop_correct += crop_predictions[n] == data.labels[index]
     total = len(order)
     crop_accuracy = float(np.mean(crop_predictions == data.labels[order]))
     print(f"{total} FER2013 validation faces from {args.data}, placed into 640x480 frames (seed {args.seed})")
     print(f"  face found (IoU > 0.3 with where it was placed): {found / total:.4f}")
     print(f"  five-class accuracy, whole frames (missed = wrong): {whole_correct / total:.4f}")
     print(f"  five-class accuracy, frames where the face was found: {found_correct / max(found, 1):.4f}")
-    print(f"  five-class accuracy, the same faces as crops:        {crop_accuracy:.4f}")
+    print(f"  five-class accuracy, the found faces as crops:       {found_crop_correct / max(found, 1):.4f}")
+    print(f"  five-class accuracy, all faces as crops:             {crop_accuracy:.4f}")
 
 
 if __name__ == "__main__":

@@ -47,3 +47,23 @@ def test_target_rule():
     assert select_target([small, big], (480, 640), None) is big
     assert select_target([small, big], (480, 640), last_target=2) is small
     assert select_target([], (480, 640), 1) is None
+
+
+def test_an_unknown_cascade_is_a_clear_error():
+    from hredm.errors import ConfigError
+    from hredm.perception.faces import CascadeStage
+
+    with pytest.raises(ConfigError, match="cannot load the Haar cascade 'sideways'"):
+        HaarFaceDetector(stages=(CascadeStage("sideways", 3, 1.1),))
+    with pytest.raises(ConfigError, match="at least one cascade stage"):
+        HaarFaceDetector(stages=())
+
+
+def test_the_second_stage_answers_only_when_the_first_finds_nothing():
+    from hredm.perception.faces import CascadeStage
+
+    astronaut = to_gray(data.astronaut())
+    strict = CascadeStage("default", 60, 1.1)  # so many votes that nothing passes
+    assert HaarFaceDetector(stages=(strict,)).detect(astronaut) == []
+    boxes = HaarFaceDetector(stages=(strict, CascadeStage("alt2", 6, 1.1))).detect(astronaut)
+    assert len(boxes) == 1

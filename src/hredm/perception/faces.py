@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 from dataclasses import dataclass
+from pathlib import Path
 from typing import Protocol
 
 import numpy as np
@@ -49,32 +50,57 @@ class FaceDetector(Protocol):
     def detect(self, gray: np.ndarray) -> list[Box]: ...
 
 
+@dataclass(frozen=True)
+class CascadeStage:
+    """One Haar cascade of a detector: OpenCV's ``haarcascade_frontalface_<name>.xml`` and its settings.
+
+    Attributes:
+        name: ``default``, ``alt``, ``alt2`` or ``alt_tree``.
+        min_neighbors: Votes a detection needs (higher: fewer false faces, more missed ones).
+        scale_factor: Pyramid step (smaller: more sizes tried, slower, more faces and false faces).
+    """
+
+    name: str
+    min_neighbors: int
+    scale_factor: float
+
+
+# Measured on benchmarks/perception_whole_frames.py (docs/perception.md): `default` alone finds 76 % of the proxy's
+# faces; `alt2` with a finer pyramid, asked only when `default` finds nothing, brings it to 86 % at no cost on frames
+# where `default` answers.
+DEFAULT_STAGES = (CascadeStage("default", 6, 1.1), CascadeStage("alt2", 3, 1.05))
+
+
 class HaarFaceDetector:
-    """OpenCV's frontal-face Haar cascade (shipped inside ``opencv-contrib-python-headless``; nothing downloaded).
+    """OpenCV's frontal-face Haar cascades (shipped inside ``opencv-contrib-python-headless``; nothing downloaded).
 
     Detection runs on a copy of the frame downscaled to ``detect_width`` pixels wide, for speed; boxes are returned
-    in full-frame pixels.
+    in full-frame pixels. The stages are tried in order and the first that finds a face answers, so a usual frame
+    costs one cascade and a hard face gets a second opinion.
 
     Args:
         detect_width: Width of the downscaled frame (frames narrower than this are used as they are).
-        scale_factor: Cascade pyramid step.
-        min_neighbors: Cascade votes a detection needs (higher: fewer false faces).
         min_face: Smallest face, as a fraction of the downscaled frame's width.
+        stages: The cascades, tried in order.
     """
 
     def __init__(
-        self, detect_width: int = 400, scale_factor: float = 1.1, min_neighbors: int = 6, min_face: float = 0.06
+        self, detect_width: int = 400, min_face: float = 0.06, stages: tuple[CascadeStage, ...] = DEFAULT_STAGES
     ) -> None:
         import cv2
 
         if not hasattr(cv2, "CascadeClassifier"):
             raise ConfigError("OpenCV's CascadeClassifier is missing: pip install opencv-contrib-python-headless")
-        path = cv2.data.haarcascades + "haarcascade_frontalface_default.xml"  # type: ignore[attr-defined]
-        self.cascade = cv2.CascadeClassifier(path)
-        if self.cascade.empty():
-            raise ConfigError(f"cannot load the Haar cascade {path}")
-        self.detect_width, self.scale_factor = detect_width, scale_factor
-        self.min_neighbors, self.min_face = min_neighbors, min_face
+        if not stages:
+            raise ConfigError("a face detector needs at least one cascade stage")
+        self.cascades = []
+        for stage in stages:
+            path = cv2.data.haarcascades + f"haarcascade_frontalface_{stage.name}.xml"  # type: ignore[attr-defined]
+            cascade = cv2.CascadeClassifier(path) if Path(path).is_file() else None
+            if cascade is None or cascade.empty():
+                raise ConfigError(f"cannot load the Haar cascade {stage.name!r} ({path})")
+            self.cascades.append(cascade)
+        self.detect_width, self.min_face, self.stages = detect_width, min_face, stages
 
     def detect(self, gray: np.ndarray) -> list[Box]:
         import cv2
@@ -82,10 +108,14 @@ class HaarFaceDetector:
         scale = min(1.0, self.detect_width / gray.shape[1])
         small = cv2.resize(gray, None, fx=scale, fy=scale, interpolation=cv2.INTER_AREA) if scale < 1 else gray
         side = max(16, int(self.min_face * small.shape[1]))
-        found = self.cascade.detectMultiScale(
-            small, scaleFactor=self.scale_factor, minNeighbors=self.min_neighbors, minSize=(side, side)
-        )
-        boxes = np.asarray(found, dtype=float).reshape(-1, 4) / scale
+        boxes = np.empty((0, 4))
+        for cascade, stage in zip(self.cascades, self.stages, strict=True):
+            found = cascade.detectMultiScale(
+                small, scaleFactor=stage.scale_factor, minNeighbors=stage.min_neighbors, minSize=(side, side)
+            )
+            boxes = np.asarray(found, dtype=float).reshape(-1, 4) / scale
+            if len(boxes):
+                break
         return [Box(float(x), float(y), float(w), float(h)) for x, y, w, h in boxes]
 
 
@@ -98,8 +128,11 @@ def to_gray(image: np.ndarray) -> np.ndarray:
     return cv2.cvtColor(image, cv2.COLOR_RGB2GRAY)
 
 
-def face_crop(gray: np.ndarray, box: Box, margin: float = 0.1) -> np.ndarray:
-    """A square crop around ``box`` with ``margin`` of its side on each edge, FER2013-like.
+def face_crop(gray: np.ndarray, box: Box, margin: float = -0.05) -> np.ndarray:
+    """A square crop around ``box`` with ``margin`` of its side on each edge (negative: inside the box).
+
+    The default matches FER2013's framing: on FER2013 faces the Haar box is about as large as the dataset's own
+    crop, and crops 0.9 times the box's side classify as well as the original crops (docs/perception.md).
 
     Outside the frame the border pixels are repeated, so a face at the edge still gives a full square.
     """

@@ -23,14 +23,14 @@ class PerceptionConfig:
         max_missed: Frames a face may be unseen (occlusion) before its track ends.
         smoothing_window: Recognitions averaged per face.
         confidence_threshold: Below it an emotion is ``uncertain``.
-        crop_margin: Margin around the face box, as a fraction of its side.
+        crop_margin: Margin around the face box, as a fraction of its side (negative: inside it).
     """
 
     detect_every: int = 3
     max_missed: int = 15
     smoothing_window: int = 5
     confidence_threshold: float = 0.45
-    crop_margin: float = 0.1
+    crop_margin: float = -0.05
     gestures: GestureConfig = field(default_factory=GestureConfig)
 
 
