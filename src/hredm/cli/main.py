@@ -5,7 +5,7 @@ from __future__ import annotations
 import typer
 
 from hredm import __version__
-from hredm.cli import demo, emotion, policy, watch
+from hredm.cli import demo, emotion, policy, robot, sim, watch
 
 app = typer.Typer(
     name="hredm",
@@ -16,6 +16,8 @@ app = typer.Typer(
 )
 app.add_typer(policy.app, name="policy")
 app.add_typer(emotion.app, name="emotion")
+app.add_typer(sim.app, name="sim")
+app.add_typer(robot.app, name="robot")
 app.command("demo")(demo.demo)
 app.command("watch")(watch.watch)
 

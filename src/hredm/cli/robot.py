@@ -1,0 +1,79 @@
+"""``hredm robot``: the simulated robot behind the Zenoh bus, and a client that sends it goals."""
+
+from __future__ import annotations
+
+import signal
+import threading
+import time
+from pathlib import Path
+
+import typer
+
+from hredm.cli._errors import reports_errors
+from hredm.execution.bus import DEFAULT_ENDPOINT, BusConfig, BusError, BusNavigator, RobotServer, open_session
+from hredm.execution.house import load_house
+from hredm.execution.speech import default_speaker
+from hredm.execution.tasks import TaskResult
+
+app = typer.Typer(help="The robot on the Zenoh bus (ROS 2 messages).", no_args_is_help=True)
+
+
+@app.command("serve")
+@reports_errors
+def serve(
+    listen: list[str] = typer.Option([DEFAULT_ENDPOINT], "--listen", help="Endpoint(s) to listen on."),
+    connect: list[str] = typer.Option([], "--connect", help="Endpoint(s) to connect to (a Zenoh router)."),
+    prefix: str = typer.Option("", "--prefix", help="Key prefix, to namespace several robots."),
+    map_file: Path | None = typer.Option(None, "--map", help="Your own map_server YAML (default: the shipped house)."),
+    places_file: Path | None = typer.Option(None, "--places", help="Your own places file (with --map)."),
+    speedup: float = typer.Option(10.0, "--speedup", help="Simulated seconds per real second."),
+) -> None:
+    """Run the simulated robot behind the bus until stopped (Ctrl-C or SIGTERM)."""
+    house = load_house(map_file, places_file)
+    config = BusConfig(listen=tuple(listen), connect=tuple(connect), prefix=prefix)
+    stop = threading.Event()
+    for sig in (signal.SIGINT, signal.SIGTERM):
+        signal.signal(sig, lambda *_: stop.set())
+    with open_session(config) as session:
+        server = RobotServer(session, config, house, default_speaker(), speedup=speedup)
+        typer.echo(
+            f"robot serving on {', '.join(listen) or 'no endpoint'} (prefix {prefix!r}); stop with Ctrl-C", err=True
+        )
+        server.serve(stop)
+    typer.echo("robot stopped", err=True)
+
+
+@app.command("goto")
+@reports_errors
+def goto(
+    place: str = typer.Argument(..., help="A place of the house (home, kitchen, dining_table, ...)."),
+    connect: list[str] = typer.Option([DEFAULT_ENDPOINT], "--connect", help="Endpoint(s) of the robot or a router."),
+    prefix: str = typer.Option("", "--prefix", help="Key prefix of the robot."),
+    places_file: Path | None = typer.Option(None, "--places", help="The places file the robot uses."),
+    map_file: Path | None = typer.Option(None, "--map", help="The map the places belong to."),
+    timeout: float = typer.Option(5.0, "--timeout", help="Seconds to wait for the robot to answer."),
+) -> None:
+    """Send one goal over the bus and print the robot's progress and outcome."""
+    house = load_house(map_file, places_file)
+    goal = house.place(place).pose
+    config = BusConfig(connect=tuple(connect), prefix=prefix)
+    with open_session(config) as session:
+        navigator = BusNavigator(session, config, answer_timeout=timeout, frame_id=house.frame_id)
+        if not navigator.submit(goal):
+            raise BusError(f"goal {place} not accepted: {navigator.last_error}")
+        typer.echo(f"goal {place} ({goal.x:.2f}, {goal.y:.2f}) accepted")
+        last = 0.0
+        while not navigator.is_complete():
+            navigator.wait(0.2)
+            feedback = navigator.feedback()
+            if feedback is not None and time.monotonic() - last > 1.0:
+                typer.echo(
+                    f"  {feedback.distance_remaining:5.2f} m to go, at ({feedback.pose.x:.2f}, {feedback.pose.y:.2f})"
+                )
+                last = time.monotonic()
+        result = navigator.result()
+        feedback = navigator.feedback()
+    where = f" at ({feedback.pose.x:.2f}, {feedback.pose.y:.2f}) after {feedback.elapsed:.1f} s" if feedback else ""
+    typer.echo(f"{place}: {result.value}{where}{': ' + navigator.last_error if navigator.last_error else ''}")
+    if result is not TaskResult.SUCCEEDED:
+        raise typer.Exit(2)

@@ -1,0 +1,318 @@
+"""The robot bus: Zenoh sessions carrying ROS 2 messages (CDR), so decision side and robot can live apart.
+
+Keys (each under an optional ``prefix``, to namespace several robots):
+
+=================================  ===================================  ====================================
+key                                message                              direction
+=================================  ===================================  ====================================
+``goal_pose``                      ``geometry_msgs/msg/PoseStamped``    decision → robot (what Nav2 reads
+                                                                        through zenoh-bridge-ros2dds)
+``hredm/robot/cancel``             ``std_msgs/msg/Header`` (goal stamp) decision → robot
+``hredm/robot/status``             ``hredm_msgs/msg/TaskStatus``        robot → decision
+``hredm/speech``                   ``std_msgs/msg/String``              decision → robot (spoken prompts)
+``humans/faces/<id>/expression``   ``hri_msgs/msg/Expression``          decision → robot (ROS4HRI)
+=================================  ===================================  ====================================
+
+By default a session is a peer on loopback: multicast scouting off, listening (if at all) on 127.0.0.1 only.
+Endpoints are configurable to join a router network.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import logging
+import queue
+import threading
+import time
+from collections.abc import Iterator
+from dataclasses import dataclass, field
+from typing import Any
+
+from hredm.errors import ConfigError, HredmError
+from hredm.execution import messages
+from hredm.execution.house import House, Pose
+from hredm.execution.robot import SimulatedRobot
+from hredm.execution.speech import Speaker
+from hredm.execution.tasks import Feedback, TaskResult
+
+log = logging.getLogger("hredm.bus")
+DEFAULT_ENDPOINT = "tcp/127.0.0.1:7447"
+GOAL, CANCEL, STATUS, SPEECH = "goal_pose", "hredm/robot/cancel", "hredm/robot/status", "hredm/speech"
+_DONE = {"succeeded": TaskResult.SUCCEEDED, "failed": TaskResult.FAILED, "canceled": TaskResult.CANCELED}
+
+
+class BusError(HredmError):
+    """The bus cannot be opened, or the robot does not answer."""
+
+
+@dataclass(frozen=True)
+class BusConfig:
+    """Attributes:
+    listen: Endpoints this session listens on (``tcp/127.0.0.1:7447``).
+    connect: Endpoints it connects to (a robot, or a Zenoh router).
+    mode: ``peer`` or ``client`` (a client talks only through a router).
+    prefix: Put before every key (``robot1`` gives ``robot1/goal_pose``).
+    multicast: Multicast scouting (off: only the configured endpoints are used).
+    """
+
+    listen: tuple[str, ...] = ()
+    connect: tuple[str, ...] = ()
+    mode: str = "peer"
+    prefix: str = ""
+    multicast: bool = False
+
+    def key(self, name: str) -> str:
+        return f"{self.prefix.strip('/')}/{name}" if self.prefix.strip("/") else name
+
+
+def _endpoint(text: str) -> str:
+    if "/" not in text or not text.split("/", 1)[1]:
+        raise ConfigError(f"endpoint {text!r}: expected <protocol>/<address>, for example {DEFAULT_ENDPOINT}")
+    return text
+
+
+@contextlib.contextmanager
+def open_session(config: BusConfig) -> Iterator[Any]:
+    """A Zenoh session for ``config``; closed when the block ends.
+
+    Raises:
+        BusError: If Zenoh refuses the configuration (for instance the listen port is taken).
+        ConfigError: For a malformed endpoint or mode.
+    """
+    import json
+
+    import zenoh
+
+    if config.mode not in ("peer", "client"):
+        raise ConfigError(f"bus mode {config.mode!r}: expected peer or client")
+    zconfig = zenoh.Config()
+    zconfig.insert_json5("mode", json.dumps(config.mode))
+    zconfig.insert_json5("scouting/multicast/enabled", json.dumps(config.multicast))
+    zconfig.insert_json5("listen/endpoints", json.dumps([_endpoint(e) for e in config.listen]))
+    zconfig.insert_json5("connect/endpoints", json.dumps([_endpoint(e) for e in config.connect]))
+    try:
+        session = zenoh.open(zconfig)
+    except zenoh.ZError as exc:
+        raise BusError(
+            f"cannot open the bus (listen {list(config.listen)}, connect {list(config.connect)}): {exc}"
+        ) from exc
+    try:
+        yield session
+    finally:
+        session.close()
+
+
+class RobotServer:
+    """A simulated robot behind the bus: takes goals, reports status, speaks prompts.
+
+    Args:
+        session: An open Zenoh session.
+        config: Keys and prefix.
+        house: Where the robot lives; it starts at ``home``.
+        speaker: Speaks what arrives on ``hredm/speech``.
+        speedup: Simulated seconds per real second.
+        report_every: Real seconds between feedback reports while a task runs.
+    """
+
+    def __init__(
+        self,
+        session: Any,
+        config: BusConfig,
+        house: House,
+        speaker: Speaker,
+        speedup: float = 10.0,
+        report_every: float = 0.1,
+    ) -> None:
+        self.session, self.config, self.house, self.speaker = session, config, house, speaker
+        start = house.places["home"].pose if "home" in house.places else next(iter(house.places.values())).pose
+        self.robot = SimulatedRobot(house.map, start)
+        self.speedup, self.report_every = speedup, report_every
+        self.expressions: dict[str, tuple[str, float]] = {}
+        self._inbox: queue.Queue[tuple[str, bytes]] = queue.Queue()
+        self._task: messages.Stamp | None = None
+        self._seen: set[messages.Stamp] = set()
+        self._status = session.declare_publisher(config.key(STATUS))
+        self._subscribers = [
+            session.declare_subscriber(config.key(name), self._receiver(name)) for name in (GOAL, CANCEL, SPEECH)
+        ]
+        self._subscribers.append(
+            session.declare_subscriber(config.key("humans/faces/*/expression"), self._receiver("expression"))
+        )
+
+    def _receiver(self, name: str) -> Any:
+        def receive(sample: Any) -> None:
+            self._inbox.put((name if name != "expression" else str(sample.key_expr), sample.payload.to_bytes()))
+
+        return receive
+
+    def serve(self, stop: threading.Event, tick: float = 0.05) -> None:
+        """Handle messages and run the simulation until ``stop`` is set."""
+        last_report = 0.0
+        while not stop.is_set():
+            began = time.monotonic()
+            while not self._inbox.empty():
+                self._handle(*self._inbox.get())
+            if self._task is not None:
+                for _ in range(max(1, round(self.speedup * tick / self.robot.config.dt))):
+                    self.robot.step()
+                if self.robot.is_complete():
+                    self._report(self.robot.result().value, self.robot.last_error)
+                    self._task = None
+                elif began - last_report >= self.report_every:
+                    self._report("running")
+                    last_report = began
+            stop.wait(max(0.0, tick - (time.monotonic() - began)))
+
+    def _handle(self, name: str, data: bytes) -> None:
+        try:
+            if name == GOAL:
+                pose, stamp, _ = messages.read_pose_stamped(data)
+                if stamp in self._seen:  # a client repeats a goal until it hears from us
+                    return
+                self._seen.add(stamp)
+                if self._task is not None:
+                    self.robot.cancel()
+                    self._report("canceled", "replaced by a new goal")
+                self._task = stamp
+                if self.robot.submit(pose):
+                    log.info("goal (%.2f, %.2f) accepted", pose.x, pose.y)
+                    self._report("accepted")
+                else:
+                    self._report("failed", self.robot.last_error)
+                    self._task = None
+            elif name == CANCEL:
+                if self._task is not None and messages.read_cancel(data) == self._task:
+                    self.robot.cancel()
+                    self._report("canceled")
+                    self._task = None
+            elif name == SPEECH:
+                self.speaker.speak(messages.read_string(data))
+            else:
+                self.expressions[name.rsplit("/", 2)[-2]] = messages.read_expression(data)
+        except ValueError as exc:
+            log.warning("ignored a malformed message on %s: %s", name, exc)
+
+    def _report(self, status: str, error: str = "") -> None:
+        if self._task is None:
+            return
+        feedback = self.robot.feedback()
+        remaining = feedback.distance_remaining if feedback else 0.0
+        elapsed = feedback.elapsed if feedback else 0.0
+        report = messages.TaskStatus(self._task, status, self.robot.pose, remaining, elapsed, error)
+        self._status.put(report.encode())
+
+
+class BusNavigator:
+    """A :class:`~hredm.execution.tasks.Navigator` for a robot across the bus (the simulated one, or Nav2).
+
+    Args:
+        session: An open Zenoh session.
+        config: Keys and prefix.
+        answer_timeout: Seconds to wait for the robot to answer a goal, and between its reports while it works.
+        frame_id: The frame of goals.
+    """
+
+    def __init__(self, session: Any, config: BusConfig, answer_timeout: float = 5.0, frame_id: str = "map") -> None:
+        self.session, self.config, self.answer_timeout, self.frame_id = session, config, answer_timeout, frame_id
+        self.last_error = ""
+        self.pose: Pose | None = None
+        self.odometer = 0.0
+        self._lock = threading.Condition()
+        self._task: messages.Stamp | None = None
+        self._last: messages.TaskStatus | None = None
+        self._heard = 0.0
+        self._goal = session.declare_publisher(config.key(GOAL))
+        self._cancel = session.declare_publisher(config.key(CANCEL))
+        self._speech = session.declare_publisher(config.key(SPEECH))
+        self._subscriber = session.declare_subscriber(config.key(STATUS), self._on_status)
+
+    def _on_status(self, sample: Any) -> None:
+        try:
+            status = messages.TaskStatus.decode(sample.payload.to_bytes())
+        except ValueError as exc:
+            log.warning("ignored a malformed status: %s", exc)
+            return
+        with self._lock:
+            if status.stamp != self._task:
+                return
+            if self.pose is not None:
+                self.odometer += self.pose.distance(status.pose)
+            self._last, self.pose, self._heard = status, status.pose, time.monotonic()
+            self._lock.notify_all()
+
+    def submit(self, goal: Pose) -> bool:
+        """Send ``goal``; True once the robot accepts it. False with ``last_error`` if it refuses or is silent."""
+        stamp = messages.Stamp.now()
+        data = messages.pose_stamped(goal, stamp, self.frame_id)
+        deadline = time.monotonic() + self.answer_timeout
+        with self._lock:
+            self._task, self._last, self.last_error = stamp, None, ""
+            # Repeat the goal until the robot answers: the first put can leave before the link is up.
+            while self._last is None and time.monotonic() < deadline:
+                self._goal.put(data)
+                self._lock.wait(min(0.25, max(0.0, deadline - time.monotonic())))
+            if self._last is None:
+                self.last_error = f"no robot answered on {self.config.key(GOAL)!r} within {self.answer_timeout:g} s"
+                self._task = None
+                return False
+            if self._last.status == "failed":
+                self.last_error = self._last.error
+                return False
+            return True
+
+    def is_complete(self) -> bool:
+        with self._lock:
+            if self._task is None or self._last is None:
+                return True
+            if self._last.status in _DONE:
+                return True
+            if time.monotonic() - self._heard > self.answer_timeout:
+                self.last_error = f"the robot stopped answering for {self.answer_timeout:g} s"
+                self._last = messages.TaskStatus(self._task, "failed", self._last.pose, error=self.last_error)
+                return True
+            return False
+
+    def wait(self, timeout: float) -> None:
+        """Sleep until the robot reports or ``timeout`` seconds pass."""
+        with self._lock:
+            self._lock.wait(timeout)
+
+    def feedback(self) -> Feedback | None:
+        with self._lock:
+            if self._last is None:
+                return None
+            return Feedback(self._last.pose, self._last.distance_remaining, self._last.elapsed)
+
+    def cancel(self) -> None:
+        with self._lock:
+            if self._task is not None and not (self._last and self._last.status in _DONE):
+                self._cancel.put(messages.cancel(self._task))
+
+    def result(self) -> TaskResult:
+        with self._lock:
+            if self._last is None:
+                return TaskResult.FAILED if self.last_error else TaskResult.UNKNOWN
+            if self._last.status == "failed":
+                self.last_error = self._last.error
+            return _DONE.get(self._last.status, TaskResult.UNKNOWN)
+
+    def say(self, text: str) -> None:
+        """Send a spoken prompt to the robot (``hredm/speech``)."""
+        self._speech.put(messages.string(text))
+
+    def show_expression(self, face_id: str, name: str, confidence: float) -> None:
+        """Publish the user's expression, ROS4HRI style, on ``humans/faces/<id>/expression``."""
+        key = self.config.key(f"humans/faces/{face_id}/expression")
+        self.session.put(key, messages.expression(name, confidence, messages.Stamp.now(), face_id))
+
+
+@dataclass
+class BusSpeaker:
+    """A :class:`~hredm.execution.speech.Speaker` that sends sentences to the robot to say."""
+
+    navigator: BusNavigator
+    spoken: list[str] = field(default_factory=list)
+
+    def speak(self, text: str) -> None:
+        self.spoken.append(text)
+        self.navigator.say(text)

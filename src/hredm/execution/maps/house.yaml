@@ -1,0 +1,8 @@
+# The simulated house (Fig. 7 of the paper), drawn by tools/make_house_map.py; ROS map_server format.
+image: house.pgm
+resolution: 0.05
+origin: [0.0, 0.0, 0.0]
+negate: 0
+occupied_thresh: 0.65
+free_thresh: 0.196
+mode: trinary
