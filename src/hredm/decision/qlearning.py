@@ -55,11 +55,14 @@ class QLearningConfig:
 QLEARNING_PRESETS: dict[str, QLearningConfig] = {
     "paper": QLearningConfig(),
     "long": QLearningConfig(episodes=2000, epsilon=0.5, learning_rate=0.1),
+    "online": QLearningConfig(epsilon=0.9, learning_rate=0.1),
 }
 """``paper``: Section IV.C's settings. ``long``: enough experience and exploration for the greedy policy to
 settle on the user's preferences in every state, the happy one included (a happy user is seen rarely, and with
 discounting a behavior that turns them neutral is worth almost as much as the preferred one, so the greedy
-policy needs more exploration there than ε = 0.9 gives in 100 episodes)."""
+policy needs more exploration there than ε = 0.9 gives in 100 episodes). ``online``: the interaction loop's
+default with a person: the paper's ε (few random proposals to a real user) with a learning rate of 0.1, so that
+one interaction moves the table visibly (at 0.01 a person would wait dozens of proposals for any change)."""
 
 
 def get_preset(name: str) -> QLearningConfig:

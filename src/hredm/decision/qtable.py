@@ -121,6 +121,19 @@ class QTable:
         return table
 
     @classmethod
+    def from_json(cls, text: str, source: str | Path = "<q-table>") -> QTable:
+        """Parse and validate the JSON text of a Q-table (as :meth:`to_json` writes it).
+
+        Raises:
+            DataFileError: Naming ``source`` when the text is not a valid Q-table.
+        """
+        try:
+            document = json.loads(text)
+        except json.JSONDecodeError as exc:
+            raise DataFileError(source, f"not a readable Q-table JSON document ({exc})") from exc
+        return cls._from_document(Path(source), document)
+
+    @classmethod
     def _from_document(cls, path: Path, document: Any) -> QTable:
         if not isinstance(document, dict) or document.get("format") != FORMAT:
             raise DataFileError(path, f"field 'format': expected {FORMAT!r}")

@@ -1,0 +1,287 @@
+"""The interaction loop (Figs. 4 and 14): observe → choose → propose → consent → execute → observe → reward → learn.
+
+One :class:`InteractionEngine` serves the service, the demo and the study. It talks to the user through a
+:class:`UserChannel` (a simulated user, or the console and camera) and to the robot through a
+:class:`RobotAdapter` (the simulated house, or the Zenoh bus). Rules it keeps:
+
+- Nothing is executed without the user's acceptance; a decline or a timeout is recorded, is learned from (the
+  emotion stayed, eq. (5)), and that behavior is not proposed again at once in the same emotion.
+- An uncertain emotion (no face, low confidence, no input) leads to waiting, never to acting on a guess.
+- A caregiver can pause or stop at any moment; stopping cancels the robot's task.
+- Every interaction is committed to memory with the model version it produced, atomically.
+"""
+
+from __future__ import annotations
+
+import enum
+import threading
+from collections.abc import Callable
+from dataclasses import dataclass
+from typing import Any, Protocol
+
+import numpy as np
+
+from hredm.catalogs import Behavior, Catalog
+from hredm.decision.qlearning import QLearningAgent, QLearningConfig, get_preset
+from hredm.decision.qtable import QTable
+from hredm.decision.rewards import PAPER_REWARD, RewardConfig
+from hredm.emotions import EMOTIONS, GOAL, Emotion
+from hredm.errors import ConfigError
+from hredm.execution.skills import ExecutionOutcome
+from hredm.execution.speech import Speaker
+from hredm.interaction.memory import Interaction, Memory
+
+Event = dict[str, Any]
+
+
+class Consent(enum.Enum):
+    ACCEPTED = "accepted"
+    DECLINED = "declined"
+    TIMEOUT = "timeout"  # counts as no
+
+
+@dataclass(frozen=True)
+class Reading:
+    """The user's emotion as the loop sees it: ``emotion`` is ``None`` when uncertain, with ``reason``."""
+
+    emotion: Emotion | None
+    confidence: float
+    reason: str = ""
+
+
+class UserChannel(Protocol):
+    """How the loop perceives and asks the user."""
+
+    def observe(self, timeout: float) -> Reading: ...
+
+    def ask(self, behavior: Behavior, timeout: float) -> tuple[Consent, str]: ...
+
+    def executed(self, behavior: Behavior) -> None: ...
+
+
+class RobotAdapter(Protocol):
+    """Carries out an accepted behavior; stops (cancels) when ``stop`` is set."""
+
+    def execute(self, behavior: Behavior, stop: threading.Event) -> ExecutionOutcome: ...
+
+
+@dataclass(frozen=True)
+class LoopConfig:
+    """Attributes:
+    preset: Q-learning hyperparameters of the online updates (``online``; ``paper`` for the paper's).
+    consent_timeout: Seconds to wait for a yes or no; silence is a no.
+    observe_timeout: Seconds to wait for an emotion reading before reporting that the loop waits.
+    after_timeout: Seconds to wait for the emotion after an executed behavior (the reward); without one the
+        interaction is recorded but not learned from.
+    """
+
+    preset: str = "online"
+    consent_timeout: float = 20.0
+    observe_timeout: float = 10.0
+    after_timeout: float = 60.0
+
+
+class InteractionEngine:
+    """The loop for one user and one catalog.
+
+    Args:
+        memory: Where the user's model and interactions live.
+        user_id: The served user (must exist and have consented to be served).
+        catalog: The behaviors.
+        channel: The user's side.
+        robot: The robot's side.
+        speaker: Speaks proposals (the console also speaks them in the browser).
+        config: Timeouts and the learning preset.
+        reward: Eq. (5).
+        rng: Exploration randomness and a fresh model's initial values.
+        on_event: Called with every event (dicts with a ``type``), for the console.
+    """
+
+    def __init__(
+        self,
+        memory: Memory,
+        user_id: str,
+        catalog: Catalog,
+        channel: UserChannel,
+        robot: RobotAdapter,
+        speaker: Speaker,
+        *,
+        config: LoopConfig | None = None,
+        reward: RewardConfig = PAPER_REWARD,
+        rng: np.random.Generator | None = None,
+        on_event: Callable[[Event], None] | None = None,
+        session_mode: str = "simulation",
+    ) -> None:
+        user = memory.user(user_id)
+        if not user.consent:
+            raise ConfigError(f"user {user_id} has not consented to be served; set their consent first")
+        self.memory, self.user_id, self.catalog = memory, user_id, catalog
+        self.channel, self.robot, self.speaker = channel, robot, speaker
+        self.config, self.reward = config or LoopConfig(), reward
+        self.learning: QLearningConfig = get_preset(self.config.preset)
+        self.rng = rng or np.random.default_rng()
+        self.on_event = on_event or (lambda event: None)
+        self.agent = QLearningAgent(len(EMOTIONS), len(catalog), self.learning, self.rng)
+        stored = memory.model(user_id, catalog)
+        if stored is not None:
+            self.agent.q = stored[0].values.copy()
+        self.session_id = memory.start_session(user_id, session_mode)
+        self._declined: dict[Emotion, set[int]] = {}
+        self._running = threading.Event()
+        self._running.set()
+        self.stopped = threading.Event()
+
+    # -- control ---------------------------------------------------------------------------------------------
+
+    def pause(self) -> None:
+        self._running.clear()
+        self._emit("state", state="paused")
+
+    def resume(self) -> None:
+        self._running.set()
+        self._emit("state", state="running")
+
+    def stop(self) -> None:
+        """Stop now: a running robot task is cancelled and no further proposal is made."""
+        self.stopped.set()
+        self._running.set()
+        self._emit("state", state="stopped")
+
+    @property
+    def paused(self) -> bool:
+        return not self._running.is_set()
+
+    def close(self) -> None:
+        self.memory.end_session(self.session_id)
+
+    def _wait_if_paused(self) -> bool:
+        """Block while paused; False once stopped."""
+        while not self._running.wait(0.1):
+            if self.stopped.is_set():
+                return False
+        return not self.stopped.is_set()
+
+    # -- the loop --------------------------------------------------------------------------------------------
+
+    def table(self) -> QTable:
+        """The user's current Q-table."""
+        return QTable.from_array(self.catalog, self.agent.q, hyperparameters=self.learning.to_dict())
+
+    def run(self, max_interactions: int, until_happy: bool = True, max_waits: int = 100) -> list[Interaction]:
+        """Interact until the user is happy (if ``until_happy``), ``max_interactions`` are done, or stopped."""
+        done: list[Interaction] = []
+        waits = 0
+        while len(done) < max_interactions and not self.stopped.is_set() and waits < max_waits:
+            record = self.step()
+            if record is None:
+                waits += 1
+                continue
+            done.append(record)
+            if until_happy and record.emotion_after == GOAL.label:
+                break
+        return done
+
+    def step(self) -> Interaction | None:
+        """One interaction; ``None`` when it only waited (uncertain emotion, user already happy, paused, stopped).
+
+        A user who is happy is the loop's goal (Section IV.C): the robot proposes nothing until the emotion changes.
+        """
+        if not self._wait_if_paused():
+            return None
+        before = self.channel.observe(self.config.observe_timeout)
+        self._emit("observation", **_reading(before))
+        if before.emotion is None:
+            self._emit("waiting", reason=before.reason or "uncertain emotion")
+            return None
+        state = before.emotion
+        if state is GOAL:  # the goal of the loop: nothing to propose until the emotion changes
+            self._emit("goal", emotion=state.label)
+            return None
+        action = self._choose(state)
+        behavior = self.catalog.behaviors[action]
+        self._emit("proposal", behavior=behavior.id, name=behavior.name, text=behavior.proposal, emotion=state.label)
+        self.speaker.speak(behavior.proposal)
+        consent, via = self.channel.ask(behavior, self.config.consent_timeout)
+        self._emit("consent", behavior=behavior.id, consent=consent.value, via=via)
+        if consent is not Consent.ACCEPTED or not self._wait_if_paused():
+            return self._declined_record(
+                state, before, action, behavior, via if consent is Consent.DECLINED else "timeout"
+            )
+        self._declined.clear()
+        outcome = self.robot.execute(behavior, self.stopped)
+        self._emit("outcome", **outcome.to_dict())
+        executed = outcome.result.value in ("succeeded", "failed")
+        if outcome.succeeded:
+            self.channel.executed(behavior)
+        stopped = self.stopped.is_set()
+        after = Reading(None, 0.0, "stopped") if stopped else self.channel.observe(self.config.after_timeout)
+        self._emit("observation", **_reading(after))
+        reward = None
+        if after.emotion is not None and outcome.succeeded:
+            reward = self.reward(after.emotion)
+            self.agent.update(int(state), action, reward, int(after.emotion), after.emotion is GOAL)
+        record = Interaction(
+            self.user_id,
+            self.session_id,
+            state.label,
+            before.confidence,
+            behavior.id,
+            True,
+            via,
+            executed,
+            outcome.result.value,
+            after.emotion.label if after.emotion else None,
+            reward,
+        )
+        return self._commit(record, learned=reward is not None)
+
+    def _choose(self, state: Emotion) -> int:
+        excluded = self._declined.get(state, set())
+        if len(excluded) >= len(self.catalog):
+            excluded.clear()
+        if self.rng.random() < self.learning.epsilon:  # Algorithm 1: greedy with probability ε
+            values = self.agent.q[state].copy()
+            values[list(excluded)] = -np.inf
+            return int(np.argmax(values))
+        allowed = [a for a in range(len(self.catalog)) if a not in excluded]
+        return int(self.rng.choice(allowed))
+
+    def _declined_record(
+        self, state: Emotion, before: Reading, action: int, behavior: Behavior, via: str
+    ) -> Interaction:
+        self._declined.setdefault(state, set()).add(action)
+        # Nothing was done, so the emotion stayed: learn that as eq. (5)'s reward for staying in it.
+        reward = self.reward(state)
+        self.agent.update(int(state), action, reward, int(state), False)
+        record = Interaction(
+            self.user_id,
+            self.session_id,
+            state.label,
+            before.confidence,
+            behavior.id,
+            False,
+            via,
+            False,
+            "declined",
+            state.label,
+            reward,
+        )
+        return self._commit(record, learned=True)
+
+    def _commit(self, record: Interaction, learned: bool) -> Interaction:
+        stored = self.memory.record(record, self.table() if learned else None)
+        self._emit("interaction", **stored.to_dict())
+        if learned:
+            self._emit("model", values=self.agent.q.round(4).tolist(), version=stored.model_version)
+        return stored
+
+    def _emit(self, kind: str, **fields: Any) -> None:
+        self.on_event({"type": kind, **fields})
+
+
+def _reading(reading: Reading) -> dict[str, Any]:
+    return {
+        "emotion": reading.emotion.label if reading.emotion else None,
+        "confidence": round(reading.confidence, 3),
+        "reason": reading.reason,
+    }

@@ -1,0 +1,313 @@
+"""Per-user memory in one SQLite file: users, their decision models, sessions and interactions.
+
+Schema (``PRAGMA user_version`` holds its version; :data:`MIGRATIONS` brings an older file up to date)::
+
+    users(id, display_name, consent, store_frames, created)
+    models(id, user_id, version, kind, catalog, qtable, created)        one row per version of a user's Q-table
+    sessions(id, user_id, mode, started, ended)
+    interactions(id, user_id, session_id, time, emotion_before, confidence_before, behavior, accepted,
+                 consent_via, executed, outcome, emotion_after, reward, model_version)
+    frames(id, user_id, time, jpeg)                                      only for users who asked to keep frames
+
+Each interaction and the model version it produced are committed in one transaction (WAL journal, full sync),
+so a crash or a kill loses at most the interaction in flight and never corrupts the file. Deleting a user deletes
+all of their rows (foreign keys with ``ON DELETE CASCADE``).
+"""
+
+from __future__ import annotations
+
+import secrets
+import sqlite3
+import threading
+from dataclasses import asdict, dataclass
+from datetime import UTC, datetime
+from pathlib import Path
+from typing import Any
+
+from hredm.catalogs import Catalog
+from hredm.decision.qtable import QTable
+from hredm.errors import ConfigError, DataFileError, HredmError
+
+SCHEMA_VERSION = 1
+MIGRATIONS: dict[int, str] = {
+    1: """
+    CREATE TABLE users (
+        id TEXT PRIMARY KEY, display_name TEXT NOT NULL, consent INTEGER NOT NULL DEFAULT 1,
+        store_frames INTEGER NOT NULL DEFAULT 0, created TEXT NOT NULL);
+    CREATE TABLE models (
+        id INTEGER PRIMARY KEY, user_id TEXT NOT NULL REFERENCES users(id) ON DELETE CASCADE,
+        version INTEGER NOT NULL, kind TEXT NOT NULL, catalog TEXT NOT NULL, qtable TEXT NOT NULL,
+        created TEXT NOT NULL, UNIQUE (user_id, catalog, version));
+    CREATE TABLE sessions (
+        id INTEGER PRIMARY KEY, user_id TEXT NOT NULL REFERENCES users(id) ON DELETE CASCADE,
+        mode TEXT NOT NULL, started TEXT NOT NULL, ended TEXT);
+    CREATE TABLE interactions (
+        id INTEGER PRIMARY KEY, user_id TEXT NOT NULL REFERENCES users(id) ON DELETE CASCADE,
+        session_id INTEGER REFERENCES sessions(id) ON DELETE CASCADE, time TEXT NOT NULL,
+        emotion_before TEXT NOT NULL, confidence_before REAL NOT NULL, behavior TEXT NOT NULL,
+        accepted INTEGER NOT NULL, consent_via TEXT NOT NULL, executed INTEGER NOT NULL, outcome TEXT NOT NULL,
+        emotion_after TEXT, reward REAL, model_version INTEGER);
+    CREATE INDEX interactions_by_user_time ON interactions (user_id, time);
+    CREATE TABLE frames (
+        id INTEGER PRIMARY KEY, user_id TEXT NOT NULL REFERENCES users(id) ON DELETE CASCADE,
+        time TEXT NOT NULL, jpeg BLOB NOT NULL);
+    """,
+}
+
+
+class NotFoundError(HredmError):
+    """A user, session or model that does not exist."""
+
+
+@dataclass(frozen=True)
+class User:
+    id: str
+    display_name: str
+    consent: bool
+    store_frames: bool
+    created: str
+
+
+@dataclass(frozen=True)
+class Interaction:
+    """One proposal and what came of it."""
+
+    user_id: str
+    session_id: int | None
+    emotion_before: str
+    confidence_before: float
+    behavior: str
+    accepted: bool
+    consent_via: str  # click, nod, shake, timeout, simulated
+    executed: bool
+    outcome: str  # succeeded, failed, canceled, declined
+    emotion_after: str | None
+    reward: float | None
+    time: str = ""
+    model_version: int | None = None
+    id: int | None = None
+
+    def to_dict(self) -> dict[str, Any]:
+        return asdict(self)
+
+
+def now() -> str:
+    return datetime.now(UTC).isoformat(timespec="milliseconds")
+
+
+class Memory:
+    """The SQLite memory. Safe to share between threads (one connection, serialised by a lock).
+
+    Args:
+        path: The database file (created with its folder if missing); ``":memory:"`` for a throw-away one.
+
+    Raises:
+        DataFileError: If the file is not an SQLite database, or one of a newer schema than this hredm knows.
+    """
+
+    def __init__(self, path: str | Path) -> None:
+        self.path = Path(path) if str(path) != ":memory:" else None
+        if self.path is not None:
+            if self.path.exists() and not self.path.is_file():
+                raise DataFileError(self.path, "the database path is not a file")
+            self.path.parent.mkdir(parents=True, exist_ok=True)
+        self._lock = threading.RLock()
+        try:
+            self._db = sqlite3.connect(str(path), check_same_thread=False, isolation_level=None)
+            self._db.row_factory = sqlite3.Row
+            self._db.execute("PRAGMA foreign_keys = ON")
+            if self.path is not None:
+                self._db.execute("PRAGMA journal_mode = WAL")
+                self._db.execute("PRAGMA synchronous = FULL")
+            self._migrate()
+        except sqlite3.DatabaseError as exc:
+            raise DataFileError(path, f"not a usable hredm database: {exc}") from exc
+
+    def _migrate(self) -> None:
+        version = int(self._db.execute("PRAGMA user_version").fetchone()[0])
+        if version > SCHEMA_VERSION:
+            raise DataFileError(
+                self.path or ":memory:", f"schema version {version} is newer than this hredm's {SCHEMA_VERSION}"
+            )
+        for target in range(version + 1, SCHEMA_VERSION + 1):
+            # One script per version, schema change and version bump in one transaction.
+            with self._lock:
+                self._db.executescript(f"BEGIN; {MIGRATIONS[target]} PRAGMA user_version = {target}; COMMIT;")
+
+    def _transaction(self) -> Any:
+        return _Transaction(self._db, self._lock)
+
+    @property
+    def schema_version(self) -> int:
+        return int(self._db.execute("PRAGMA user_version").fetchone()[0])
+
+    def close(self) -> None:
+        with self._lock:
+            self._db.close()
+
+    # -- users -----------------------------------------------------------------------------------------------
+
+    def create_user(self, display_name: str, *, consent: bool = True, store_frames: bool = False) -> User:
+        """A new user with a pseudonymous id (``u-`` and 10 hex digits); the display name is theirs to choose."""
+        name = display_name.strip()
+        if not name or len(name) > 80:
+            raise ConfigError(f"display name must have 1 to 80 characters, got {len(name)}")
+        user = User(f"u-{secrets.token_hex(5)}", name, consent, store_frames, now())
+        with self._transaction():
+            self._db.execute(
+                "INSERT INTO users VALUES (?, ?, ?, ?, ?)",
+                (user.id, user.display_name, user.consent, user.store_frames, user.created),
+            )
+        return user
+
+    def user(self, user_id: str) -> User:
+        row = self._db.execute("SELECT * FROM users WHERE id = ?", (user_id,)).fetchone()
+        if row is None:
+            raise NotFoundError(f"no user {user_id!r}")
+        return _user(row)
+
+    def users(self) -> list[User]:
+        return [_user(r) for r in self._db.execute("SELECT * FROM users ORDER BY created, id")]
+
+    def update_user(self, user_id: str, *, consent: bool | None = None, store_frames: bool | None = None) -> User:
+        self.user(user_id)
+        with self._transaction():
+            if consent is not None:
+                self._db.execute("UPDATE users SET consent = ? WHERE id = ?", (consent, user_id))
+            if store_frames is not None:
+                self._db.execute("UPDATE users SET store_frames = ? WHERE id = ?", (store_frames, user_id))
+                if not store_frames:
+                    self._db.execute("DELETE FROM frames WHERE user_id = ?", (user_id,))
+        return self.user(user_id)
+
+    def delete_user(self, user_id: str) -> None:
+        """Delete the user and everything about them."""
+        self.user(user_id)
+        with self._transaction():
+            self._db.execute("DELETE FROM users WHERE id = ?", (user_id,))
+
+    # -- decision models -------------------------------------------------------------------------------------
+
+    def model(self, user_id: str, catalog: Catalog) -> tuple[QTable, int] | None:
+        """The user's latest Q-table for ``catalog`` and its version, or ``None`` if they have none yet."""
+        row = self._db.execute(
+            "SELECT qtable, version FROM models WHERE user_id = ? AND catalog = ? ORDER BY version DESC LIMIT 1",
+            (user_id, catalog.name),
+        ).fetchone()
+        if row is None:
+            return None
+        table = QTable.from_json(row["qtable"], f"{self.path or ':memory:'} (model of {user_id})")
+        table.check_catalog(catalog)
+        return table, int(row["version"])
+
+    def save_model(self, user_id: str, table: QTable, kind: str = "paper_q") -> int:
+        """Store a new version of the user's Q-table; its version number."""
+        with self._transaction():
+            return self._save_model(user_id, table, kind)
+
+    def _save_model(self, user_id: str, table: QTable, kind: str) -> int:
+        row = self._db.execute(
+            "SELECT COALESCE(MAX(version), 0) FROM models WHERE user_id = ? AND catalog = ?", (user_id, table.catalog)
+        ).fetchone()
+        version = int(row[0]) + 1
+        self._db.execute(
+            "INSERT INTO models (user_id, version, kind, catalog, qtable, created) VALUES (?, ?, ?, ?, ?, ?)",
+            (user_id, version, kind, table.catalog, table.to_json(), now()),
+        )
+        return version
+
+    def reset_model(self, user_id: str, catalog: Catalog) -> None:
+        """Forget the user's model for ``catalog`` (every version); the next session starts afresh."""
+        self.user(user_id)
+        with self._transaction():
+            self._db.execute("DELETE FROM models WHERE user_id = ? AND catalog = ?", (user_id, catalog.name))
+
+    # -- sessions and interactions ---------------------------------------------------------------------------
+
+    def start_session(self, user_id: str, mode: str) -> int:
+        self.user(user_id)
+        with self._transaction():
+            cursor = self._db.execute(
+                "INSERT INTO sessions (user_id, mode, started) VALUES (?, ?, ?)", (user_id, mode, now())
+            )
+            return int(cursor.lastrowid or 0)
+
+    def end_session(self, session_id: int) -> None:
+        with self._transaction():
+            self._db.execute("UPDATE sessions SET ended = ? WHERE id = ? AND ended IS NULL", (now(), session_id))
+
+    def record(self, interaction: Interaction, table: QTable | None = None, kind: str = "paper_q") -> Interaction:
+        """Commit an interaction and, when given, the model version it produced, in one transaction."""
+        with self._transaction():
+            version = self._save_model(interaction.user_id, table, kind) if table is not None else None
+            stamped = Interaction(
+                **{**interaction.to_dict(), "time": interaction.time or now(), "model_version": version, "id": None}
+            )
+            values = stamped.to_dict()
+            del values["id"]
+            cursor = self._db.execute(
+                f"INSERT INTO interactions ({', '.join(values)}) VALUES ({', '.join('?' * len(values))})",
+                tuple(values.values()),
+            )
+        return Interaction(**{**stamped.to_dict(), "id": cursor.lastrowid})
+
+    def interactions(
+        self, user_id: str | None = None, since: str | None = None, until: str | None = None, limit: int = 1000
+    ) -> list[Interaction]:
+        """Interactions in time order, filtered by user and by ISO time (``since`` ≤ time < ``until``)."""
+        clauses, args = [], []
+        for clause, value in (("user_id = ?", user_id), ("time >= ?", since), ("time < ?", until)):
+            if value is not None:
+                clauses.append(clause)
+                args.append(value)
+        where = f"WHERE {' AND '.join(clauses)}" if clauses else ""
+        rows = self._db.execute(f"SELECT * FROM interactions {where} ORDER BY time, id LIMIT ?", (*args, limit))
+        return [_interaction(r) for r in rows]
+
+    def store_frame(self, user_id: str, jpeg: bytes) -> bool:
+        """Keep a face frame, only if the user enabled it for themselves; whether it was kept."""
+        if not self.user(user_id).store_frames:
+            return False
+        with self._transaction():
+            self._db.execute("INSERT INTO frames (user_id, time, jpeg) VALUES (?, ?, ?)", (user_id, now(), jpeg))
+        return True
+
+    def count(self, table: str, user_id: str | None = None) -> int:
+        if table not in ("users", "models", "sessions", "interactions", "frames"):
+            raise ConfigError(f"unknown table {table!r}")
+        if user_id is None:
+            return int(self._db.execute(f"SELECT COUNT(*) FROM {table}").fetchone()[0])
+        column = "id" if table == "users" else "user_id"
+        return int(self._db.execute(f"SELECT COUNT(*) FROM {table} WHERE {column} = ?", (user_id,)).fetchone()[0])
+
+
+class _Transaction:
+    """``BEGIN IMMEDIATE`` … ``COMMIT`` (``ROLLBACK`` on an error), holding the memory's lock."""
+
+    def __init__(self, db: sqlite3.Connection, lock: threading.RLock) -> None:
+        self.db, self.lock = db, lock
+
+    def __enter__(self) -> None:
+        self.lock.acquire()
+        if not self.db.in_transaction:
+            self.db.execute("BEGIN IMMEDIATE")
+            self.owner = True
+        else:
+            self.owner = False
+
+    def __exit__(self, kind: object, *_: object) -> None:
+        try:
+            if self.owner and self.db.in_transaction:
+                self.db.execute("ROLLBACK" if kind else "COMMIT")
+        finally:
+            self.lock.release()
+
+
+def _user(row: sqlite3.Row) -> User:
+    return User(row["id"], row["display_name"], bool(row["consent"]), bool(row["store_frames"]), row["created"])
+
+
+def _interaction(row: sqlite3.Row) -> Interaction:
+    data = dict(row)
+    data["accepted"], data["executed"] = bool(data["accepted"]), bool(data["executed"])
+    return Interaction(**data)

@@ -1,0 +1,95 @@
+"""The robot's side of the loop: the simulated house (default) or a robot across the Zenoh bus."""
+
+from __future__ import annotations
+
+import threading
+import time
+from collections.abc import Callable
+from typing import Any
+
+from hredm.catalogs import Behavior, Catalog
+from hredm.execution.bus import BusNavigator
+from hredm.execution.house import House
+from hredm.execution.robot import SimulatedRobot
+from hredm.execution.skills import ExecutionOutcome, Executor, Skill, check_catalog
+from hredm.execution.speech import Speaker
+
+Feedback = Callable[[dict[str, Any]], None]
+
+
+class HouseRobot:
+    """A simulated robot that stays in the house between behaviors.
+
+    Args:
+        house: The house.
+        catalog: The behaviors it may be asked to execute (checked against the house now).
+        speaker: Speaks what the skills say.
+        on_feedback: Called with ``{"x", "y", "yaw", "plan", "behavior"}`` about every 0.25 simulated seconds.
+        speedup: Simulated seconds per real second (``None``: as fast as possible, for tests and the demo).
+    """
+
+    def __init__(
+        self,
+        house: House,
+        catalog: Catalog,
+        speaker: Speaker,
+        on_feedback: Feedback | None = None,
+        speedup: float | None = None,
+    ) -> None:
+        self.house, self.speaker, self.on_feedback, self.speedup = house, speaker, on_feedback, speedup
+        self.skills: dict[str, list[Skill]] = check_catalog(catalog, house)
+        start = house.places["home"].pose if "home" in house.places else next(iter(house.places.values())).pose
+        self.robot = SimulatedRobot(house.map, start)
+
+    def execute(self, behavior: Behavior, stop: threading.Event) -> ExecutionOutcome:
+        robot, every = self.robot, max(1, round(0.25 / self.robot.config.dt))
+        steps = 0
+
+        def tick() -> None:
+            nonlocal steps
+            if stop.is_set():
+                robot.cancel()
+            robot.step()
+            steps += 1
+            if self.speedup:
+                time.sleep(robot.config.dt / self.speedup)
+            if self.on_feedback is not None and steps % every == 0:
+                self.on_feedback(self.state(behavior.id))
+
+        executor = Executor(
+            robot, self.speaker, self.house, tick, lambda: robot.clock, lambda: robot.pose, lambda: robot.odometer
+        )
+        outcome = executor.execute(behavior, self.skills[behavior.id])
+        if self.on_feedback is not None:
+            self.on_feedback(self.state(behavior.id))
+        return outcome
+
+    def state(self, behavior: str | None = None) -> dict[str, Any]:
+        pose = self.robot.pose
+        return {
+            "x": round(pose.x, 3),
+            "y": round(pose.y, 3),
+            "yaw": round(pose.yaw, 3),
+            "behavior": behavior,
+            "plan": [[round(x, 2), round(y, 2)] for x, y in self.robot.plan],
+        }
+
+
+class BusRobot:
+    """A robot across the Zenoh bus (the one of ``hredm robot serve``, or a real one speaking the same keys)."""
+
+    def __init__(self, navigator: BusNavigator, house: House, catalog: Catalog, speaker: Speaker) -> None:
+        self.navigator, self.house, self.speaker = navigator, house, speaker
+        self.skills = check_catalog(catalog, house)
+
+    def execute(self, behavior: Behavior, stop: threading.Event) -> ExecutionOutcome:
+        executor = Executor.for_bus(self.navigator, self.speaker, self.house)
+        tick = executor.tick
+
+        def cancelling_tick() -> None:
+            if stop.is_set():
+                self.navigator.cancel()
+            tick()
+
+        executor.tick = cancelling_tick
+        return executor.execute(behavior, self.skills[behavior.id])

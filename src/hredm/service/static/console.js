@@ -1,0 +1,274 @@
+// The hredm console: no build step, no dependencies. Talks to the service's REST API and a session WebSocket.
+"use strict";
+
+const $ = (id) => document.getElementById(id);
+const EMOTIONS = ["anger", "happiness", "neutral", "sadness", "surprise"];
+const state = { token: "", user: null, session: null, socket: null, house: null, houseImage: null,
+                robot: null, rewards: [], camera: null, sending: false };
+
+function setStatus(text) { $("status").textContent = text; }
+
+async function api(method, path, body) {
+  const response = await fetch(path, {
+    method, headers: { "Authorization": `Bearer ${state.token}`, "Content-Type": "application/json" },
+    body: body === undefined ? undefined : JSON.stringify(body),
+  });
+  if (!response.ok) {
+    const detail = await response.json().catch(() => ({ detail: response.statusText }));
+    throw new Error(`${response.status}: ${typeof detail.detail === "string" ? detail.detail : JSON.stringify(detail.detail)}`);
+  }
+  return response.status === 204 ? null : response.json();
+}
+
+async function connect() {
+  state.token = $("token").value.trim();
+  sessionStorage.setItem("hredm-token", state.token);
+  try {
+    await loadUsers();
+    state.house = await api("GET", "/api/house");
+    const png = await fetch("/api/house.png", { headers: { "Authorization": `Bearer ${state.token}` } });
+    state.houseImage = await createImageBitmap(await png.blob());
+    drawHouse();
+    setStatus("connected");
+  } catch (error) { setStatus(`cannot connect: ${error.message}`); }
+}
+
+async function loadUsers(selectId) {
+  const users = await api("GET", "/api/users");
+  const select = $("user-select");
+  select.innerHTML = "";
+  for (const user of users) {
+    const option = document.createElement("option");
+    option.value = user.id; option.textContent = `${user.display_name} (${user.id})`;
+    select.appendChild(option);
+  }
+  if (selectId) select.value = selectId;
+  if (select.value) await selectUser(select.value);
+}
+
+async function selectUser(userId) {
+  state.user = userId;
+  const [model, log] = await Promise.all([api("GET", `/api/users/${userId}/model`),
+                                          api("GET", `/api/interactions?user_id=${userId}`)]);
+  drawModel(model);
+  $("log").querySelector("tbody").innerHTML = "";
+  state.rewards = [];
+  for (const row of log) addLogRow(row);
+  drawRewards();
+}
+
+async function createUser() {
+  const name = $("new-user-name").value.trim();
+  if (!name) { setStatus("give the new user a display name"); return; }
+  try {
+    const user = await api("POST", "/api/users", { display_name: name });
+    $("new-user-name").value = "";
+    await loadUsers(user.id);
+    setStatus(`created ${user.display_name}`);
+  } catch (error) { setStatus(error.message); }
+}
+
+async function startSession() {
+  if (!state.user) { setStatus("choose or create a user first"); return; }
+  try {
+    const mode = $("mode").value;
+    const session = await api("POST", "/api/sessions", { user_id: state.user, mode });
+    state.session = session;
+    openSocket(session.id);
+    for (const id of ["pause", "resume", "stop"]) $(id).disabled = false;
+    if (mode === "camera") await startCamera();
+    setStatus(`session ${session.id} (${mode}) running`);
+  } catch (error) { setStatus(error.message); }
+}
+
+function openSocket(sessionId) {
+  if (state.socket) state.socket.close();
+  const scheme = location.protocol === "https:" ? "wss" : "ws";
+  const socket = new WebSocket(`${scheme}://${location.host}/api/sessions/${sessionId}/ws?token=${encodeURIComponent(state.token)}`);
+  socket.onmessage = (message) => handle(JSON.parse(message.data));
+  socket.onclose = () => setStatus("session socket closed");
+  state.socket = socket;
+}
+
+function handle(event) {
+  switch (event.type) {
+    case "hello": if (event.robot) { state.robot = event.robot; drawHouse(); } break;
+    case "proposal": showProposal(event); break;
+    case "consent": hideProposal(`${event.consent} (${event.via})`); break;
+    case "robot": state.robot = event; drawHouse(); break;
+    case "outcome": $("robot-pos").textContent = `${event.behavior}: ${event.result} at ${event.place ?? "-"}`; break;
+    case "interaction": addLogRow(event); drawRewards(); break;
+    case "model": refreshModel(); break;
+    case "faces": drawFaces(event); break;
+    case "observation": if (event.emotion) drawBars(event); break;
+    case "waiting": setStatus(`waiting: ${event.reason}`); break;
+    case "goal": setStatus("the user is happy: nothing to propose"); break;
+    case "state": setStatus(`session ${event.state}`); break;
+    case "error": setStatus(`error: ${event.detail}`); break;
+  }
+}
+
+function showProposal(event) {
+  $("proposal-text").textContent = event.text;
+  $("accept").disabled = $("decline").disabled = false;
+  if ("speechSynthesis" in window) speechSynthesis.speak(new SpeechSynthesisUtterance(event.text));
+}
+
+function hideProposal(answer) {
+  $("proposal-text").textContent = `answer: ${answer}`;
+  $("accept").disabled = $("decline").disabled = true;
+}
+
+function answer(accept) {
+  if (state.socket && state.socket.readyState === WebSocket.OPEN) {
+    state.socket.send(JSON.stringify({ type: "consent", accept }));
+  }
+}
+
+function control(action) {
+  if (state.socket) state.socket.send(JSON.stringify({ type: "control", action }));
+  if (action === "stop") { for (const id of ["pause", "resume", "stop"]) $(id).disabled = true; stopCamera(); }
+}
+
+function enterEmotion(emotion) {
+  if (!state.socket) { setStatus("start a session first"); return; }
+  state.socket.send(JSON.stringify({ type: "emotion", emotion }));
+}
+
+// -- camera ------------------------------------------------------------------------------------------------
+
+async function startCamera() {
+  state.camera = await navigator.mediaDevices.getUserMedia({ video: { width: 640, height: 480 }, audio: false });
+  $("video").srcObject = state.camera;
+  const canvas = document.createElement("canvas");
+  canvas.width = 640; canvas.height = 480;
+  state.cameraTimer = setInterval(() => {
+    if (state.sending || !state.socket || state.socket.readyState !== WebSocket.OPEN) return;
+    canvas.getContext("2d").drawImage($("video"), 0, 0, canvas.width, canvas.height);
+    state.sending = true;
+    canvas.toBlob(async (blob) => {
+      state.socket.send(await blob.arrayBuffer());
+      state.sending = false;
+    }, "image/jpeg", 0.8);
+  }, 150);
+}
+
+function stopCamera() {
+  clearInterval(state.cameraTimer);
+  if (state.camera) for (const track of state.camera.getTracks()) track.stop();
+  state.camera = null;
+}
+
+function drawFaces(event) {
+  const overlay = $("overlay"), ctx = overlay.getContext("2d");
+  ctx.clearRect(0, 0, overlay.width, overlay.height);
+  const sx = overlay.width / event.width, sy = overlay.height / event.height;
+  ctx.strokeStyle = "#0f0"; ctx.lineWidth = 2; ctx.fillStyle = "#0f0"; ctx.font = "12px sans-serif";
+  for (const face of event.faces) {
+    if (!face.box) continue;
+    const [x, y, w, h] = face.box;
+    ctx.strokeRect(x * sx, y * sy, w * sx, h * sy);
+    ctx.fillText(`#${face.track_id} ${face.emotion ?? "uncertain"}`, x * sx, y * sy - 3);
+  }
+  $("faces").textContent = event.faces.length ? `${event.faces.length} face(s); target: ${event.target.emotion ?? event.target.reason}` : "no face";
+  if (event.target && event.target.probabilities) drawBars(event.target);
+}
+
+function drawBars(observation) {
+  const bars = $("emotion-bars");
+  bars.innerHTML = "";
+  const probabilities = observation.probabilities ?? Object.fromEntries(EMOTIONS.map((e) => [e, e === observation.emotion ? 1 : 0]));
+  for (const emotion of EMOTIONS) {
+    const p = probabilities[emotion] ?? 0;
+    const row = document.createElement("div");
+    row.className = "bar";
+    row.innerHTML = `<span>${emotion}</span><div style="width:${Math.round(p * 150)}px"></div><span>${p.toFixed(2)}</span>`;
+    bars.appendChild(row);
+  }
+}
+
+// -- house -------------------------------------------------------------------------------------------------
+
+function drawHouse() {
+  const canvas = $("house"), ctx = canvas.getContext("2d");
+  if (!state.house || !state.houseImage) return;
+  const { width, height } = state.house;
+  const scale = Math.min(canvas.width / width, canvas.height / height);
+  const px = (x, y) => [x * scale, canvas.height - y * scale];
+  ctx.clearRect(0, 0, canvas.width, canvas.height);
+  ctx.drawImage(state.houseImage, 0, canvas.height - height * scale, width * scale, height * scale);
+  ctx.fillStyle = "#26c"; ctx.font = "10px sans-serif";
+  for (const [name, pose] of Object.entries(state.house.places)) {
+    const [x, y] = px(pose.x, pose.y);
+    ctx.beginPath(); ctx.arc(x, y, 3, 0, 2 * Math.PI); ctx.fill();
+    ctx.fillText(name.replaceAll("_", " "), x + 4, y - 4);
+  }
+  const robot = state.robot;
+  if (!robot) return;
+  if (robot.plan && robot.plan.length) {
+    ctx.strokeStyle = "#e80"; ctx.setLineDash([5, 4]); ctx.beginPath();
+    robot.plan.forEach(([x, y], i) => { const [u, v] = px(x, y); i ? ctx.lineTo(u, v) : ctx.moveTo(u, v); });
+    ctx.stroke(); ctx.setLineDash([]);
+  }
+  const [x, y] = px(robot.x, robot.y);
+  ctx.fillStyle = "#d22"; ctx.beginPath(); ctx.arc(x, y, 0.22 * scale, 0, 2 * Math.PI); ctx.fill();
+  ctx.strokeStyle = "#000"; ctx.beginPath(); ctx.moveTo(x, y);
+  ctx.lineTo(x + 0.35 * scale * Math.cos(robot.yaw), y - 0.35 * scale * Math.sin(robot.yaw)); ctx.stroke();
+  $("robot-pos").textContent = `robot at (${robot.x.toFixed(2)}, ${robot.y.toFixed(2)})${robot.behavior ? ` for ${robot.behavior}` : ""}`;
+}
+
+// -- model, rewards, log -----------------------------------------------------------------------------------
+
+async function refreshModel() { if (state.user) drawModel(await api("GET", `/api/users/${state.user}/model`)); }
+
+function drawModel(model) {
+  const values = model.values.flat(), lo = Math.min(...values, 0), hi = Math.max(...values, 0);
+  const color = (v) => v >= 0 ? `rgba(200,60,40,${hi ? v / hi : 0})` : `rgba(40,90,200,${lo ? v / lo : 0})`;
+  let html = `<tr><th></th>${model.behaviors.map((b) => `<th title="${b}">${b.replaceAll("_", " ").slice(0, 12)}</th>`).join("")}</tr>`;
+  model.emotions.forEach((emotion, s) => {
+    html += `<tr><th>${emotion}</th>${model.values[s].map((v) => `<td style="background:${color(v)}">${v.toFixed(3)}</td>`).join("")}</tr>`;
+  });
+  $("qtable").innerHTML = html;
+  $("qtable").dataset.version = model.version;
+}
+
+function addLogRow(row) {
+  const tr = document.createElement("tr");
+  const answer = row.accepted ? `yes (${row.consent_via})` : `no (${row.consent_via})`;
+  for (const cell of [row.time.slice(11, 19), row.emotion_before, row.behavior, answer, row.outcome, row.emotion_after ?? "-",
+                      row.reward === null ? "-" : row.reward.toFixed(2)]) {
+    const td = document.createElement("td"); td.textContent = cell; tr.appendChild(td);
+  }
+  $("log").querySelector("tbody").prepend(tr);
+  if (row.reward !== null) state.rewards.push(row.reward);
+}
+
+function drawRewards() {
+  const canvas = $("rewards"), ctx = canvas.getContext("2d");
+  ctx.clearRect(0, 0, canvas.width, canvas.height);
+  const y = (r) => canvas.height / 2 - r * (canvas.height / 2 - 8);
+  ctx.strokeStyle = "#aaa"; ctx.beginPath(); ctx.moveTo(0, y(0)); ctx.lineTo(canvas.width, y(0)); ctx.stroke();
+  const rewards = state.rewards.slice(-120), step = canvas.width / Math.max(rewards.length, 1);
+  ctx.fillStyle = "#48c";
+  rewards.forEach((r, i) => ctx.fillRect(i * step, Math.min(y(r), y(0)), Math.max(step - 1, 1), Math.abs(y(r) - y(0))));
+}
+
+// -- wiring ------------------------------------------------------------------------------------------------
+
+window.addEventListener("DOMContentLoaded", () => {
+  const fromHash = new URLSearchParams(location.hash.slice(1)).get("token");
+  $("token").value = fromHash ?? sessionStorage.getItem("hredm-token") ?? "";
+  $("connect").onclick = connect;
+  $("create-user").onclick = createUser;
+  $("user-select").onchange = (e) => selectUser(e.target.value);
+  $("start").onclick = startSession;
+  $("accept").onclick = () => answer(true);
+  $("decline").onclick = () => answer(false);
+  $("pause").onclick = () => control("pause");
+  $("resume").onclick = () => control("resume");
+  $("stop").onclick = () => control("stop");
+  for (const button of document.querySelectorAll("#emotion-buttons button")) {
+    button.onclick = () => enterEmotion(button.dataset.emotion);
+  }
+  if ($("token").value) connect();
+});
