@@ -18,8 +18,16 @@ def test_demo_writes_its_folder_and_compares_with_fig_9(cli, tmp_path):
     assert result.exit_code == 0, result.output
     assert "paper (Fig. 9)" in result.stdout and "random" in result.stdout and str(out) in result.stdout
     names = {p.name for p in out.iterdir()}
-    assert names == {"qtable.json", "qtable.csv", "qtable.png", "rewards.csv", "rewards.png", "demo.json",
-                     "loop.gif", "loop.png"}
+    assert names == {
+        "qtable.json",
+        "qtable.csv",
+        "qtable.png",
+        "rewards.csv",
+        "rewards.png",
+        "demo.json",
+        "loop.gif",
+        "loop.png",
+    }
     summary = json.loads((out / "demo.json").read_text())
     assert summary["greedy"]["mean_reward"] > summary["random"]["mean_reward"]
     # the live loop: every episode reached happiness, declines were not executed, the memory kept everything
