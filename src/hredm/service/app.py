@@ -74,7 +74,7 @@ def create_app(settings: Settings | None = None) -> FastAPI:
     async def lifespan(_: FastAPI) -> AsyncIterator[None]:
         yield
         for session in list(sessions.values()):
-            session.stop()
+            session.stop(wait=10.0)
         memory.close()
 
     app = FastAPI(
@@ -151,7 +151,7 @@ def create_app(settings: Settings | None = None) -> FastAPI:
     @app.delete("/api/users/{user_id}", dependencies=auth, status_code=204)
     def delete_user(user_id: str) -> Response:
         for session in [s for s in sessions.values() if s.user_id == user_id]:
-            session.stop()
+            session.stop(wait=10.0)  # its last interaction is written before the user's data goes
             sessions.pop(session.id, None)
         memory.delete_user(user_id)
         return Response(status_code=204)
@@ -247,7 +247,7 @@ def create_app(settings: Settings | None = None) -> FastAPI:
         catalog = load_catalog(get_catalog(body.catalog or settings.catalog)["name"])
         memory.user(body.user_id)
         for old in [s for s in sessions.values() if s.user_id == body.user_id]:
-            old.stop()
+            old.stop(wait=10.0)
             sessions.pop(old.id, None)
         if body.mode == "camera" and not recognizer:
             from hredm.recognition.recognizer import EmotionRecognizer

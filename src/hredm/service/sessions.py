@@ -112,9 +112,12 @@ class Session:
         else:
             self.stop()
 
-    def stop(self) -> None:
+    def stop(self, wait: float = 0.0) -> None:
+        """Stop the loop (cancelling the robot's task); with ``wait``, until its thread has finished."""
         self.engine.stop()
         self.channel.close()
+        if wait:
+            self._thread.join(wait)
 
     def process_frame(self, jpeg: bytes) -> dict[str, Any]:
         """Perceive one camera frame: faces out as an event; a confident target emotion and nods/shakes in.

@@ -222,8 +222,9 @@ function drawHouse() {
 async function refreshModel() { if (state.user) drawModel(await api("GET", `/api/users/${state.user}/model`)); }
 
 function drawModel(model) {
-  const values = model.values.flat(), lo = Math.min(...values, 0), hi = Math.max(...values, 0);
-  const color = (v) => v >= 0 ? `rgba(200,60,40,${hi ? v / hi : 0})` : `rgba(40,90,200,${lo ? v / lo : 0})`;
+  // one scale for the whole table (at least 0.1, so that a fresh table's tiny values stay pale)
+  const scale = Math.max(0.1, ...model.values.flat().map(Math.abs));
+  const color = (v) => v >= 0 ? `rgba(200,60,40,${v / scale})` : `rgba(40,90,200,${-v / scale})`;
   let html = `<tr><th></th>${model.behaviors.map((b) => `<th title="${b}">${b.replaceAll("_", " ").slice(0, 12)}</th>`).join("")}</tr>`;
   model.emotions.forEach((emotion, s) => {
     html += `<tr><th>${emotion}</th>${model.values[s].map((v) => `<td style="background:${color(v)}">${v.toFixed(3)}</td>`).join("")}</tr>`;

@@ -1,0 +1,208 @@
+"""The loop with scripted users: accept, decline, timeout, no face, pause, stop."""
+
+import threading
+import time
+
+import numpy as np
+import pytest
+
+from hredm.catalogs import load_catalog
+from hredm.decision.qtable import QTable
+from hredm.decision.users import get_user
+from hredm.emotions import Emotion
+from hredm.errors import ConfigError
+from hredm.execution.house import load_house
+from hredm.execution.speech import LogSpeaker
+from hredm.interaction.channels import ConsoleUser, SimulatedUser
+from hredm.interaction.engine import Consent, InteractionEngine, LoopConfig, Reading
+from hredm.interaction.memory import Memory
+from hredm.interaction.robots import HouseRobot
+
+CATALOG = load_catalog("simulation")
+HOUSE = load_house()
+
+
+class ScriptedUser:
+    """Readings and answers from lists; ``executed`` remembers what the robot did."""
+
+    def __init__(self, readings, answers):
+        self.readings, self.answers, self.done, self.asked = list(readings), list(answers), [], []
+
+    def observe(self, timeout):
+        return self.readings.pop(0) if self.readings else Reading(None, 0.0, "no face")
+
+    def ask(self, behavior, timeout):
+        self.asked.append(behavior.id)
+        return self.answers.pop(0)
+
+    def executed(self, behavior):
+        self.done.append(behavior.id)
+
+
+class SpyRobot(HouseRobot):
+    def __init__(self, *args, **kwargs):
+        super().__init__(*args, **kwargs)
+        self.calls = []
+
+    def execute(self, behavior, stop):
+        self.calls.append(behavior.id)
+        return super().execute(behavior, stop)
+
+
+@pytest.fixture
+def memory(tmp_path):
+    store = Memory(tmp_path / "m.db")
+    yield store
+    store.close()
+
+
+def engine_for(memory, channel, robot=None, table=None, **config):
+    user = memory.create_user("Ann")
+    if table is not None:
+        memory.save_model(user.id, table)
+    events = []
+    engine = InteractionEngine(
+        memory,
+        user.id,
+        CATALOG,
+        channel,
+        robot or SpyRobot(HOUSE, CATALOG, LogSpeaker()),
+        LogSpeaker(),
+        config=LoopConfig(**config),
+        rng=np.random.default_rng(0),
+        on_event=events.append,
+    )
+    return engine, events
+
+
+def preferring(behavior, emotion=Emotion.ANGER):
+    values = np.zeros((5, len(CATALOG)))
+    values[emotion, CATALOG.index(behavior)] = 1.0
+    return QTable.from_array(CATALOG, values)
+
+
+def sure(emotion):
+    return Reading(emotion, 0.95)
+
+
+def test_an_accepted_proposal_is_executed_rewarded_and_learned(memory):
+    user = ScriptedUser([sure(Emotion.ANGER), sure(Emotion.HAPPINESS)], [(Consent.ACCEPTED, "click")])
+    engine, events = engine_for(memory, user, table=preferring("cleaning_personal_hygiene"))
+    q_before = engine.agent.q.copy()
+    record = engine.step()
+    assert record.accepted and record.executed and record.outcome == "succeeded"
+    assert record.behavior == "cleaning_personal_hygiene" and engine.robot.calls == ["cleaning_personal_hygiene"]
+    assert record.emotion_after == "happiness" and record.reward == 1.0
+    a = CATALOG.index("cleaning_personal_hygiene")
+    assert engine.agent.q[Emotion.ANGER, a] == pytest.approx(q_before[0, a] + 0.1 * (1.0 - q_before[0, a]))
+    stored = memory.interactions(engine.user_id)
+    assert [i.id for i in stored] == [record.id] and memory.model(engine.user_id, CATALOG)[1] == 2
+    kinds = [e["type"] for e in events]
+    assert kinds.index("proposal") < kinds.index("consent") < kinds.index("outcome") < kinds.index("interaction")
+    assert engine.robot.robot.pose.distance(HOUSE.place("bathroom").pose) < 0.15  # it drove there
+
+
+def test_a_declined_proposal_is_never_executed_and_not_proposed_again_at_once(memory):
+    readings = [sure(Emotion.ANGER)] * 3
+    answers = [(Consent.DECLINED, "shake"), (Consent.DECLINED, "click"), (Consent.TIMEOUT, "timeout")]
+    user = ScriptedUser(readings, answers)
+    engine, _ = engine_for(memory, user, table=preferring("cleaning_personal_hygiene"))
+    records = [engine.step() for _ in range(3)]
+    assert engine.robot.calls == [] and user.done == []
+    assert [r.outcome for r in records] == ["declined"] * 3
+    assert [r.consent_via for r in records] == ["shake", "click", "timeout"]
+    assert all(not r.accepted and not r.executed for r in records)
+    assert len(set(user.asked)) == 3  # a declined behavior is not proposed again at once in the same state
+    assert records[0].reward == -1.0  # the anger stayed: eq. (5)
+    assert engine.agent.q[Emotion.ANGER, CATALOG.index("cleaning_personal_hygiene")] < 1.0
+
+
+def test_no_face_or_low_confidence_waits_and_never_acts(memory):
+    user = ScriptedUser([Reading(None, 0.0, "no face"), Reading(None, 0.3, "low confidence")], [])
+    engine, events = engine_for(memory, user)
+    assert engine.step() is None and engine.step() is None
+    assert engine.robot.calls == [] and user.asked == [] and memory.count("interactions") == 0
+    assert [e["reason"] for e in events if e["type"] == "waiting"] == ["no face", "low confidence"]
+
+
+def test_a_happy_user_gets_no_proposal(memory):
+    user = ScriptedUser([sure(Emotion.HAPPINESS)], [])
+    engine, events = engine_for(memory, user)
+    assert engine.step() is None and user.asked == []
+    assert events[-1]["type"] == "goal"
+
+
+def test_pause_holds_the_loop_until_resumed(memory):
+    channel = ConsoleUser()
+    engine, _ = engine_for(memory, channel, consent_timeout=5, observe_timeout=5)
+    engine.pause()
+    results = []
+    worker = threading.Thread(target=lambda: results.append(engine.step()))
+    worker.start()
+    channel.set_emotion(Emotion.SADNESS)
+    time.sleep(0.3)
+    assert channel.asking is None and results == []  # paused: nothing proposed
+    engine.resume()
+    deadline = time.monotonic() + 5
+    while channel.asking is None and time.monotonic() < deadline:
+        time.sleep(0.01)
+    assert channel.asking is not None
+    channel.answer(False, "click")
+    worker.join(5)
+    assert results[0].outcome == "declined" and engine.robot.calls == []
+
+
+def test_stop_cancels_the_robot_mid_task(memory):
+    channel = ConsoleUser()
+    robot = SpyRobot(HOUSE, CATALOG, LogSpeaker(), speedup=5.0)  # slow enough to be stopped on the way
+    engine, _ = engine_for(
+        memory,
+        channel,
+        robot=robot,
+        table=preferring("rehabilitation", Emotion.SADNESS),
+        consent_timeout=5,
+        observe_timeout=5,
+    )
+    results = []
+    worker = threading.Thread(target=lambda: results.append(engine.step()))
+    worker.start()
+    channel.set_emotion(Emotion.SADNESS)
+    while channel.asking is None:
+        time.sleep(0.01)
+    channel.answer(True, "nod")
+    time.sleep(0.4)
+    engine.stop()
+    channel.close()
+    worker.join(5)
+    assert results[0].outcome == "canceled" and results[0].consent_via == "nod"
+    assert robot.robot.pose.distance(HOUSE.place("rehabilitation_area").pose) > 1.0
+    assert engine.step() is None  # stopped: nothing more
+
+
+def test_a_user_without_consent_is_not_served(memory):
+    user = memory.create_user("Ann", consent=False)
+    with pytest.raises(ConfigError, match="has not consented to be served"):
+        InteractionEngine(
+            memory, user.id, CATALOG, ScriptedUser([], []), SpyRobot(HOUSE, CATALOG, LogSpeaker()), LogSpeaker()
+        )
+
+
+def test_the_model_is_remembered_across_sessions(memory):
+    user = ScriptedUser([sure(Emotion.ANGER), sure(Emotion.HAPPINESS)], [(Consent.ACCEPTED, "click")])
+    engine, _ = engine_for(memory, user)
+    engine.step()
+    engine.close()
+    again = InteractionEngine(memory, engine.user_id, CATALOG, user, engine.robot, LogSpeaker())
+    assert np.array_equal(again.agent.q, engine.agent.q)
+
+
+def test_a_simulated_user_learns_to_be_served(memory):
+    rng = np.random.default_rng(1)
+    user = SimulatedUser(get_user("paper-sim"), CATALOG, rng)
+    engine, _ = engine_for(memory, user)
+    episodes = [engine.run(40) for _ in range(30)]
+    assert all(e[-1].emotion_after == "happiness" for e in episodes)
+    late = [len(e) for e in episodes[-10:]]
+    early = [len(e) for e in episodes[:10]]
+    assert np.mean(late) < np.mean(early)
+    assert memory.count("interactions") == sum(len(e) for e in episodes)

@@ -1,0 +1,115 @@
+import sqlite3
+
+import numpy as np
+import pytest
+
+from hredm.catalogs import load_catalog
+from hredm.decision.qtable import QTable
+from hredm.errors import ConfigError, DataFileError
+from hredm.interaction.memory import SCHEMA_VERSION, Interaction, Memory, NotFoundError
+
+
+@pytest.fixture
+def memory(tmp_path):
+    store = Memory(tmp_path / "memory.db")
+    yield store
+    store.close()
+
+
+def interaction(user_id, session_id=None, behavior="eating", time=""):
+    return Interaction(
+        user_id, session_id, "anger", 0.9, behavior, True, "click", True, "succeeded", "happiness", 1.0, time=time
+    )
+
+
+def test_a_new_file_gets_the_current_schema(memory, tmp_path):
+    assert memory.schema_version == SCHEMA_VERSION
+    raw = sqlite3.connect(tmp_path / "memory.db")
+    tables = {r[0] for r in raw.execute("SELECT name FROM sqlite_master WHERE type = 'table'")}
+    assert {"users", "models", "sessions", "interactions", "frames"} <= tables
+    assert raw.execute("PRAGMA journal_mode").fetchone()[0] == "wal"
+
+
+def test_users_are_pseudonymous_and_their_data_goes_with_them(memory):
+    catalog = load_catalog("simulation")
+    ann, bob = memory.create_user("Ann"), memory.create_user("Bob")
+    assert ann.id.startswith("u-") and "Ann" not in ann.id and ann.id != bob.id
+    session = memory.start_session(ann.id, "simulation")
+    memory.record(interaction(ann.id, session), QTable.from_array(catalog, np.ones((5, 7))))
+    memory.update_user(ann.id, store_frames=True)
+    assert memory.store_frame(ann.id, b"\xff\xd8jpeg")
+    memory.record(interaction(bob.id))
+    memory.delete_user(ann.id)
+    for table in ("users", "models", "sessions", "interactions", "frames"):
+        assert memory.count(table, ann.id) == 0, table
+    assert memory.count("interactions", bob.id) == 1
+    with pytest.raises(NotFoundError, match="no user"):
+        memory.user(ann.id)
+
+
+def test_frames_are_not_stored_unless_the_user_asks(memory):
+    user = memory.create_user("Ann")
+    assert not memory.store_frame(user.id, b"jpeg") and memory.count("frames") == 0
+    memory.update_user(user.id, store_frames=True)
+    assert memory.store_frame(user.id, b"jpeg") and memory.count("frames") == 1
+    memory.update_user(user.id, store_frames=False)  # switching it off deletes what was kept
+    assert memory.count("frames") == 0
+
+
+def test_models_are_versioned_and_reset(memory):
+    catalog = load_catalog("simulation")
+    user = memory.create_user("Ann")
+    assert memory.model(user.id, catalog) is None
+    for value in (1.0, 2.0):
+        memory.save_model(user.id, QTable.from_array(catalog, np.full((5, 7), value)))
+    table, version = memory.model(user.id, catalog)
+    assert version == 2 and table.values[0, 0] == 2.0
+    memory.reset_model(user.id, catalog)
+    assert memory.model(user.id, catalog) is None
+
+
+def test_an_interaction_and_its_model_version_commit_together(memory):
+    catalog = load_catalog("simulation")
+    user = memory.create_user("Ann")
+    stored = memory.record(interaction(user.id), QTable.from_array(catalog, np.zeros((5, 7))))
+    assert stored.id == 1 and stored.model_version == 1
+    # An interaction that cannot be stored (its session does not exist) takes its model version with it.
+    bad = Interaction(**{**interaction(user.id).to_dict(), "session_id": 999})
+    with pytest.raises(sqlite3.IntegrityError):
+        memory.record(bad, QTable.from_array(catalog, np.ones((5, 7))))
+    assert memory.count("interactions") == 1 and memory.count("models") == 1
+
+
+def test_interactions_filter_by_user_and_time(memory):
+    ann, bob = memory.create_user("Ann"), memory.create_user("Bob")
+    for i, user in enumerate([ann, bob, ann, ann]):
+        memory.record(interaction(user.id, time=f"2026-01-0{i + 1}T10:00:00+00:00"))
+    assert len(memory.interactions(ann.id)) == 3
+    window = memory.interactions(ann.id, since="2026-01-02", until="2026-01-04")
+    assert [i.time[:10] for i in window] == ["2026-01-03"]
+    assert len(memory.interactions(limit=2)) == 2
+
+
+def test_a_file_that_is_not_a_database_is_refused_and_left_alone(tmp_path):
+    path = tmp_path / "notes.db"
+    path.write_bytes(b"my notes, not a database" * 100)
+    before = path.read_bytes()
+    with pytest.raises(DataFileError, match="not a usable hredm database"):
+        Memory(path)
+    assert path.read_bytes() == before
+
+
+def test_a_newer_schema_is_refused(tmp_path):
+    path = tmp_path / "future.db"
+    raw = sqlite3.connect(path)
+    raw.execute(f"PRAGMA user_version = {SCHEMA_VERSION + 1}")
+    raw.close()
+    with pytest.raises(DataFileError, match=f"schema version {SCHEMA_VERSION + 1} is newer"):
+        Memory(path)
+
+
+def test_bad_names_and_tables(memory):
+    with pytest.raises(ConfigError, match="display name must have 1 to 80 characters"):
+        memory.create_user("   ")
+    with pytest.raises(ConfigError, match="unknown table"):
+        memory.count("users; DROP TABLE users")

@@ -1,0 +1,233 @@
+import io
+import json
+
+import numpy as np
+import pytest
+from PIL import Image
+from skimage import data
+from starlette.websockets import WebSocketDisconnect
+
+from hredm.decision.qtable import QTable
+from hredm.service.app import create_app
+from hredm.service.settings import Settings
+from tests.service.conftest import AUTH, TOKEN
+
+
+def jpeg(image):
+    buffer = io.BytesIO()
+    Image.fromarray(image).save(buffer, format="JPEG", quality=90)
+    return buffer.getvalue()
+
+
+def until(ws, kind, answer=None):
+    """Events up to the first of ``kind``; ``answer`` may reply to each (for example to proposals)."""
+    seen = []
+    for _ in range(2000):
+        event = ws.receive_json()
+        seen.append(event)
+        if answer is not None:
+            answer(event)
+        if event["type"] == kind:
+            return event, seen
+    raise AssertionError(f"no {kind} event in {[e['type'] for e in seen]}")
+
+
+def test_public_endpoints_hold_no_data(client):
+    assert client.get("/health").json()["status"] == "ok"
+    assert "/api/users" in client.get("/openapi.json").json()["paths"]
+    page = client.get("/")
+    assert page.status_code == 200 and "hredm console" in page.text
+    assert client.get("/static/console.js").status_code == 200
+
+
+@pytest.mark.parametrize(
+    ("method", "path"),
+    [
+        ("GET", "/api/users"),
+        ("POST", "/api/users"),
+        ("GET", "/api/users/u-1"),
+        ("DELETE", "/api/users/u-1"),
+        ("GET", "/api/catalogs"),
+        ("GET", "/api/users/u-1/model"),
+        ("GET", "/api/interactions"),
+        ("POST", "/api/sessions"),
+        ("GET", "/api/house"),
+        ("GET", "/api/house.png"),
+    ],
+)
+def test_every_data_endpoint_needs_the_token(client, method, path):
+    assert client.request(method, path).status_code == 401
+    assert client.request(method, path, headers={"Authorization": "Bearer wrong"}).status_code == 401
+    assert client.request(method, path, headers={"Authorization": TOKEN}).status_code == 401  # no scheme
+
+
+def test_users_round_trip_and_deletion_removes_their_data(client, user):
+    assert user["id"].startswith("u-") and user["consent"] is True and user["store_frames"] is False
+    assert [u["id"] for u in client.get("/api/users", headers=AUTH).json()] == [user["id"]]
+    changed = client.patch(f"/api/users/{user['id']}", json={"store_frames": True}, headers=AUTH).json()
+    assert changed["store_frames"] is True
+    assert client.delete(f"/api/users/{user['id']}", headers=AUTH).status_code == 204
+    assert client.get(f"/api/users/{user['id']}", headers=AUTH).status_code == 404
+    assert client.get("/api/interactions", headers=AUTH).json() == []
+
+
+@pytest.mark.parametrize(
+    "body",
+    [{}, {"display_name": ""}, {"display_name": "x" * 81}, {"display_name": 5}, [], "text", {"display_name": None}],
+)
+def test_malformed_users_are_422(client, body):
+    response = client.post("/api/users", json=body, headers=AUTH)
+    assert response.status_code == 422
+    assert client.get("/api/users", headers=AUTH).json() == []
+
+
+def test_bodies_that_are_not_json_or_too_large(client):
+    response = client.post("/api/users", content=b"{not json", headers={**AUTH, "Content-Type": "application/json"})
+    assert response.status_code == 422
+    response = client.post("/api/users", content=b"x" * 5000, headers={**AUTH, "Content-Type": "application/json"})
+    assert response.status_code == 413 and "over 4096 bytes" in response.json()["detail"]
+
+
+def test_catalogs(client):
+    assert client.get("/api/catalogs", headers=AUTH).json() == ["real", "simulation"]
+    catalog = client.get("/api/catalogs/simulation", headers=AUTH).json()
+    assert len(catalog["behaviors"]) == 7 and catalog["behaviors"][0]["execution"][0] == {"navigate": "dining_table"}
+    assert client.get("/api/catalogs/nope", headers=AUTH).status_code == 404
+
+
+def test_model_get_reset_and_export(client, user):
+    uid = user["id"]
+    empty = client.get(f"/api/users/{uid}/model", headers=AUTH).json()
+    assert empty["version"] == 0 and len(empty["values"]) == 5 and len(empty["behaviors"]) == 7
+    assert client.get(f"/api/users/{uid}/model/export", headers=AUTH).status_code == 404
+    run_one_interaction(client, uid)
+    model = client.get(f"/api/users/{uid}/model", headers=AUTH).json()
+    assert model["version"] >= 1 and np.abs(model["values"]).sum() > 0
+    exported = client.get(f"/api/users/{uid}/model/export", headers=AUTH)
+    table = QTable.from_json(exported.text)
+    assert table.catalog == "simulation" and np.allclose(table.values, model["values"], atol=1e-4)
+    reset = client.post(f"/api/users/{uid}/model/reset", headers=AUTH).json()
+    assert reset["version"] == 0
+    assert client.get(f"/api/users/{uid}/model?catalog=nope", headers=AUTH).status_code == 404
+    assert client.get("/api/users/u-none/model", headers=AUTH).status_code == 404
+
+
+def run_one_interaction(client, user_id):
+    session = client.post("/api/sessions", json={"user_id": user_id}, headers=AUTH).json()
+    with client.websocket_connect(f"/api/sessions/{session['id']}/ws?token={TOKEN}") as ws:
+        hello = ws.receive_json()
+        assert hello["type"] == "hello" and hello["mode"] == "simulation"
+        ws.send_json({"type": "emotion", "emotion": "anger"})
+        proposal, _ = until(ws, "proposal")
+        ws.send_json({"type": "consent", "accept": True})
+        outcome, seen = until(ws, "outcome")
+        assert any(e["type"] == "robot" for e in seen)  # the robot's feedback streamed while it drove
+        ws.send_json({"type": "emotion", "emotion": "happiness"})
+        record, _ = until(ws, "interaction")
+    assert record["behavior"] == proposal["behavior"] == outcome["behavior"]
+    assert record["accepted"] and record["consent_via"] == "click" and record["emotion_after"] == "happiness"
+    return session, record
+
+
+def test_a_websocket_session_end_to_end(client, user):
+    session, record = run_one_interaction(client, user["id"])
+    listed = client.get(f"/api/interactions?user_id={user['id']}", headers=AUTH).json()
+    assert [i["id"] for i in listed] == [record["id"]] and listed[0]["reward"] == 1.0
+    later = client.get("/api/interactions?since=2999-01-01", headers=AUTH).json()
+    assert later == []
+    state = client.post(f"/api/sessions/{session['id']}/control", json={"action": "stop"}, headers=AUTH).json()
+    assert state["state"] == "stopped"
+
+
+def test_rest_consent_and_declines(client, user):
+    session = client.post("/api/sessions", json={"user_id": user["id"]}, headers=AUTH).json()
+    sid = session["id"]
+    assert client.post(f"/api/sessions/{sid}/consent", json={"accept": True}, headers=AUTH).status_code == 409
+    with client.websocket_connect(f"/api/sessions/{sid}/ws?token={TOKEN}") as ws:
+        ws.receive_json()
+        assert client.post(f"/api/sessions/{sid}/emotion", json={"emotion": "sad"}, headers=AUTH).status_code == 200
+        until(ws, "proposal")
+        assert client.post(f"/api/sessions/{sid}/consent", json={"accept": False}, headers=AUTH).status_code == 200
+        record, seen = until(ws, "interaction")
+    assert record["outcome"] == "declined" and not record["executed"]
+    assert not any(e["type"] == "outcome" for e in seen)  # nothing was executed
+    assert client.post(f"/api/sessions/{sid}/emotion", json={"emotion": "joy"}, headers=AUTH).status_code == 422
+    assert client.post(f"/api/sessions/{sid}/control", json={"action": "dance"}, headers=AUTH).status_code == 422
+    assert client.post("/api/sessions/999/emotion", json={"emotion": "sad"}, headers=AUTH).status_code == 404
+
+
+def test_sessions_for_unknown_users_or_catalogs(client, user):
+    assert client.post("/api/sessions", json={"user_id": "u-none"}, headers=AUTH).status_code == 404
+    bad = client.post("/api/sessions", json={"user_id": user["id"], "catalog": "nope"}, headers=AUTH)
+    assert bad.status_code == 404
+    bad = client.post("/api/sessions", json={"user_id": user["id"], "mode": "telepathy"}, headers=AUTH)
+    assert bad.status_code == 422
+
+
+def test_the_websocket_authenticates(client, user):
+    session = client.post("/api/sessions", json={"user_id": user["id"]}, headers=AUTH).json()
+    for query in ("", "?token=wrong"):
+        with (
+            pytest.raises(WebSocketDisconnect) as closed,
+            client.websocket_connect(f"/api/sessions/{session['id']}/ws{query}") as ws,
+        ):
+            ws.receive_json()
+        assert closed.value.code == 1008
+
+
+def test_camera_frames_find_the_face_and_bad_frames_are_reported(client, user):
+    session = client.post("/api/sessions", json={"user_id": user["id"], "mode": "camera"}, headers=AUTH).json()
+    with client.websocket_connect(f"/api/sessions/{session['id']}/ws?token={TOKEN}") as ws:
+        ws.receive_json()
+        ws.send_bytes(b"not a jpeg")
+        error, _ = until(ws, "error")
+        assert "not a readable image" in error["detail"]
+        ws.send_bytes(jpeg(data.astronaut()))
+        faces, _ = until(ws, "faces")
+        (face,) = faces["faces"]
+        x, y, w, _ = face["box"]
+        assert 160 < x < 200 and 50 < y < 90 and 80 < w < 120
+        ws.send_bytes(b"\xff" * 400_000)  # over max_frame_bytes
+        error, _ = until(ws, "error")
+        assert "frame over 300000 bytes" in error["detail"]
+        with pytest.raises(WebSocketDisconnect) as closed:
+            ws.receive_json()
+        assert closed.value.code == 1009
+    assert client.get(f"/api/users/{user['id']}", headers=AUTH).json()["store_frames"] is False
+
+
+def test_malformed_websocket_commands_get_errors_not_crashes(client, user):
+    session = client.post("/api/sessions", json={"user_id": user["id"]}, headers=AUTH).json()
+    with client.websocket_connect(f"/api/sessions/{session['id']}/ws?token={TOKEN}") as ws:
+        ws.receive_json()
+        for text, message in [
+            ("{", "expected a JSON object"),
+            (json.dumps({"type": "fly"}), "unknown command"),
+            (json.dumps({"type": "emotion", "emotion": "joy"}), "joy"),
+            (json.dumps({"type": "consent", "accept": True}), "nothing is being proposed"),
+        ]:
+            ws.send_text(text)
+            error, _ = until(ws, "error")
+            assert message in error["detail"]
+        ws.send_bytes(jpeg(data.astronaut()))  # simulation mode takes no frames
+        error, _ = until(ws, "error")
+        assert "simulation mode" in error["detail"]
+
+
+def test_a_token_is_made_on_first_start_and_never_shown_again(tmp_path):
+    settings = Settings(db=tmp_path / "m.db")
+    first = create_app(settings)
+    assert first.state.new_token and len(first.state.new_token) >= 24
+    token_file = tmp_path / "m.db.token-sha256"
+    assert first.state.new_token not in token_file.read_text()  # only its hash is kept
+    assert oct(token_file.stat().st_mode & 0o777) == "0o600"
+    second = create_app(settings)
+    assert second.state.new_token is None
+    from fastapi.testclient import TestClient
+
+    with TestClient(second) as c:
+        assert c.get("/api/users", headers={"Authorization": f"Bearer {first.state.new_token}"}).status_code == 200
+
+
+def test_the_service_binds_to_loopback_by_default():
+    assert Settings().host == "127.0.0.1"
