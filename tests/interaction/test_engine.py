@@ -88,13 +88,13 @@ def sure(emotion):
 def test_an_accepted_proposal_is_executed_rewarded_and_learned(memory):
     user = ScriptedUser([sure(Emotion.ANGER), sure(Emotion.HAPPINESS)], [(Consent.ACCEPTED, "click")])
     engine, events = engine_for(memory, user, table=preferring("cleaning_personal_hygiene"))
-    q_before = engine.agent.q.copy()
+    q_before = engine.model.agent.q.copy()
     record = engine.step()
     assert record.accepted and record.executed and record.outcome == "succeeded"
     assert record.behavior == "cleaning_personal_hygiene" and engine.robot.calls == ["cleaning_personal_hygiene"]
     assert record.emotion_after == "happiness" and record.reward == 1.0
     a = CATALOG.index("cleaning_personal_hygiene")
-    assert engine.agent.q[Emotion.ANGER, a] == pytest.approx(q_before[0, a] + 0.1 * (1.0 - q_before[0, a]))
+    assert engine.model.agent.q[Emotion.ANGER, a] == pytest.approx(q_before[0, a] + 0.1 * (1.0 - q_before[0, a]))
     stored = memory.interactions(engine.user_id)
     assert [i.id for i in stored] == [record.id] and memory.model(engine.user_id, CATALOG)[1] == 2
     kinds = [e["type"] for e in events]
@@ -112,9 +112,10 @@ def test_a_declined_proposal_is_never_executed_and_not_proposed_again_at_once(me
     assert [r.outcome for r in records] == ["declined"] * 3
     assert [r.consent_via for r in records] == ["shake", "click", "timeout"]
     assert all(not r.accepted and not r.executed for r in records)
-    assert len(set(user.asked)) == 3  # a declined behavior is not proposed again at once in the same state
+    # a declined behavior is not proposed again at once in the same state
+    assert user.asked[0] != user.asked[1] and user.asked[1] != user.asked[2]
     assert records[0].reward == -1.0  # the anger stayed: eq. (5)
-    assert engine.agent.q[Emotion.ANGER, CATALOG.index("cleaning_personal_hygiene")] < 1.0
+    assert engine.model.agent.q[Emotion.ANGER, CATALOG.index("cleaning_personal_hygiene")] < 1.0
 
 
 def test_no_face_or_low_confidence_waits_and_never_acts(memory):
@@ -193,7 +194,7 @@ def test_the_model_is_remembered_across_sessions(memory):
     engine.step()
     engine.close()
     again = InteractionEngine(memory, engine.user_id, CATALOG, user, engine.robot, LogSpeaker())
-    assert np.array_equal(again.agent.q, engine.agent.q)
+    assert np.array_equal(again.model.agent.q, engine.model.agent.q)
 
 
 def test_a_simulated_user_learns_to_be_served(memory):

@@ -231,3 +231,52 @@ def test_a_token_is_made_on_first_start_and_never_shown_again(tmp_path):
 
 def test_the_service_binds_to_loopback_by_default():
     assert Settings().host == "127.0.0.1"
+
+
+def test_a_user_can_have_the_personalised_learner_starting_from_a_prior(tmp_path):
+    import numpy as np
+
+    from hredm.catalogs import load_catalog
+    from hredm.decision.personal import fit_prior
+
+    catalog = load_catalog("simulation")
+    counts = np.zeros((1, 5, 7, 6))
+    counts[0, 3, 4, 0] = counts[0, 3, 4, 2] = 20  # others liked behavior 4 when sad
+    fit_prior(catalog, counts).save(tmp_path / "prior.json")
+    settings = Settings(db=tmp_path / "m.db", api_token=TOKEN, speedup=200, prior=tmp_path / "prior.json")
+    from fastapi.testclient import TestClient
+
+    with TestClient(create_app(settings)) as client:
+        user = client.post("/api/users", json={"display_name": "Bo", "learner": "bayes"}, headers=AUTH).json()
+        assert user["learner"] == "bayes"
+        session = client.post("/api/sessions", json={"user_id": user["id"]}, headers=AUTH).json()
+        with client.websocket_connect(f"/api/sessions/{session['id']}/ws?token={TOKEN}") as ws:
+            ws.receive_json()
+            ws.send_json({"type": "emotion", "emotion": "sadness"})
+            proposal, _ = until(ws, "proposal")
+            assert proposal["behavior"] == catalog.ids[4]  # the prior's favourite comes first
+            ws.send_json({"type": "consent", "accept": False})
+            until(ws, "interaction")
+        model = client.get(f"/api/users/{user['id']}/model", headers=AUTH).json()
+        assert model["learner"] == "bayes" and model["version"] == 1
+        assert (
+            client.post("/api/users", json={"display_name": "X", "learner": "magic"}, headers=AUTH).status_code == 422
+        )
+        switched = client.patch(f"/api/users/{user['id']}", json={"learner": "paper_q"}, headers=AUTH).json()
+        assert switched["learner"] == "paper_q"
+
+
+def test_a_prior_of_another_catalog_is_refused_at_session_start(tmp_path):
+    import numpy as np
+
+    from hredm.catalogs import load_catalog
+    from hredm.decision.personal import fit_prior
+
+    fit_prior(load_catalog("real"), np.ones((1, 5, 6, 6))).save(tmp_path / "prior.json")
+    settings = Settings(db=tmp_path / "m.db", api_token=TOKEN, prior=tmp_path / "prior.json")
+    from fastapi.testclient import TestClient
+
+    with TestClient(create_app(settings)) as client:
+        user = client.post("/api/users", json={"display_name": "Bo", "learner": "bayes"}, headers=AUTH).json()
+        response = client.post("/api/sessions", json={"user_id": user["id"]}, headers=AUTH)
+        assert response.status_code == 422 and "does not fit catalog 'simulation'" in response.json()["detail"]

@@ -181,3 +181,82 @@ def reproduce(
         )
     overall = np.mean([r.match_rate for r in rows])
     typer.echo(f"\nOverall: the paper's preferred behavior is learned in {overall:.0%} of (seed, emotion) pairs.")
+
+
+@app.command("benchmark")
+@reports_errors
+def benchmark(
+    users: int = typer.Option(500, "--users", help="Simulated users (seeds SEED ... SEED+USERS-1)."),
+    proposals: int = typer.Option(60, "--proposals", help="Proposals per user."),
+    seed: int = typer.Option(0, "--seed", help="First user seed: the same seed gives the same figures."),
+    as_json: bool = typer.Option(False, "--json", help="Print one JSON object keyed by learner."),
+    plot: Path | None = typer.Option(None, "--plot", help="PNG of cumulative non-preferred proposals."),
+) -> None:
+    """Personalisation benchmark: how fast each learner finds a new user's preferred behaviors.
+
+    The fixed protocol of docs/personalisation.md: random, the paper's Q-learning online, the personalised
+    learner without a prior (bayes) and with a population prior fitted on other users' logs (bayes_prior).
+    """
+    from hredm.decision.benchmark import report, run_benchmark
+    from hredm.decision.plots import plot_nonpreferred
+
+    if plot is not None and plot.suffix.lower() != ".png":
+        raise ConfigError(f"--plot {plot}: expected a .png file")
+    results = run_benchmark(users, proposals, seed)
+    figures = report(results)
+    if plot is not None:
+        plot_nonpreferred({name: r.cumulative_nonpreferred() for name, r in results.items()}, plot, users)
+    if as_json:
+        typer.echo(json.dumps(figures, indent=2))
+        return
+    headers = ["learner", "non-preferred @20", "@40", f"@{proposals}", "late rate (41-60)", "declines", "reward"]
+    rows: list[list[object]] = [
+        [
+            name,
+            f["nonpreferred_at_20"],
+            f["nonpreferred_at_40"],
+            f["nonpreferred_at_60"],
+            f["late_rate"],
+            f["declines"],
+            f["mean_reward"],
+        ]
+        for name, f in figures.items()
+    ]
+    typer.echo(f"{users} simulated users, {proposals} proposals each, seeds {seed}-{seed + users - 1}:")
+    typer.echo(table(headers, rows))
+    if plot is not None:
+        typer.echo(f"wrote {plot}")
+
+
+@app.command("prior")
+@reports_errors
+def prior(
+    db: Path = typer.Option(..., "--db", help="A service database (hredm serve --db)."),
+    out: Path = typer.Option(..., "--out", help="The prior JSON to write (for hredm serve's HREDM_PRIOR)."),
+    behaviors: str = typer.Option("simulation", "--behaviors", help="The catalog whose interactions are used."),
+    force: bool = typer.Option(False, "--force", help="Replace an existing prior file."),
+) -> None:
+    """Fit the population prior of the personalised learner from a service database's interaction log."""
+    from hredm.decision.personal import counts_from_log, fit_prior
+    from hredm.errors import DataFileError, OutputExistsError
+    from hredm.interaction.memory import Memory
+
+    if not db.is_file():
+        raise DataFileError(db, "database not found")
+    if out.exists() and not force:
+        raise OutputExistsError(f"{out} exists; pass --force to replace it")
+    catalog = load_catalog(behaviors)
+    memory = Memory(db)
+    try:
+        counts = counts_from_log(memory.interactions(limit=10_000_000), catalog)
+    finally:
+        memory.close()
+    if counts.shape[0] == 0:
+        raise DataFileError(db, f"no interactions with behaviors of catalog {catalog.name!r} to fit a prior on")
+    fitted = fit_prior(catalog, counts)
+    fitted.save(out)
+    typer.echo(f"fitted on {fitted.interactions} interactions of {fitted.users} users; wrote {out}")
+    for emotion in EMOTIONS:
+        row = fitted.preference[emotion]
+        best = int(np.argmax(row))
+        typer.echo(f"  {emotion.label:<9} most often preferred: {catalog.ids[best]} ({row[best]:.2f})")

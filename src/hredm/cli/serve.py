@@ -16,6 +16,9 @@ def serve(
     port: int = typer.Option(8765, "--port", help="TCP port."),
     db: Path = typer.Option(Path("hredm.db"), "--db", help="The SQLite memory file (created if missing)."),
     catalog: str = typer.Option("simulation", "--behaviors", help="Behavior catalog of new sessions."),
+    prior: Path | None = typer.Option(
+        None, "--prior", help="Population prior (hredm policy prior) for new users of the personalised learner."
+    ),
 ) -> None:
     """Run the HREDM service: REST API, a WebSocket per session, and the console at http://HOST:PORT/.
 
@@ -29,7 +32,7 @@ def serve(
 
     if not 1 <= port <= 65535:
         raise ConfigError(f"--port must be 1 to 65535, got {port}")
-    settings = Settings(host=host, port=port, db=db, catalog=catalog)
+    settings = Settings(host=host, port=port, db=db, catalog=catalog, prior=prior)
     app = create_app(settings)
     url = f"http://{host}:{port}/"
     if app.state.new_token:

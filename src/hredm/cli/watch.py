@@ -44,7 +44,7 @@ def watch(
                 typer.echo(json.dumps(result.to_dict()))
             elif result.gestures or frame.index % 30 == 0 or stream.independent:
                 target = result.target
-                said = target.emotion.label if target.emotion else f"uncertain ({target.reason})"
+                said = target.emotion.label if target.emotion is not None else f"uncertain ({target.reason})"
                 gesture = f"  gesture: {result.gestures[0].gesture.value}" if result.gestures else ""
                 typer.echo(f"{frame.source} #{frame.index}: {len(result.faces)} face(s), target {said}{gesture}")
             if writer is not None:

@@ -47,3 +47,17 @@ def plot_rewards(rewards: Sequence[float], path: str | Path, title: str = "Rewar
     ax.set_title(title)
     ax.legend(loc="lower right")
     return save_figure(fig, path)
+
+
+def plot_nonpreferred(curves: dict[str, np.ndarray], path: str | Path, users: int) -> Path:
+    """Cumulative non-preferred proposals against proposals, one line per learner (the personalisation benchmark)."""
+    plt = pyplot()
+    fig, ax = plt.subplots(figsize=(6.4, 4.0))
+    for name, curve in curves.items():
+        ax.plot(np.arange(1, len(curve) + 1), curve, label=name, linewidth=1.8)
+    ax.set_xlabel("proposals to a new user")
+    ax.set_ylabel("non-preferred proposals so far (mean)")
+    ax.set_title(f"Learning a new user's preferences ({users} simulated users)")
+    ax.grid(alpha=0.3)
+    ax.legend()
+    return save_figure(fig, path)

@@ -5,7 +5,8 @@ One :class:`InteractionEngine` serves the service, the demo and the study. It ta
 :class:`RobotAdapter` (the simulated house, or the Zenoh bus). Rules it keeps:
 
 - Nothing is executed without the user's acceptance; a decline or a timeout is recorded, is learned from (the
-  emotion stayed, eq. (5)), and that behavior is not proposed again at once in the same emotion.
+  emotion stayed, eq. (5)), and that behavior is not proposed again at once in the same emotion (the next
+  proposal there is another one).
 - An uncertain emotion (no face, low confidence, no input) leads to waiting, never to acting on a guess.
 - A caregiver can pause or stop at any moment; stopping cancels the robot's task.
 - Every interaction is committed to memory with the model version it produced, atomically.
@@ -22,10 +23,11 @@ from typing import Any, Protocol
 import numpy as np
 
 from hredm.catalogs import Behavior, Catalog
-from hredm.decision.qlearning import QLearningAgent, QLearningConfig, get_preset
+from hredm.decision.models import load_model, new_model, values_table
+from hredm.decision.personal import PopulationPrior
+from hredm.decision.qlearning import QLearningConfig, get_preset
 from hredm.decision.qtable import QTable
-from hredm.decision.rewards import PAPER_REWARD, RewardConfig
-from hredm.emotions import EMOTIONS, GOAL, Emotion
+from hredm.emotions import GOAL, Emotion
 from hredm.errors import ConfigError
 from hredm.execution.skills import ExecutionOutcome
 from hredm.execution.speech import Speaker
@@ -92,9 +94,10 @@ class InteractionEngine:
         robot: The robot's side.
         speaker: Speaks proposals (the console also speaks them in the browser).
         config: Timeouts and the learning preset.
-        reward: Eq. (5).
         rng: Exploration randomness and a fresh model's initial values.
         on_event: Called with every event (dicts with a ``type``), for the console.
+        session_mode: Recorded with the session (``simulation`` or ``camera``).
+        prior: The population prior a new user of the ``bayes`` learner starts from.
     """
 
     def __init__(
@@ -107,26 +110,27 @@ class InteractionEngine:
         speaker: Speaker,
         *,
         config: LoopConfig | None = None,
-        reward: RewardConfig = PAPER_REWARD,
         rng: np.random.Generator | None = None,
         on_event: Callable[[Event], None] | None = None,
         session_mode: str = "simulation",
+        prior: PopulationPrior | None = None,
     ) -> None:
         user = memory.user(user_id)
         if not user.consent:
             raise ConfigError(f"user {user_id} has not consented to be served; set their consent first")
         self.memory, self.user_id, self.catalog = memory, user_id, catalog
         self.channel, self.robot, self.speaker = channel, robot, speaker
-        self.config, self.reward = config or LoopConfig(), reward
+        self.config = config or LoopConfig()
         self.learning: QLearningConfig = get_preset(self.config.preset)
         self.rng = rng or np.random.default_rng()
         self.on_event = on_event or (lambda event: None)
-        self.agent = QLearningAgent(len(EMOTIONS), len(catalog), self.learning, self.rng)
-        stored = memory.model(user_id, catalog)
-        if stored is not None:
-            self.agent.q = stored[0].values.copy()
+        stored = memory.stored_model(user_id, catalog)
+        if stored is not None and stored.kind == user.learner:
+            self.model = load_model(stored.document, catalog, self.learning, self.rng, f"model of {user_id}")
+        else:  # a new user, or one who switched learner: a fresh model (a `bayes` one starts from the prior)
+            self.model = new_model(user.learner, catalog, self.learning, self.rng, prior)
         self.session_id = memory.start_session(user_id, session_mode)
-        self._declined: dict[Emotion, set[int]] = {}
+        self._declined: dict[Emotion, int] = {}  # per emotion, the behavior declined last
         self._running = threading.Event()
         self._running.set()
         self.stopped = threading.Event()
@@ -164,8 +168,8 @@ class InteractionEngine:
     # -- the loop --------------------------------------------------------------------------------------------
 
     def table(self) -> QTable:
-        """The user's current Q-table."""
-        return QTable.from_array(self.catalog, self.agent.q, hyperparameters=self.learning.to_dict())
+        """The user's current model as a Q-table (the expected-value view for a learner other than the paper's)."""
+        return values_table(self.model)
 
     def run(self, max_interactions: int, until_happy: bool = True, max_waits: int = 100) -> list[Interaction]:
         """Interact until the user is happy (if ``until_happy``), ``max_interactions`` are done, or stopped."""
@@ -217,9 +221,8 @@ class InteractionEngine:
         after = Reading(None, 0.0, "stopped") if stopped else self.channel.observe(self.config.after_timeout)
         self._emit("observation", **_reading(after))
         reward = None
-        if after.emotion is not None and outcome.succeeded:
-            reward = self.reward(after.emotion)
-            self.agent.update(int(state), action, reward, int(after.emotion), after.emotion is GOAL)
+        if outcome.succeeded:
+            reward = self.model.learn(state, action, True, after.emotion)
         record = Interaction(
             self.user_id,
             self.session_id,
@@ -230,29 +233,21 @@ class InteractionEngine:
             via,
             executed,
             outcome.result.value,
-            after.emotion.label if after.emotion else None,
+            after.emotion.label if after.emotion is not None else None,
             reward,
         )
         return self._commit(record, learned=reward is not None)
 
     def _choose(self, state: Emotion) -> int:
-        excluded = self._declined.get(state, set())
-        if len(excluded) >= len(self.catalog):
-            excluded.clear()
-        if self.rng.random() < self.learning.epsilon:  # Algorithm 1: greedy with probability ε
-            values = self.agent.q[state].copy()
-            values[list(excluded)] = -np.inf
-            return int(np.argmax(values))
-        allowed = [a for a in range(len(self.catalog)) if a not in excluded]
-        return int(self.rng.choice(allowed))
+        return self.model.choose(state, self.rng, self._declined.get(state))
 
     def _declined_record(
         self, state: Emotion, before: Reading, action: int, behavior: Behavior, via: str
     ) -> Interaction:
-        self._declined.setdefault(state, set()).add(action)
-        # Nothing was done, so the emotion stayed: learn that as eq. (5)'s reward for staying in it.
-        reward = self.reward(state)
-        self.agent.update(int(state), action, reward, int(state), False)
+        self._declined[state] = action
+        # Nothing was done, so the emotion stayed: the model learns from the no (the paper's, as eq. (5)'s reward
+        # for staying in it).
+        reward = self.model.learn(state, action, False, None)
         record = Interaction(
             self.user_id,
             self.session_id,
@@ -269,10 +264,10 @@ class InteractionEngine:
         return self._commit(record, learned=True)
 
     def _commit(self, record: Interaction, learned: bool) -> Interaction:
-        stored = self.memory.record(record, self.table() if learned else None)
+        stored = self.memory.record(record, self.model if learned else None)
         self._emit("interaction", **stored.to_dict())
         if learned:
-            self._emit("model", values=self.agent.q.round(4).tolist(), version=stored.model_version)
+            self._emit("model", values=self.model.values().round(4).tolist(), version=stored.model_version)
         return stored
 
     def _emit(self, kind: str, **fields: Any) -> None:
@@ -281,7 +276,7 @@ class InteractionEngine:
 
 def _reading(reading: Reading) -> dict[str, Any]:
     return {
-        "emotion": reading.emotion.label if reading.emotion else None,
+        "emotion": reading.emotion.label if reading.emotion is not None else None,
         "confidence": round(reading.confidence, 3),
         "reason": reading.reason,
     }

@@ -2,8 +2,10 @@
 
 Schema (``PRAGMA user_version`` holds its version; :data:`MIGRATIONS` brings an older file up to date)::
 
-    users(id, display_name, consent, store_frames, created)
-    models(id, user_id, version, kind, catalog, qtable, created)        one row per version of a user's Q-table
+    users(id, display_name, consent, store_frames, created, learner)     learner: paper_q or bayes (since version 2)
+    models(id, user_id, version, kind, catalog, qtable, created)        one row per version of a user's model; the
+                                                                         document is a Q-table JSON (paper_q) or a
+                                                                         learner state (bayes)
     sessions(id, user_id, mode, started, ended)
     interactions(id, user_id, session_id, time, emotion_before, confidence_before, behavior, accepted,
                  consent_via, executed, outcome, emotion_after, reward, model_version)
@@ -24,11 +26,13 @@ from datetime import UTC, datetime
 from pathlib import Path
 from typing import Any
 
+import numpy as np
+
 from hredm.catalogs import Catalog
 from hredm.decision.qtable import QTable
 from hredm.errors import ConfigError, DataFileError, HredmError
 
-SCHEMA_VERSION = 1
+SCHEMA_VERSION = 2
 MIGRATIONS: dict[int, str] = {
     1: """
     CREATE TABLE users (
@@ -52,6 +56,9 @@ MIGRATIONS: dict[int, str] = {
         id INTEGER PRIMARY KEY, user_id TEXT NOT NULL REFERENCES users(id) ON DELETE CASCADE,
         time TEXT NOT NULL, jpeg BLOB NOT NULL);
     """,
+    2: """
+    ALTER TABLE users ADD COLUMN learner TEXT NOT NULL DEFAULT 'paper_q';
+    """,
 }
 
 
@@ -66,6 +73,16 @@ class User:
     consent: bool
     store_frames: bool
     created: str
+    learner: str = "paper_q"
+
+
+@dataclass(frozen=True)
+class StoredModel:
+    """A version of a user's decision model as stored: its kind and JSON document."""
+
+    kind: str
+    document: str
+    version: int
 
 
 @dataclass(frozen=True)
@@ -147,16 +164,20 @@ class Memory:
 
     # -- users -----------------------------------------------------------------------------------------------
 
-    def create_user(self, display_name: str, *, consent: bool = True, store_frames: bool = False) -> User:
+    def create_user(
+        self, display_name: str, *, consent: bool = True, store_frames: bool = False, learner: str = "paper_q"
+    ) -> User:
         """A new user with a pseudonymous id (``u-`` and 10 hex digits); the display name is theirs to choose."""
         name = display_name.strip()
         if not name or len(name) > 80:
             raise ConfigError(f"display name must have 1 to 80 characters, got {len(name)}")
-        user = User(f"u-{secrets.token_hex(5)}", name, consent, store_frames, now())
+        _check_learner(learner)
+        user = User(f"u-{secrets.token_hex(5)}", name, consent, store_frames, now(), learner)
         with self._transaction():
             self._db.execute(
-                "INSERT INTO users VALUES (?, ?, ?, ?, ?)",
-                (user.id, user.display_name, user.consent, user.store_frames, user.created),
+                "INSERT INTO users (id, display_name, consent, store_frames, created, learner)"
+                " VALUES (?, ?, ?, ?, ?, ?)",
+                (user.id, user.display_name, user.consent, user.store_frames, user.created, user.learner),
             )
         return user
 
@@ -169,9 +190,21 @@ class Memory:
     def users(self) -> list[User]:
         return [_user(r) for r in self._db.execute("SELECT * FROM users ORDER BY created, id")]
 
-    def update_user(self, user_id: str, *, consent: bool | None = None, store_frames: bool | None = None) -> User:
+    def update_user(
+        self,
+        user_id: str,
+        *,
+        consent: bool | None = None,
+        store_frames: bool | None = None,
+        learner: str | None = None,
+    ) -> User:
+        """Change a user's settings; a new learner starts afresh at their next session (their old models stay)."""
         self.user(user_id)
+        if learner is not None:
+            _check_learner(learner)
         with self._transaction():
+            if learner is not None:
+                self._db.execute("UPDATE users SET learner = ? WHERE id = ?", (learner, user_id))
             if consent is not None:
                 self._db.execute("UPDATE users SET consent = ? WHERE id = ?", (consent, user_id))
             if store_frames is not None:
@@ -188,31 +221,47 @@ class Memory:
 
     # -- decision models -------------------------------------------------------------------------------------
 
-    def model(self, user_id: str, catalog: Catalog) -> tuple[QTable, int] | None:
-        """The user's latest Q-table for ``catalog`` and its version, or ``None`` if they have none yet."""
+    def stored_model(self, user_id: str, catalog: Catalog) -> StoredModel | None:
+        """The latest stored version of the user's model for ``catalog``, or ``None`` if they have none yet."""
         row = self._db.execute(
-            "SELECT qtable, version FROM models WHERE user_id = ? AND catalog = ? ORDER BY version DESC LIMIT 1",
+            "SELECT kind, qtable, version FROM models WHERE user_id = ? AND catalog = ? ORDER BY version DESC LIMIT 1",
             (user_id, catalog.name),
         ).fetchone()
-        if row is None:
+        return None if row is None else StoredModel(row["kind"], row["qtable"], int(row["version"]))
+
+    def model(self, user_id: str, catalog: Catalog) -> tuple[QTable, int] | None:
+        """The user's latest model for ``catalog`` as a Q-table (the learner's value view) and its version."""
+        from hredm.decision.models import load_model, values_table
+        from hredm.decision.qlearning import get_preset
+
+        stored = self.stored_model(user_id, catalog)
+        if stored is None:
             return None
-        table = QTable.from_json(row["qtable"], f"{self.path or ':memory:'} (model of {user_id})")
-        table.check_catalog(catalog)
-        return table, int(row["version"])
+        source = f"{self.path or ':memory:'} (model of {user_id})"
+        if stored.kind == "paper_q":
+            table = QTable.from_json(stored.document, source)
+            table.check_catalog(catalog, source)
+            return table, stored.version
+        model = load_model(stored.document, catalog, get_preset("online"), np.random.default_rng(0), source)
+        return values_table(model), stored.version
 
-    def save_model(self, user_id: str, table: QTable, kind: str = "paper_q") -> int:
-        """Store a new version of the user's Q-table; its version number."""
+    def save_model(self, user_id: str, model: Any) -> int:
+        """Store a new version of the user's model (a :class:`QTable` or a decision model); its version number."""
         with self._transaction():
-            return self._save_model(user_id, table, kind)
+            return self._save_model(user_id, model)
 
-    def _save_model(self, user_id: str, table: QTable, kind: str) -> int:
+    def _save_model(self, user_id: str, model: Any) -> int:
+        if isinstance(model, QTable):
+            kind, catalog, document = "paper_q", model.catalog, model.to_json()
+        else:
+            kind, catalog, document = model.kind, model.catalog.name, model.to_document()
         row = self._db.execute(
-            "SELECT COALESCE(MAX(version), 0) FROM models WHERE user_id = ? AND catalog = ?", (user_id, table.catalog)
+            "SELECT COALESCE(MAX(version), 0) FROM models WHERE user_id = ? AND catalog = ?", (user_id, catalog)
         ).fetchone()
         version = int(row[0]) + 1
         self._db.execute(
             "INSERT INTO models (user_id, version, kind, catalog, qtable, created) VALUES (?, ?, ?, ?, ?, ?)",
-            (user_id, version, kind, table.catalog, table.to_json(), now()),
+            (user_id, version, kind, catalog, document, now()),
         )
         return version
 
@@ -236,10 +285,11 @@ class Memory:
         with self._transaction():
             self._db.execute("UPDATE sessions SET ended = ? WHERE id = ? AND ended IS NULL", (now(), session_id))
 
-    def record(self, interaction: Interaction, table: QTable | None = None, kind: str = "paper_q") -> Interaction:
-        """Commit an interaction and, when given, the model version it produced, in one transaction."""
+    def record(self, interaction: Interaction, model: Any = None) -> Interaction:
+        """Commit an interaction and, when given, the model version it produced (a :class:`QTable` or a decision
+        model), in one transaction."""
         with self._transaction():
-            version = self._save_model(interaction.user_id, table, kind) if table is not None else None
+            version = self._save_model(interaction.user_id, model) if model is not None else None
             stamped = Interaction(
                 **{**interaction.to_dict(), "time": interaction.time or now(), "model_version": version, "id": None}
             )
@@ -304,7 +354,16 @@ class _Transaction:
 
 
 def _user(row: sqlite3.Row) -> User:
-    return User(row["id"], row["display_name"], bool(row["consent"]), bool(row["store_frames"]), row["created"])
+    return User(
+        row["id"], row["display_name"], bool(row["consent"]), bool(row["store_frames"]), row["created"], row["learner"]
+    )
+
+
+def _check_learner(learner: str) -> None:
+    from hredm.decision.models import KINDS
+
+    if learner not in KINDS:
+        raise ConfigError(f"unknown learner {learner!r}; expected one of {', '.join(KINDS)}")
 
 
 def _interaction(row: sqlite3.Row) -> Interaction:

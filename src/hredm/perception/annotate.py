@@ -25,7 +25,9 @@ def annotate(result: PerceptionResult) -> np.ndarray:
         target = face.track_id == result.target.track_id
         color = _GREEN if face.certain else _GREY
         cv2.rectangle(image, (x, y), (x + w, y + h), color, 3 if target else 1)
-        label = f"#{face.track_id} {face.emotion.label if face.emotion else 'uncertain'} {face.confidence:.2f}"
+        label = (
+            f"#{face.track_id} {face.emotion.label if face.emotion is not None else 'uncertain'} {face.confidence:.2f}"
+        )
         cv2.putText(image, label, (x, max(12, y - 6)), cv2.FONT_HERSHEY_SIMPLEX, 0.5, color, 1, cv2.LINE_AA)
         for row, emotion in enumerate(EMOTIONS):
             value = face.probabilities[emotion.label]

@@ -51,7 +51,7 @@ class EmotionObservation:
         return {
             "track_id": self.track_id,
             "box": self.box.as_list() if self.box else None,
-            "emotion": self.emotion.label if self.emotion else None,
+            "emotion": self.emotion.label if self.emotion is not None else None,
             "expression": self.ros4hri,
             "state": self.state,
             "reason": self.reason,

@@ -22,6 +22,7 @@ from pydantic import BaseModel, Field
 
 from hredm import __version__
 from hredm.catalogs import available_catalogs, load_catalog
+from hredm.decision.personal import PopulationPrior
 from hredm.emotions import EMOTIONS, Emotion
 from hredm.errors import ConfigError, DataFileError, HredmError, OutputExistsError
 from hredm.execution.house import House, load_house
@@ -36,11 +37,13 @@ class NewUser(BaseModel):
     display_name: str = Field(min_length=1, max_length=80)
     consent: bool = True
     store_frames: bool = False
+    learner: Literal["paper_q", "bayes"] = "paper_q"
 
 
 class UserChange(BaseModel):
     consent: bool | None = None
     store_frames: bool | None = None
+    learner: Literal["paper_q", "bayes"] | None = None
 
 
 class NewSession(BaseModel):
@@ -67,6 +70,7 @@ def create_app(settings: Settings | None = None) -> FastAPI:
     token_digest, new_token = resolve_token(settings)
     memory = Memory(settings.db)
     house = load_house()
+    prior = PopulationPrior.load(settings.prior) if settings.prior is not None else None
     sessions: dict[int, Session] = {}
     recognizer: list[Any] = []  # loaded on the first camera session
 
@@ -138,7 +142,11 @@ def create_app(settings: Settings | None = None) -> FastAPI:
 
     @app.post("/api/users", dependencies=auth, status_code=201)
     def create_user(body: NewUser) -> dict[str, Any]:
-        return vars(memory.create_user(body.display_name, consent=body.consent, store_frames=body.store_frames))
+        return vars(
+            memory.create_user(
+                body.display_name, consent=body.consent, store_frames=body.store_frames, learner=body.learner
+            )
+        )
 
     @app.get("/api/users/{user_id}", dependencies=auth)
     def get_user(user_id: str) -> dict[str, Any]:
@@ -146,7 +154,9 @@ def create_app(settings: Settings | None = None) -> FastAPI:
 
     @app.patch("/api/users/{user_id}", dependencies=auth)
     def change_user(user_id: str, body: UserChange) -> dict[str, Any]:
-        return vars(memory.update_user(user_id, consent=body.consent, store_frames=body.store_frames))
+        return vars(
+            memory.update_user(user_id, consent=body.consent, store_frames=body.store_frames, learner=body.learner)
+        )
 
     @app.delete("/api/users/{user_id}", dependencies=auth, status_code=204)
     def delete_user(user_id: str) -> Response:
@@ -182,9 +192,11 @@ def create_app(settings: Settings | None = None) -> FastAPI:
         catalog = load_catalog(get_catalog(catalog_name)["name"])
         stored = memory.model(user_id, catalog)
         values = stored[0].values.round(4).tolist() if stored else [[0.0] * len(catalog)] * len(EMOTIONS)
+        kept = memory.stored_model(user_id, catalog)
         return {
             "user_id": user_id,
             "catalog": catalog.name,
+            "learner": kept.kind if kept else memory.user(user_id).learner,
             "version": stored[1] if stored else 0,
             "emotions": [e.label for e in EMOTIONS],
             "behaviors": list(catalog.ids),
@@ -253,6 +265,8 @@ def create_app(settings: Settings | None = None) -> FastAPI:
             from hredm.recognition.recognizer import EmotionRecognizer
 
             recognizer.append(EmotionRecognizer())
+        if prior is not None:
+            prior.check_catalog(catalog, settings.prior or "<prior>")
         session = Session(
             memory,
             body.user_id,
@@ -262,6 +276,7 @@ def create_app(settings: Settings | None = None) -> FastAPI:
             settings.speedup,
             settings.consent_timeout,
             recognizer[0] if recognizer else None,
+            prior,
         )
         sessions[session.id] = session
         return session.state()

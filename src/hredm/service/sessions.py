@@ -10,6 +10,7 @@ import time
 from typing import Any
 
 from hredm.catalogs import Catalog
+from hredm.decision.personal import PopulationPrior
 from hredm.emotions import Emotion
 from hredm.execution.house import House
 from hredm.execution.speech import LogSpeaker
@@ -38,6 +39,7 @@ class Session:
         speedup: float,
         consent_timeout: float,
         recognizer: EmotionRecognizer | None = None,
+        prior: PopulationPrior | None = None,
     ) -> None:
         self.user_id, self.catalog, self.mode, self.memory = user_id, catalog, mode, memory
         self.channel = ConsoleUser()
@@ -56,6 +58,7 @@ class Session:
             config=config,
             on_event=self.publish,
             session_mode=mode,
+            prior=prior,
         )
         self.id = self.engine.session_id
         self.pipeline = PerceptionPipeline(recognizer) if mode == "camera" else None

@@ -25,6 +25,7 @@ class Settings(BaseSettings):
     max_body_bytes: Largest request body.
     max_frame_bytes: Largest camera frame (JPEG) on a session's WebSocket.
     consent_timeout: Seconds a proposal waits for a yes or no (silence is a no).
+    prior: A population prior (``hredm policy prior``) that new users of the ``bayes`` learner start from.
     """
 
     model_config = SettingsConfigDict(env_prefix="HREDM_")
@@ -38,6 +39,7 @@ class Settings(BaseSettings):
     max_body_bytes: Annotated[int, Field(gt=0)] = 64 * 1024
     max_frame_bytes: Annotated[int, Field(gt=0)] = 1024 * 1024
     consent_timeout: Annotated[float, Field(gt=0)] = 30.0
+    prior: Path | None = None
 
 
 def _token_file(db: Path) -> Path:

@@ -39,7 +39,7 @@ async function loadUsers(selectId) {
   select.innerHTML = "";
   for (const user of users) {
     const option = document.createElement("option");
-    option.value = user.id; option.textContent = `${user.display_name} (${user.id})`;
+    option.value = user.id; option.textContent = `${user.display_name} (${user.id}, ${user.learner})`;
     select.appendChild(option);
   }
   if (selectId) select.value = selectId;
@@ -61,7 +61,7 @@ async function createUser() {
   const name = $("new-user-name").value.trim();
   if (!name) { setStatus("give the new user a display name"); return; }
   try {
-    const user = await api("POST", "/api/users", { display_name: name });
+    const user = await api("POST", "/api/users", { display_name: name, learner: $("new-user-learner").value });
     $("new-user-name").value = "";
     await loadUsers(user.id);
     setStatus(`created ${user.display_name}`);
