@@ -207,3 +207,33 @@ def test_a_simulated_user_learns_to_be_served(memory):
     early = [len(e) for e in episodes[:10]]
     assert np.mean(late) < np.mean(early)
     assert memory.count("interactions") == sum(len(e) for e in episodes)
+
+
+def test_anger_after_is_recorded_as_anger(memory):
+    # Emotion.ANGER is 0: a truthiness test once recorded it as "no emotion seen".
+    user = ScriptedUser([sure(Emotion.SADNESS), sure(Emotion.ANGER)], [(Consent.ACCEPTED, "click")])
+    engine, events = engine_for(memory, user)
+    record = engine.step()
+    assert record.emotion_after == "anger" and record.reward == -1.0
+    assert [e["emotion"] for e in events if e["type"] == "observation"] == ["sadness", "anger"]
+
+
+def test_a_bayes_user_is_served_and_remembered(memory):
+    user = memory.create_user("Bo", learner="bayes")
+    channel = ScriptedUser([sure(Emotion.ANGER), sure(Emotion.HAPPINESS)], [(Consent.ACCEPTED, "nod")])
+    engine = InteractionEngine(
+        memory,
+        user.id,
+        CATALOG,
+        channel,
+        SpyRobot(HOUSE, CATALOG, LogSpeaker()),
+        LogSpeaker(),
+        rng=np.random.default_rng(0),
+    )
+    record = engine.step()
+    assert engine.model.kind == "bayes" and record.model_version == 1
+    stored = memory.stored_model(user.id, CATALOG)
+    assert stored.kind == "bayes"
+    again = InteractionEngine(memory, user.id, CATALOG, channel, engine.robot, LogSpeaker())
+    assert np.allclose(again.model.learner.beliefs(), engine.model.learner.beliefs())
+    assert int(np.argmax(again.model.learner.beliefs(Emotion.ANGER))) == CATALOG.index(record.behavior)

@@ -113,3 +113,21 @@ def test_bad_names_and_tables(memory):
         memory.create_user("   ")
     with pytest.raises(ConfigError, match="unknown table"):
         memory.count("users; DROP TABLE users")
+
+
+def test_a_version_1_file_is_migrated_and_keeps_its_data(tmp_path):
+    from hredm.interaction.memory import MIGRATIONS
+
+    path = tmp_path / "old.db"
+    raw = sqlite3.connect(path)
+    raw.executescript(f"BEGIN; {MIGRATIONS[1]} PRAGMA user_version = 1; COMMIT;")
+    raw.execute("INSERT INTO users VALUES ('u-0000000001', 'Ann', 1, 0, '2026-01-01T00:00:00+00:00')")
+    raw.commit()
+    raw.close()
+    memory = Memory(path)
+    assert memory.schema_version == SCHEMA_VERSION == 2
+    user = memory.user("u-0000000001")
+    assert user.display_name == "Ann" and user.learner == "paper_q"
+    assert memory.update_user(user.id, learner="bayes").learner == "bayes"
+    with pytest.raises(ConfigError, match="unknown learner 'magic'"):
+        memory.create_user("Bo", learner="magic")

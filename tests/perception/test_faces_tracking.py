@@ -67,3 +67,11 @@ def test_the_second_stage_answers_only_when_the_first_finds_nothing():
     assert HaarFaceDetector(stages=(strict,)).detect(astronaut) == []
     boxes = HaarFaceDetector(stages=(strict, CascadeStage("alt2", 6, 1.1))).detect(astronaut)
     assert len(boxes) == 1
+
+
+def test_an_angry_observation_says_anger():
+    from hredm.emotions import Emotion
+    from hredm.perception.observations import EmotionObservation
+
+    observation = EmotionObservation(1, Box(0, 0, 10, 10), {"anger": 0.9}, Emotion.ANGER, 0.9, 0.0, "confident")
+    assert observation.to_dict()["emotion"] == "anger" and observation.ros4hri == "angry"

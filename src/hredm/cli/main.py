@@ -5,7 +5,7 @@ from __future__ import annotations
 import typer
 
 from hredm import __version__
-from hredm.cli import demo, emotion, policy, robot, serve, sim, watch
+from hredm.cli import demo, emotion, policy, robot, serve, sim, study, watch
 
 app = typer.Typer(
     name="hredm",
@@ -21,6 +21,7 @@ app.add_typer(robot.app, name="robot")
 app.command("demo")(demo.demo)
 app.command("watch")(watch.watch)
 app.command("serve")(serve.serve)
+app.command("study")(study.study)
 
 
 def _version(value: bool) -> None:

@@ -96,6 +96,28 @@ class BayesModel:
         return self.learner.to_json()
 
 
+class RandomModel:
+    """The paper's control condition: a behavior drawn uniformly, whatever the emotion; it learns nothing."""
+
+    kind = "random"
+
+    def __init__(self, catalog: Catalog) -> None:
+        self.catalog = catalog
+
+    def choose(self, emotion: Emotion, rng: np.random.Generator, excluded: int | None = None) -> int:
+        return int(rng.integers(len(self.catalog)))
+
+    def learn(self, emotion: Emotion, action: int, accepted: bool, after: Emotion | None) -> float | None:
+        reached = after if accepted else emotion
+        return None if reached is None else PAPER_REWARD(reached)
+
+    def values(self) -> np.ndarray:
+        return np.zeros((len(EMOTIONS), len(self.catalog)))
+
+    def to_document(self) -> str:
+        return json.dumps({"format": "hredm.random", "version": 1, "behaviors": list(self.catalog.ids)})
+
+
 def new_model(
     kind: str,
     catalog: Catalog,

@@ -23,7 +23,7 @@ from typing import Any, Protocol
 import numpy as np
 
 from hredm.catalogs import Behavior, Catalog
-from hredm.decision.models import load_model, new_model, values_table
+from hredm.decision.models import DecisionModel, load_model, new_model, values_table
 from hredm.decision.personal import PopulationPrior
 from hredm.decision.qlearning import QLearningConfig, get_preset
 from hredm.decision.qtable import QTable
@@ -98,6 +98,7 @@ class InteractionEngine:
         on_event: Called with every event (dicts with a ``type``), for the console.
         session_mode: Recorded with the session (``simulation`` or ``camera``).
         prior: The population prior a new user of the ``bayes`` learner starts from.
+        model: A decision model to use instead of the user's stored or new one.
     """
 
     def __init__(
@@ -114,6 +115,7 @@ class InteractionEngine:
         on_event: Callable[[Event], None] | None = None,
         session_mode: str = "simulation",
         prior: PopulationPrior | None = None,
+        model: DecisionModel | None = None,
     ) -> None:
         user = memory.user(user_id)
         if not user.consent:
@@ -125,7 +127,9 @@ class InteractionEngine:
         self.rng = rng or np.random.default_rng()
         self.on_event = on_event or (lambda event: None)
         stored = memory.stored_model(user_id, catalog)
-        if stored is not None and stored.kind == user.learner:
+        if model is not None:  # given by the caller (the study's conditions)
+            self.model = model
+        elif stored is not None and stored.kind == user.learner:
             self.model = load_model(stored.document, catalog, self.learning, self.rng, f"model of {user_id}")
         else:  # a new user, or one who switched learner: a fresh model (a `bayes` one starts from the prior)
             self.model = new_model(user.learner, catalog, self.learning, self.rng, prior)
