@@ -227,18 +227,9 @@ class InteractionEngine:
         reward = None
         if outcome.succeeded:
             reward = self.model.learn(state, action, True, after.emotion)
-        record = Interaction(
-            self.user_id,
-            self.session_id,
-            state.label,
-            before.confidence,
-            behavior.id,
-            True,
-            via,
-            executed,
-            outcome.result.value,
-            after.emotion.label if after.emotion is not None else None,
-            reward,
+        after_label = after.emotion.label if after.emotion is not None else None
+        record = self._interaction(
+            state, before, behavior, True, via, executed, outcome.result.value, after_label, reward
         )
         return self._commit(record, learned=reward is not None)
 
@@ -252,20 +243,34 @@ class InteractionEngine:
         # Nothing was done, so the emotion stayed: the model learns from the no (the paper's, as eq. (5)'s reward
         # for staying in it).
         reward = self.model.learn(state, action, False, None)
-        record = Interaction(
+        record = self._interaction(state, before, behavior, False, via, False, "declined", state.label, reward)
+        return self._commit(record, learned=True)
+
+    def _interaction(
+        self,
+        state: Emotion,
+        before: Reading,
+        behavior: Behavior,
+        accepted: bool,
+        via: str,
+        executed: bool,
+        outcome: str,
+        after: str | None,
+        reward: float | None,
+    ) -> Interaction:
+        return Interaction(
             self.user_id,
             self.session_id,
             state.label,
             before.confidence,
             behavior.id,
-            False,
+            accepted,
             via,
-            False,
-            "declined",
-            state.label,
+            executed,
+            outcome,
+            after,
             reward,
         )
-        return self._commit(record, learned=True)
 
     def _commit(self, record: Interaction, learned: bool) -> Interaction:
         stored = self.memory.record(record, self.model if learned else None)
