@@ -19,6 +19,14 @@ def test_sim_run_trains_decides_drives_and_writes_the_episode(cli, tmp_path):
     assert sorted(p.name for p in out.iterdir()) == ["episode.gif", "final.png", "result.json"]
 
 
+def test_sim_run_can_keep_every_frame(cli, tmp_path):
+    result = cli("sim", "run", "--emotion", "happiness", "--out", tmp_path / "e", "--frames")
+    assert result.exit_code == 0, result.output
+    frames = sorted((tmp_path / "e" / "frames").glob("frame-*.png"))
+    with Image.open(tmp_path / "e" / "episode.gif") as gif:
+        assert len(frames) == gif.n_frames > 5
+
+
 def test_sim_run_uses_a_given_qtable(cli, tmp_path):
     assert cli("policy", "train", "--behaviors", "real", "--user", "paper-real", "--out", tmp_path / "q").exit_code == 0
     result = cli(

@@ -237,3 +237,12 @@ def test_a_bayes_user_is_served_and_remembered(memory):
     again = InteractionEngine(memory, user.id, CATALOG, channel, engine.robot, LogSpeaker())
     assert np.allclose(again.model.learner.beliefs(), engine.model.learner.beliefs())
     assert int(np.argmax(again.model.learner.beliefs(Emotion.ANGER))) == CATALOG.index(record.behavior)
+
+
+def test_an_answer_right_after_the_proposal_is_shown_is_not_lost():
+    channel = ConsoleUser()
+    behavior = CATALOG.behaviors[0]
+    channel.offer(behavior)  # the proposal event goes out now; a fast click may beat ask()
+    assert channel.answer(True, "click")
+    assert channel.ask(behavior, timeout=1.0) == (Consent.ACCEPTED, "click")
+    assert not channel.answer(True, "click")  # nothing is being asked any more

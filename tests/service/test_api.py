@@ -1,5 +1,6 @@
 import io
 import json
+import time
 
 import numpy as np
 import pytest
@@ -280,3 +281,33 @@ def test_a_prior_of_another_catalog_is_refused_at_session_start(tmp_path):
         user = client.post("/api/users", json={"display_name": "Bo", "learner": "bayes"}, headers=AUTH).json()
         response = client.post("/api/sessions", json={"user_id": user["id"]}, headers=AUTH)
         assert response.status_code == 422 and "does not fit catalog 'simulation'" in response.json()["detail"]
+
+
+def test_sessions_drive_a_robot_on_the_zenoh_bus_when_configured(tmp_path):
+    from fastapi.testclient import TestClient
+
+    from hredm.execution.house import load_house
+    from tests.execution.test_bus import robot_on_bus
+
+    house = load_house()
+    with robot_on_bus(house) as (endpoint, server):
+        settings = Settings(db=tmp_path / "m.db", api_token=TOKEN, robot_connect=endpoint)
+        with TestClient(create_app(settings)) as client:
+            user = client.post("/api/users", json={"display_name": "Ann"}, headers=AUTH).json()
+            session = client.post("/api/sessions", json={"user_id": user["id"]}, headers=AUTH).json()
+            with client.websocket_connect(f"/api/sessions/{session['id']}/ws?token={TOKEN}") as ws:
+                ws.receive_json()
+                ws.send_json({"type": "emotion", "emotion": "anger"})
+                proposal, _ = until(ws, "proposal")
+                ws.send_json({"type": "consent", "accept": True})
+                outcome, seen = until(ws, "outcome")
+        assert outcome["result"] == "succeeded", outcome
+        assert any(e["type"] == "robot" for e in seen)
+        # the robot across the bus drove there, and said what the behavior says
+        place = house.place(outcome["place"]).pose
+        assert server.robot.pose.distance(place) <= 0.15
+        deadline = time.monotonic() + 3
+        while len(server.speaker.spoken) < 2 and time.monotonic() < deadline:  # delivered asynchronously
+            time.sleep(0.05)
+        # the robot said the proposal, then the behavior's own sentence
+        assert server.speaker.spoken[0] == proposal["text"] and len(server.speaker.spoken) == 2

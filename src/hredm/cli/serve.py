@@ -19,6 +19,10 @@ def serve(
     prior: Path | None = typer.Option(
         None, "--prior", help="Population prior (hredm policy prior) for new users of the personalised learner."
     ),
+    robot: str | None = typer.Option(
+        None, "--robot", help="Zenoh endpoint of a robot (hredm robot serve); default: the house inside the service."
+    ),
+    robot_prefix: str = typer.Option("", "--robot-prefix", help="The robot's key prefix on the bus."),
 ) -> None:
     """Run the HREDM service: REST API, a WebSocket per session, and the console at http://HOST:PORT/.
 
@@ -32,7 +36,9 @@ def serve(
 
     if not 1 <= port <= 65535:
         raise ConfigError(f"--port must be 1 to 65535, got {port}")
-    settings = Settings(host=host, port=port, db=db, catalog=catalog, prior=prior)
+    settings = Settings(
+        host=host, port=port, db=db, catalog=catalog, prior=prior, robot_connect=robot, robot_prefix=robot_prefix
+    )
     app = create_app(settings)
     url = f"http://{host}:{port}/"
     if app.state.new_token:

@@ -36,6 +36,7 @@ def run(
     map_file: Path | None = typer.Option(None, "--map", help="Your own map_server YAML (default: the shipped house)."),
     places_file: Path | None = typer.Option(None, "--places", help="Your own places file (with --map)."),
     seed: int = typer.Option(0, "--seed", help="Seed of the training run when no --qtable is given."),
+    frames: bool = typer.Option(False, "--frames", help="Also write every frame as PNG into OUT/frames/."),
     force: bool = typer.Option(False, "--force", help="Replace a non-empty output folder."),
 ) -> None:
     """Decide with the Q-table, announce the behavior, drive to its place, and write the episode's pictures.
@@ -62,6 +63,8 @@ def run(
     with staged_output_dir(out, force=force) as staging:
         assert episode.recorder is not None  # record=True above
         episode.recorder.save(staging / "episode.gif", staging / "final.png")
+        if frames:
+            episode.recorder.save_frames(staging / "frames")
         episode.recorder.close()
         atomic_write_text(staging / "result.json", json.dumps(result, indent=2) + "\n")
     outcome = episode.outcome

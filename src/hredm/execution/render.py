@@ -72,6 +72,17 @@ class EpisodeRecorder:
             atomic_write_bytes(png, buffer.getvalue())
         return Path(gif)
 
+    def save_frames(self, folder: str | Path) -> list[Path]:
+        """Every frame as ``frame-0001.png``, ... in ``folder`` (each written atomically)."""
+        from PIL import Image
+
+        paths = []
+        for n, frame in enumerate(self.frames, start=1):
+            buffer = io.BytesIO()
+            Image.fromarray(frame).save(buffer, format="PNG")
+            paths.append(atomic_write_bytes(Path(folder) / f"frame-{n:04d}.png", buffer.getvalue()))
+        return paths
+
     def close(self) -> None:
         pyplot().close(self._figure[0])
 

@@ -96,10 +96,16 @@ class ConsoleUser:
             assert self._reading is not None  # set together with _fresh
             return self._reading
 
+    def offer(self, behavior: Behavior) -> None:
+        """The proposal is about to be shown: from now on a click or nod answers it (even before :meth:`ask`)."""
+        with self._cond:
+            self._asking, self._answer = behavior, None
+
     def ask(self, behavior: Behavior, timeout: float) -> tuple[Consent, str]:
         deadline = time.monotonic() + timeout
         with self._cond:
-            self._asking, self._answer = behavior, None
+            if self._asking is not behavior:  # not offered first: answers count from now
+                self._asking, self._answer = behavior, None
             try:
                 while self._answer is None:
                     left = deadline - time.monotonic()

@@ -207,6 +207,9 @@ class InteractionEngine:
             return None
         action = self._choose(state)
         behavior = self.catalog.behaviors[action]
+        offer = getattr(self.channel, "offer", None)  # a live channel must take answers as soon as it shows it
+        if offer is not None:
+            offer(behavior)
         self._emit("proposal", behavior=behavior.id, name=behavior.name, text=behavior.proposal, emotion=state.label)
         self.speaker.speak(behavior.proposal)
         consent, via = self.channel.ask(behavior, self.config.consent_timeout)

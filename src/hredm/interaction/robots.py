@@ -76,10 +76,25 @@ class HouseRobot:
 
 
 class BusRobot:
-    """A robot across the Zenoh bus (the one of ``hredm robot serve``, or a real one speaking the same keys)."""
+    """A robot across the Zenoh bus (the one of ``hredm robot serve``, or a real one speaking the same keys).
 
-    def __init__(self, navigator: BusNavigator, house: House, catalog: Catalog, speaker: Speaker) -> None:
-        self.navigator, self.house, self.speaker = navigator, house, speaker
+    Args:
+        navigator: The bus client.
+        house: The map and places the robot uses.
+        catalog: The behaviors (checked against the house now).
+        speaker: Who speaks (a :class:`~hredm.execution.bus.BusSpeaker` makes the robot say it).
+        on_feedback: Called with the robot's reported pose while it works.
+    """
+
+    def __init__(
+        self,
+        navigator: BusNavigator,
+        house: House,
+        catalog: Catalog,
+        speaker: Speaker,
+        on_feedback: Feedback | None = None,
+    ) -> None:
+        self.navigator, self.house, self.speaker, self.on_feedback = navigator, house, speaker, on_feedback
         self.skills = check_catalog(catalog, house)
 
     def execute(self, behavior: Behavior, stop: threading.Event) -> ExecutionOutcome:
@@ -90,6 +105,18 @@ class BusRobot:
             if stop.is_set():
                 self.navigator.cancel()
             tick()
+            if self.on_feedback is not None:
+                self.on_feedback(self.state(behavior.id))
 
         executor.tick = cancelling_tick
         return executor.execute(behavior, self.skills[behavior.id])
+
+    def state(self, behavior: str | None = None) -> dict[str, Any]:
+        pose = self.navigator.pose or self.house.places.get("home", next(iter(self.house.places.values()))).pose
+        return {
+            "x": round(pose.x, 3),
+            "y": round(pose.y, 3),
+            "yaw": round(pose.yaw, 3),
+            "behavior": behavior,
+            "plan": [],
+        }

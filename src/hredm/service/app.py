@@ -25,6 +25,7 @@ from hredm.catalogs import available_catalogs, load_catalog
 from hredm.decision.personal import PopulationPrior
 from hredm.emotions import EMOTIONS, Emotion
 from hredm.errors import ConfigError, DataFileError, HredmError, OutputExistsError
+from hredm.execution.bus import BusConfig, BusNavigator, open_session
 from hredm.execution.house import House, load_house
 from hredm.interaction.memory import SCHEMA_VERSION, Memory, NotFoundError
 from hredm.service.sessions import Session
@@ -71,6 +72,11 @@ def create_app(settings: Settings | None = None) -> FastAPI:
     memory = Memory(settings.db)
     house = load_house()
     prior = PopulationPrior.load(settings.prior) if settings.prior is not None else None
+    resources_to_close = contextlib.ExitStack()
+    bus: tuple[Any, BusConfig] | None = None
+    if settings.robot_connect:
+        bus_config = BusConfig(connect=(settings.robot_connect,), prefix=settings.robot_prefix)
+        bus = (resources_to_close.enter_context(open_session(bus_config)), bus_config)
     sessions: dict[int, Session] = {}
     recognizer: list[Any] = []  # loaded on the first camera session
 
@@ -80,6 +86,7 @@ def create_app(settings: Settings | None = None) -> FastAPI:
         for session in list(sessions.values()):
             session.stop(wait=10.0)
         memory.close()
+        resources_to_close.close()
 
     app = FastAPI(
         title="hredm",
@@ -277,6 +284,7 @@ def create_app(settings: Settings | None = None) -> FastAPI:
             settings.consent_timeout,
             recognizer[0] if recognizer else None,
             prior,
+            BusNavigator(bus[0], bus[1], settings.robot_timeout, house.frame_id) if bus else None,
         )
         sessions[session.id] = session
         return session.state()

@@ -12,12 +12,13 @@ from typing import Any
 from hredm.catalogs import Catalog
 from hredm.decision.personal import PopulationPrior
 from hredm.emotions import Emotion
+from hredm.execution.bus import BusNavigator, BusSpeaker
 from hredm.execution.house import House
 from hredm.execution.speech import LogSpeaker
 from hredm.interaction.channels import ConsoleUser
 from hredm.interaction.engine import InteractionEngine, LoopConfig, Reading
 from hredm.interaction.memory import Memory
-from hredm.interaction.robots import HouseRobot
+from hredm.interaction.robots import BusRobot, HouseRobot
 from hredm.perception.gestures import Gesture
 from hredm.perception.pipeline import PerceptionPipeline
 from hredm.perception.sources import Frame, SourceError, decode_image
@@ -40,13 +41,21 @@ class Session:
         consent_timeout: float,
         recognizer: EmotionRecognizer | None = None,
         prior: PopulationPrior | None = None,
+        navigator: BusNavigator | None = None,
     ) -> None:
         self.user_id, self.catalog, self.mode, self.memory = user_id, catalog, mode, memory
         self.channel = ConsoleUser()
         self.history: collections.deque[dict[str, Any]] = collections.deque(maxlen=200)
         self._subscribers: set[tuple[asyncio.AbstractEventLoop, asyncio.Queue[dict[str, Any]]]] = set()
         self._lock = threading.Lock()
-        self.robot = HouseRobot(house, catalog, LogSpeaker(), on_feedback=self._robot_moved, speedup=speedup)
+        self.navigator = navigator
+        self.robot: HouseRobot | BusRobot
+        # The browser speaks proposals too; a robot on the Zenoh bus says them and the skills' sentences itself.
+        self.speaker = LogSpeaker() if navigator is None else BusSpeaker(navigator)
+        if navigator is None:
+            self.robot = HouseRobot(house, catalog, self.speaker, on_feedback=self._robot_moved, speedup=speedup)
+        else:
+            self.robot = BusRobot(navigator, house, catalog, self.speaker, on_feedback=self._robot_moved)
         config = LoopConfig(consent_timeout=consent_timeout, observe_timeout=1.0, after_timeout=120.0)
         self.engine = InteractionEngine(
             memory,
@@ -54,7 +63,7 @@ class Session:
             catalog,
             self.channel,
             self.robot,
-            LogSpeaker(),
+            self.speaker,
             config=config,
             on_event=self.publish,
             session_mode=mode,
@@ -137,6 +146,8 @@ class Session:
         target = result.target
         if target.emotion is not None and target.certain:
             self.channel.push_reading(Reading(target.emotion, target.confidence))
+            if self.navigator is not None and target.ros4hri is not None:  # ROS4HRI, for the robot's side
+                self.navigator.show_expression(str(target.track_id), target.ros4hri, target.confidence)
         for gesture in result.gestures:
             if self.channel.asking is not None:
                 self.answer(gesture.gesture is Gesture.NOD, gesture.gesture.value)

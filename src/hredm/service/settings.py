@@ -26,6 +26,10 @@ class Settings(BaseSettings):
     max_frame_bytes: Largest camera frame (JPEG) on a session's WebSocket.
     consent_timeout: Seconds a proposal waits for a yes or no (silence is a no).
     prior: A population prior (``hredm policy prior``) that new users of the ``bayes`` learner start from.
+    robot_connect: A Zenoh endpoint of a robot (``hredm robot serve``, or a real one on the same keys); without it
+        sessions drive the simulated house inside the service.
+    robot_prefix: The robot's key prefix on the bus.
+    robot_timeout: Seconds to wait for the robot to answer a goal.
     """
 
     model_config = SettingsConfigDict(env_prefix="HREDM_")
@@ -40,6 +44,9 @@ class Settings(BaseSettings):
     max_frame_bytes: Annotated[int, Field(gt=0)] = 1024 * 1024
     consent_timeout: Annotated[float, Field(gt=0)] = 30.0
     prior: Path | None = None
+    robot_connect: str | None = None
+    robot_prefix: str = ""
+    robot_timeout: Annotated[float, Field(gt=0)] = 5.0
 
 
 def _token_file(db: Path) -> Path:
