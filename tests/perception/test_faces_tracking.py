@@ -63,9 +63,9 @@ def test_the_second_stage_answers_only_when_the_first_finds_nothing():
     from hredm.perception.faces import CascadeStage
 
     astronaut = to_gray(data.astronaut())
-    strict = CascadeStage("default", 60, 1.1)  # so many votes that nothing passes
+    strict = CascadeStage("frontalface_default", 60, 1.1)  # so many votes that nothing passes
     assert HaarFaceDetector(stages=(strict,)).detect(astronaut) == []
-    boxes = HaarFaceDetector(stages=(strict, CascadeStage("alt2", 6, 1.1))).detect(astronaut)
+    boxes = HaarFaceDetector(stages=(strict, CascadeStage("frontalface_alt2", 6, 1.1))).detect(astronaut)
     assert len(boxes) == 1
 
 
@@ -75,3 +75,34 @@ def test_an_angry_observation_says_anger():
 
     observation = EmotionObservation(1, Box(0, 0, 10, 10), {"anger": 0.9}, Emotion.ANGER, 0.9, 0.0, "confident")
     assert observation.to_dict()["emotion"] == "anger" and observation.ros4hri == "angry"
+
+
+@pytest.mark.parametrize(
+    "stage",
+    [
+        {"angle": 20.0},
+        {"angle": -20.0},
+        {"mirror": True},
+    ],
+)
+def test_rotated_and_mirrored_stages_give_upright_boxes_on_the_frame(stage):
+    import cv2
+
+    from hredm.perception.faces import CascadeStage
+
+    astronaut = to_gray(data.astronaut())
+    h, w = astronaut.shape
+    view = astronaut
+    if stage.get("angle"):  # a head tilted the other way, found by the stage that turns the frame back
+        turn = cv2.getRotationMatrix2D((w / 2, h / 2), -stage["angle"], 1.0)
+        view = cv2.warpAffine(astronaut, turn, (w, h), borderMode=cv2.BORDER_REPLICATE)
+    if stage.get("mirror"):
+        view = np.ascontiguousarray(astronaut[:, ::-1])
+    (box,) = HaarFaceDetector(stages=(CascadeStage("frontalface_alt2", 6, 1.1, **stage),)).detect(view)
+    (upright,) = HaarFaceDetector(stages=(CascadeStage("frontalface_alt2", 6, 1.1),)).detect(astronaut)
+    cx, cy = upright.center
+    if stage.get("angle"):
+        cx, cy = cv2.getRotationMatrix2D((w / 2, h / 2), -stage["angle"], 1.0) @ np.array([cx, cy, 1.0])
+    if stage.get("mirror"):
+        cx = w - cx
+    assert abs(box.center[0] - cx) < 12 and abs(box.center[1] - cy) < 12

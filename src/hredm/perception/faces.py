@@ -4,7 +4,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Protocol
+from typing import Any, Protocol
 
 import numpy as np
 
@@ -52,31 +52,42 @@ class FaceDetector(Protocol):
 
 @dataclass(frozen=True)
 class CascadeStage:
-    """One Haar cascade of a detector: OpenCV's ``haarcascade_frontalface_<name>.xml`` and its settings.
+    """One Haar cascade of a detector: OpenCV's ``haarcascade_<name>.xml`` and how to run it.
 
     Attributes:
-        name: ``default``, ``alt``, ``alt2`` or ``alt_tree``.
+        name: ``frontalface_default``, ``frontalface_alt``, ``frontalface_alt2``, ``profileface``, ...
         min_neighbors: Votes a detection needs (higher: fewer false faces, more missed ones).
         scale_factor: Pyramid step (smaller: more sizes tried, slower, more faces and false faces).
+        angle: Run on the frame rotated by this many degrees (for tilted heads); boxes come back upright.
+        mirror: Run on the mirrored frame (the profile cascade knows one side of the face only).
     """
 
     name: str
     min_neighbors: int
     scale_factor: float
+    angle: float = 0.0
+    mirror: bool = False
 
 
-# Measured on benchmarks/perception_whole_frames.py (docs/perception.md): `default` alone finds 76 % of the proxy's
-# faces; `alt2` with a finer pyramid, asked only when `default` finds nothing, brings it to 86 % at no cost on frames
-# where `default` answers.
-DEFAULT_STAGES = (CascadeStage("default", 6, 1.1), CascadeStage("alt2", 3, 1.05))
+# Measured on benchmarks/perception_whole_frames.py (docs/perception.md): `frontalface_default` alone finds 76 % of
+# the proxy's faces; each later stage runs only when the earlier ones found nothing, so a frame with a face that
+# `default` takes costs one cascade.
+DEFAULT_STAGES = (
+    CascadeStage("frontalface_default", 6, 1.1),
+    CascadeStage("frontalface_alt2", 3, 1.05),
+    CascadeStage("frontalface_alt2", 3, 1.05, angle=15.0),
+    CascadeStage("frontalface_alt2", 3, 1.05, angle=-15.0),
+    CascadeStage("profileface", 3, 1.05),
+    CascadeStage("profileface", 3, 1.05, mirror=True),
+)
 
 
 class HaarFaceDetector:
-    """OpenCV's frontal-face Haar cascades (shipped inside ``opencv-contrib-python-headless``; nothing downloaded).
+    """OpenCV's Haar cascades (shipped inside ``opencv-contrib-python-headless``; nothing downloaded).
 
     Detection runs on a copy of the frame downscaled to ``detect_width`` pixels wide, for speed; boxes are returned
     in full-frame pixels. The stages are tried in order and the first that finds a face answers, so a usual frame
-    costs one cascade and a hard face gets a second opinion.
+    costs one cascade and a hard face (turned, tilted) gets further opinions.
 
     Args:
         detect_width: Width of the downscaled frame (frames narrower than this are used as they are).
@@ -93,13 +104,16 @@ class HaarFaceDetector:
             raise ConfigError("OpenCV's CascadeClassifier is missing: pip install opencv-contrib-python-headless")
         if not stages:
             raise ConfigError("a face detector needs at least one cascade stage")
-        self.cascades = []
+        loaded: dict[str, object] = {}
         for stage in stages:
-            path = cv2.data.haarcascades + f"haarcascade_frontalface_{stage.name}.xml"  # type: ignore[attr-defined]
+            if stage.name in loaded:
+                continue
+            path = cv2.data.haarcascades + f"haarcascade_{stage.name}.xml"  # type: ignore[attr-defined]
             cascade = cv2.CascadeClassifier(path) if Path(path).is_file() else None
             if cascade is None or cascade.empty():
                 raise ConfigError(f"cannot load the Haar cascade {stage.name!r} ({path})")
-            self.cascades.append(cascade)
+            loaded[stage.name] = cascade
+        self.cascades = [loaded[stage.name] for stage in stages]
         self.detect_width, self.min_face, self.stages = detect_width, min_face, stages
 
     def detect(self, gray: np.ndarray) -> list[Box]:
@@ -110,13 +124,34 @@ class HaarFaceDetector:
         side = max(16, int(self.min_face * small.shape[1]))
         boxes = np.empty((0, 4))
         for cascade, stage in zip(self.cascades, self.stages, strict=True):
-            found = cascade.detectMultiScale(
-                small, scaleFactor=stage.scale_factor, minNeighbors=stage.min_neighbors, minSize=(side, side)
-            )
-            boxes = np.asarray(found, dtype=float).reshape(-1, 4) / scale
+            boxes = _run_stage(cascade, stage, small, side) / scale
             if len(boxes):
                 break
         return [Box(float(x), float(y), float(w), float(h)) for x, y, w, h in boxes]
+
+
+def _run_stage(cascade: Any, stage: CascadeStage, image: np.ndarray, side: int) -> np.ndarray:
+    """Boxes ``N×4`` (x, y, w, h) in ``image``'s pixels, undoing the stage's rotation or mirroring."""
+    import cv2
+
+    height, width = image.shape[:2]
+    view, turn = image, None
+    if stage.mirror:
+        view = np.ascontiguousarray(image[:, ::-1])
+    if stage.angle:
+        turn = cv2.getRotationMatrix2D((width / 2, height / 2), stage.angle, 1.0)
+        view = cv2.warpAffine(view, turn, (width, height), borderMode=cv2.BORDER_REPLICATE)
+    found = cascade.detectMultiScale(
+        view, scaleFactor=stage.scale_factor, minNeighbors=stage.min_neighbors, minSize=(side, side)
+    )
+    boxes = np.asarray(found, dtype=float).reshape(-1, 4)
+    if turn is not None and len(boxes):
+        centres = np.column_stack([boxes[:, 0] + boxes[:, 2] / 2, boxes[:, 1] + boxes[:, 3] / 2, np.ones(len(boxes))])
+        upright = centres @ cv2.invertAffineTransform(turn).T
+        boxes[:, 0], boxes[:, 1] = upright[:, 0] - boxes[:, 2] / 2, upright[:, 1] - boxes[:, 3] / 2
+    if stage.mirror and len(boxes):
+        boxes[:, 0] = width - boxes[:, 0] - boxes[:, 2]
+    return boxes
 
 
 def to_gray(image: np.ndarray) -> np.ndarray:
