@@ -127,10 +127,10 @@ def test_no_face_or_low_confidence_waits_and_never_acts(memory):
 
 
 def test_a_happy_user_gets_no_proposal(memory):
-    user = ScriptedUser([sure(Emotion.HAPPINESS)], [])
+    user = ScriptedUser([sure(Emotion.HAPPINESS)] * 3, [])
     engine, events = engine_for(memory, user)
-    assert engine.step() is None and user.asked == []
-    assert events[-1]["type"] == "goal"
+    assert [engine.step() for _ in range(3)] == [None] * 3 and user.asked == []
+    assert [e["type"] for e in events].count("goal") == 1  # said once while the user stays happy
 
 
 def test_pause_holds_the_loop_until_resumed(memory):

@@ -135,6 +135,7 @@ class InteractionEngine:
             self.model = new_model(user.learner, catalog, self.learning, self.rng, prior)
         self.session_id = memory.start_session(user_id, session_mode)
         self._declined: dict[Emotion, int] = {}  # per emotion, the behavior declined last
+        self._at_goal = False
         self._running = threading.Event()
         self._running.set()
         self.stopped = threading.Event()
@@ -203,8 +204,11 @@ class InteractionEngine:
             return None
         state = before.emotion
         if state is GOAL:  # the goal of the loop: nothing to propose until the emotion changes
-            self._emit("goal", emotion=state.label)
+            if not self._at_goal:  # said once, not for every camera frame that still shows a happy face
+                self._emit("goal", emotion=state.label)
+            self._at_goal = True
             return None
+        self._at_goal = False
         action = self._choose(state)
         behavior = self.catalog.behaviors[action]
         offer = getattr(self.channel, "offer", None)  # a live channel must take answers as soon as it shows it
