@@ -50,7 +50,7 @@ def simulate_behavior(
         if recorder is not None:
             recorder.capture()
 
-    executor = Executor(robot, speaker, house, tick, lambda: robot.clock, lambda: robot.pose, lambda: robot.odometer)
+    executor = Executor.for_simulated(robot, speaker, house, tick)
     if recorder is not None:
         recorder.capture(label or behavior.name, force=True)
     speaker.speak(behavior.proposal)

@@ -185,9 +185,14 @@ class Executor:
         self.played: list[str] = []
 
     @classmethod
-    def for_simulated(cls, robot: SimulatedRobot, speaker: Speaker, house: House) -> Executor:
-        """An executor driving a simulated robot in simulated time."""
-        return cls(robot, speaker, house, robot.step, lambda: robot.clock, lambda: robot.pose, lambda: robot.odometer)
+    def for_simulated(
+        cls, robot: SimulatedRobot, speaker: Speaker, house: House, tick: Callable[[], None] | None = None
+    ) -> Executor:
+        """An executor driving a simulated robot in simulated time; ``tick`` (which must step the robot) may add
+        work to every step, such as recording or pacing."""
+        return cls(
+            robot, speaker, house, tick or robot.step, lambda: robot.clock, lambda: robot.pose, lambda: robot.odometer
+        )
 
     @classmethod
     def for_bus(cls, navigator: BusNavigator, speaker: Speaker, house: House) -> Executor:

@@ -56,9 +56,7 @@ class HouseRobot:
             if self.on_feedback is not None and steps % every == 0:
                 self.on_feedback(self.state(behavior.id))
 
-        executor = Executor(
-            robot, self.speaker, self.house, tick, lambda: robot.clock, lambda: robot.pose, lambda: robot.odometer
-        )
+        executor = Executor.for_simulated(robot, self.speaker, self.house, tick)
         outcome = executor.execute(behavior, self.skills[behavior.id])
         if self.on_feedback is not None:
             self.on_feedback(self.state(behavior.id))
