@@ -31,6 +31,8 @@ benchmarks: $(STAMP)
 	$(BIN)/python benchmarks/perception_speed.py
 	$(BIN)/python benchmarks/perception_whole_frames.py
 	$(BIN)/python benchmarks/execution_speed.py
+	$(BIN)/hredm policy benchmark
+	$(BIN)/hredm study
 
 $(STAMP): pyproject.toml
 	test -x $(BIN)/python || $(PYTHON) -m venv $(VENV)
