@@ -311,3 +311,17 @@ def test_sessions_drive_a_robot_on_the_zenoh_bus_when_configured(tmp_path):
             time.sleep(0.05)
         # the robot said the proposal, then the behavior's own sentence
         assert server.speaker.spoken[0] == proposal["text"] and len(server.speaker.spoken) == 2
+
+
+def test_house_and_session_state(client, user):
+    house = client.get("/api/house", headers=AUTH).json()
+    assert house["width"] == 12.0 and "dining_table" in house["places"]
+    png = client.get("/api/house.png", headers=AUTH)
+    assert png.headers["content-type"] == "image/png"
+    assert Image.open(io.BytesIO(png.content)).size == (240, 160)
+    session = client.post("/api/sessions", json={"user_id": user["id"]}, headers=AUTH).json()
+    state = client.get(f"/api/sessions/{session['id']}", headers=AUTH).json()
+    assert state["user_id"] == user["id"] and state["state"] == "running" and state["asking"] is None
+    assert client.get("/api/sessions/999", headers=AUTH).status_code == 404
+    assert client.post("/api/users/u-none/model/reset", headers=AUTH).status_code == 404
+    assert client.get("/api/users/u-none/model/export", headers=AUTH).status_code == 404

@@ -21,7 +21,7 @@ from fastapi.staticfiles import StaticFiles
 from pydantic import BaseModel, Field
 
 from hredm import __version__
-from hredm.catalogs import available_catalogs, load_catalog
+from hredm.catalogs import Catalog, available_catalogs, load_catalog
 from hredm.decision.personal import PopulationPrior
 from hredm.emotions import EMOTIONS, Emotion
 from hredm.errors import ConfigError, DataFileError, HredmError, OutputExistsError
@@ -179,11 +179,15 @@ def create_app(settings: Settings | None = None) -> FastAPI:
     def list_catalogs() -> list[str]:
         return available_catalogs()
 
-    @app.get("/api/catalogs/{name}", dependencies=auth)
-    def get_catalog(name: str) -> dict[str, Any]:
+    def shipped_catalog(name: str) -> Catalog:
+        """A shipped catalog by name (the API takes no file paths); 404 otherwise."""
         if name not in available_catalogs():
             raise NotFoundError(f"no catalog {name!r}; expected one of {', '.join(available_catalogs())}")
-        catalog = load_catalog(name)
+        return load_catalog(name)
+
+    @app.get("/api/catalogs/{name}", dependencies=auth)
+    def get_catalog(name: str) -> dict[str, Any]:
+        catalog = shipped_catalog(name)
         return {
             "name": catalog.name,
             "description": catalog.description,
@@ -194,16 +198,15 @@ def create_app(settings: Settings | None = None) -> FastAPI:
             ],
         }
 
-    def model_view(user_id: str, catalog_name: str) -> dict[str, Any]:
-        memory.user(user_id)
-        catalog = load_catalog(get_catalog(catalog_name)["name"])
+    def model_view(user_id: str, catalog: Catalog) -> dict[str, Any]:
+        user = memory.user(user_id)
         stored = memory.model(user_id, catalog)
         values = stored[0].values.round(4).tolist() if stored else [[0.0] * len(catalog)] * len(EMOTIONS)
         kept = memory.stored_model(user_id, catalog)
         return {
             "user_id": user_id,
             "catalog": catalog.name,
-            "learner": kept.kind if kept else memory.user(user_id).learner,
+            "learner": kept.kind if kept else user.learner,
             "version": stored[1] if stored else 0,
             "emotions": [e.label for e in EMOTIONS],
             "behaviors": list(catalog.ids),
@@ -212,18 +215,19 @@ def create_app(settings: Settings | None = None) -> FastAPI:
 
     @app.get("/api/users/{user_id}/model", dependencies=auth)
     def get_model(user_id: str, catalog: str = settings.catalog) -> dict[str, Any]:
-        return model_view(user_id, catalog)
+        return model_view(user_id, shipped_catalog(catalog))
 
     @app.post("/api/users/{user_id}/model/reset", dependencies=auth)
     def reset_model(user_id: str, catalog: str = settings.catalog) -> dict[str, Any]:
-        model_view(user_id, catalog)
-        memory.reset_model(user_id, load_catalog(catalog))
-        return model_view(user_id, catalog)
+        behaviors = shipped_catalog(catalog)
+        memory.reset_model(user_id, behaviors)  # 404 for an unknown user
+        return model_view(user_id, behaviors)
 
     @app.get("/api/users/{user_id}/model/export", dependencies=auth)
     def export_model(user_id: str, catalog: str = settings.catalog) -> Response:
-        model_view(user_id, catalog)
-        stored = memory.model(user_id, load_catalog(catalog))
+        behaviors = shipped_catalog(catalog)
+        memory.user(user_id)
+        stored = memory.model(user_id, behaviors)
         if stored is None:
             raise NotFoundError(f"user {user_id} has no model for catalog {catalog!r} yet")
         return Response(
@@ -263,7 +267,7 @@ def create_app(settings: Settings | None = None) -> FastAPI:
 
     @app.post("/api/sessions", dependencies=auth, status_code=201)
     def start_session(body: NewSession) -> dict[str, Any]:
-        catalog = load_catalog(get_catalog(body.catalog or settings.catalog)["name"])
+        catalog = shipped_catalog(body.catalog or settings.catalog)
         memory.user(body.user_id)
         for old in [s for s in sessions.values() if s.user_id == body.user_id]:
             old.stop(wait=10.0)

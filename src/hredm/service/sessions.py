@@ -24,8 +24,6 @@ from hredm.perception.pipeline import PerceptionPipeline
 from hredm.perception.sources import Frame, SourceError, decode_image
 from hredm.recognition.recognizer import EmotionRecognizer
 
-MODES = ("simulation", "camera")
-
 
 class Session:
     """One user's session: ``simulation`` (emotions from buttons, the paper's simulation mode) or ``camera``."""
