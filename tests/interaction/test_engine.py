@@ -234,6 +234,7 @@ def test_a_bayes_user_is_served_and_remembered(memory):
     assert engine.model.kind == "bayes" and record.model_version == 1
     stored = memory.stored_model(user.id, CATALOG)
     assert stored.kind == "bayes"
+    engine.close()  # one open session per user: the next one starts after this one ended
     again = InteractionEngine(memory, user.id, CATALOG, channel, engine.robot, LogSpeaker())
     assert np.allclose(again.model.learner.beliefs(), engine.model.learner.beliefs())
     assert int(np.argmax(again.model.learner.beliefs(Emotion.ANGER))) == CATALOG.index(record.behavior)

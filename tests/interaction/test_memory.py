@@ -5,7 +5,7 @@ import pytest
 
 from hredm.catalogs import load_catalog
 from hredm.decision.qtable import QTable
-from hredm.errors import ConfigError, DataFileError
+from hredm.errors import ConfigError, ConflictError, DataFileError
 from hredm.interaction.memory import SCHEMA_VERSION, Interaction, Memory, NotFoundError
 
 
@@ -75,7 +75,7 @@ def test_an_interaction_and_its_model_version_commit_together(memory):
     assert stored.id == 1 and stored.model_version == 1
     # An interaction that cannot be stored (its session does not exist) takes its model version with it.
     bad = Interaction(**{**interaction(user.id).to_dict(), "session_id": 999})
-    with pytest.raises(sqlite3.IntegrityError):
+    with pytest.raises(ConflictError, match="conflicts with the stored data"):
         memory.record(bad, QTable.from_array(catalog, np.ones((5, 7))))
     assert memory.count("interactions") == 1 and memory.count("models") == 1
 
@@ -125,7 +125,7 @@ def test_a_version_1_file_is_migrated_and_keeps_its_data(tmp_path):
     raw.commit()
     raw.close()
     memory = Memory(path)
-    assert memory.schema_version == SCHEMA_VERSION == 2
+    assert memory.schema_version == SCHEMA_VERSION == 3
     user = memory.user("u-0000000001")
     assert user.display_name == "Ann" and user.learner == "paper_q"
     assert memory.update_user(user.id, learner="bayes").learner == "bayes"

@@ -4,7 +4,7 @@ from fastapi.testclient import TestClient
 from hredm.service.app import create_app
 from hredm.service.settings import Settings
 
-TOKEN = "test-token-123"
+TOKEN = "test-token-123-long-enough"
 AUTH = {"Authorization": f"Bearer {TOKEN}"}
 
 
@@ -29,3 +29,10 @@ def client(settings):
 @pytest.fixture
 def user(client):
     return client.post("/api/users", json={"display_name": "Ann"}, headers=AUTH).json()
+
+
+def ws_url(client, session_id):
+    """The WebSocket URL of a session, with a fresh single-use ticket."""
+    ticket = client.post(f"/api/sessions/{session_id}/ticket", headers=AUTH)
+    assert ticket.status_code == 201, ticket.text
+    return f"/api/sessions/{session_id}/ws?ticket={ticket.json()['ticket']}"

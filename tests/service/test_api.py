@@ -11,7 +11,7 @@ from starlette.websockets import WebSocketDisconnect
 from hredm.decision.qtable import QTable
 from hredm.service.app import create_app
 from hredm.service.settings import Settings
-from tests.service.conftest import AUTH, TOKEN
+from tests.service.conftest import AUTH, TOKEN, ws_url
 
 
 def jpeg(image):
@@ -115,7 +115,7 @@ def test_model_get_reset_and_export(client, user):
 
 def run_one_interaction(client, user_id):
     session = client.post("/api/sessions", json={"user_id": user_id}, headers=AUTH).json()
-    with client.websocket_connect(f"/api/sessions/{session['id']}/ws?token={TOKEN}") as ws:
+    with client.websocket_connect(ws_url(client, session["id"])) as ws:
         hello = ws.receive_json()
         assert hello["type"] == "hello" and hello["mode"] == "simulation"
         ws.send_json({"type": "emotion", "emotion": "anger"})
@@ -144,7 +144,7 @@ def test_rest_consent_and_declines(client, user):
     session = client.post("/api/sessions", json={"user_id": user["id"]}, headers=AUTH).json()
     sid = session["id"]
     assert client.post(f"/api/sessions/{sid}/consent", json={"accept": True}, headers=AUTH).status_code == 409
-    with client.websocket_connect(f"/api/sessions/{sid}/ws?token={TOKEN}") as ws:
+    with client.websocket_connect(ws_url(client, sid)) as ws:
         ws.receive_json()
         assert client.post(f"/api/sessions/{sid}/emotion", json={"emotion": "sad"}, headers=AUTH).status_code == 200
         until(ws, "proposal")
@@ -167,7 +167,7 @@ def test_sessions_for_unknown_users_or_catalogs(client, user):
 
 def test_the_websocket_authenticates(client, user):
     session = client.post("/api/sessions", json={"user_id": user["id"]}, headers=AUTH).json()
-    for query in ("", "?token=wrong"):
+    for query in ("", f"?token={TOKEN}", "?ticket=wrong"):
         with (
             pytest.raises(WebSocketDisconnect) as closed,
             client.websocket_connect(f"/api/sessions/{session['id']}/ws{query}") as ws,
@@ -178,7 +178,7 @@ def test_the_websocket_authenticates(client, user):
 
 def test_camera_frames_find_the_face_and_bad_frames_are_reported(client, user):
     session = client.post("/api/sessions", json={"user_id": user["id"], "mode": "camera"}, headers=AUTH).json()
-    with client.websocket_connect(f"/api/sessions/{session['id']}/ws?token={TOKEN}") as ws:
+    with client.websocket_connect(ws_url(client, session["id"])) as ws:
         ws.receive_json()
         ws.send_bytes(b"not a jpeg")
         error, _ = until(ws, "error")
@@ -199,7 +199,7 @@ def test_camera_frames_find_the_face_and_bad_frames_are_reported(client, user):
 
 def test_malformed_websocket_commands_get_errors_not_crashes(client, user):
     session = client.post("/api/sessions", json={"user_id": user["id"]}, headers=AUTH).json()
-    with client.websocket_connect(f"/api/sessions/{session['id']}/ws?token={TOKEN}") as ws:
+    with client.websocket_connect(ws_url(client, session["id"])) as ws:
         ws.receive_json()
         for text, message in [
             ("{", "expected a JSON object"),
@@ -251,7 +251,7 @@ def test_a_user_can_have_the_personalised_learner_starting_from_a_prior(tmp_path
         user = client.post("/api/users", json={"display_name": "Bo", "learner": "bayes"}, headers=AUTH).json()
         assert user["learner"] == "bayes"
         session = client.post("/api/sessions", json={"user_id": user["id"]}, headers=AUTH).json()
-        with client.websocket_connect(f"/api/sessions/{session['id']}/ws?token={TOKEN}") as ws:
+        with client.websocket_connect(ws_url(client, session["id"])) as ws:
             ws.receive_json()
             ws.send_json({"type": "emotion", "emotion": "sadness"})
             proposal, _ = until(ws, "proposal")
@@ -295,7 +295,7 @@ def test_sessions_drive_a_robot_on_the_zenoh_bus_when_configured(tmp_path):
         with TestClient(create_app(settings)) as client:
             user = client.post("/api/users", json={"display_name": "Ann"}, headers=AUTH).json()
             session = client.post("/api/sessions", json={"user_id": user["id"]}, headers=AUTH).json()
-            with client.websocket_connect(f"/api/sessions/{session['id']}/ws?token={TOKEN}") as ws:
+            with client.websocket_connect(ws_url(client, session["id"])) as ws:
                 ws.receive_json()
                 ws.send_json({"type": "emotion", "emotion": "anger"})
                 proposal, _ = until(ws, "proposal")

@@ -37,6 +37,11 @@ def train(
     seed: int = typer.Option(0, "--seed", help="Random seed."),
     threads: int | None = typer.Option(None, "--threads", help="CPU threads for torch (default: all cores)."),
     no_bf16: bool = typer.Option(False, "--no-bf16", help="Train in float32 instead of bf16 autocast."),
+    low_res_size: int = typer.Option(48, "--low-res-size", help="Input side of all but the last epochs (0: none)."),
+    full_res_epochs: int = typer.Option(3, "--full-res-epochs", help="Last epochs at the model's size (64)."),
+    ema_decay: float = typer.Option(0.998, "--ema-decay", help="Average of the weights per step (0: none)."),
+    erase: float = typer.Option(0.0, "--erase", help="Probability of random erasing per image."),
+    compile_model: bool = typer.Option(False, "--compile", help="torch.compile the training step (faster)."),
     resume: bool = typer.Option(False, "--resume", help="Continue the run in OUT from its last checkpoint."),
     force: bool = typer.Option(False, "--force", help="Start afresh in a non-empty OUT."),
 ) -> None:
@@ -45,6 +50,7 @@ def train(
     Example: hredm emotion train --data ../shared/data/fer2013 --out runs/emotion --epochs 30
     """
     _require_training_extra()
+    from hredm.recognition.augment import AugmentConfig
     from hredm.recognition.data import load_splits
     from hredm.recognition.train import EpochMetrics, TrainConfig, check_run_folder
     from hredm.recognition.train import train as run_training
@@ -57,6 +63,11 @@ def train(
         seed=seed,
         threads=threads,
         bf16=not no_bf16,
+        low_res_size=low_res_size or None,
+        full_res_epochs=full_res_epochs,
+        ema_decay=ema_decay,
+        compile=compile_model,
+        augment=AugmentConfig(erase=erase),
     )
     check_run_folder(out, resume=resume, force=force)  # before the slow data load
     train_set, val_set = load_splits(data, config.preprocessing.size)
@@ -77,8 +88,8 @@ def train(
     def report(m: EpochMetrics) -> None:
         typer.echo(
             f"epoch {m.epoch:3d}  train loss {m.train_loss:.3f} acc {m.train_accuracy:.3f}  "
-            f"val loss {m.val_loss:.3f} acc {m.val_accuracy:.4f} macro-F1 {m.val_macro_f1:.4f}  "
-            f"lr {m.learning_rate:.2e}  {m.seconds:.0f}s",
+            f"val loss {m.val_loss:.3f} acc {m.val_accuracy:.4f} macro-F1 {m.val_macro_f1:.4f} "
+            f"(EMA {m.val_accuracy_ema:.4f})  {m.size} px  lr {m.learning_rate:.2e}  {m.seconds:.0f}s",
         )
 
     history = run_training(
@@ -92,8 +103,14 @@ def train(
         on_epoch=report,
         progress=progress,
     )
-    best = max(history, key=lambda h: h.val_accuracy)
-    typer.echo(f"best epoch {best.epoch}: validation accuracy {best.val_accuracy:.4f}; checkpoint {out / 'best.pt'}")
+    full = [h for h in history if h.size == config.preprocessing.size] or history
+    best = max(
+        full, key=lambda h: max(h.val_accuracy, h.val_accuracy_ema if h.val_accuracy_ema == h.val_accuracy_ema else -1)
+    )
+    typer.echo(
+        f"best full-size epoch {best.epoch}: validation accuracy {best.val_accuracy:.4f} "
+        f"(EMA {best.val_accuracy_ema:.4f}); checkpoint {out / 'best.pt'}"
+    )
 
 
 @app.command()

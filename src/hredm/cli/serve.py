@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 from pathlib import Path
+from typing import Any
 
 import typer
 
@@ -12,38 +13,75 @@ from hredm.errors import ConfigError
 
 @reports_errors
 def serve(
-    host: str = typer.Option("127.0.0.1", "--host", help="Address to bind; loopback unless you mean otherwise."),
-    port: int = typer.Option(8765, "--port", help="TCP port."),
-    db: Path = typer.Option(Path("hredm.db"), "--db", help="The SQLite memory file (created if missing)."),
-    catalog: str = typer.Option("simulation", "--behaviors", help="Behavior catalog of new sessions."),
+    host: str | None = typer.Option(None, "--host", help="Address to bind [default: 127.0.0.1, or HREDM_HOST]."),
+    port: int | None = typer.Option(None, "--port", help="TCP port [default: 8765, or HREDM_PORT]."),
+    db: Path | None = typer.Option(None, "--db", help="The SQLite memory file [default: hredm.db, or HREDM_DB]."),
+    catalog: str | None = typer.Option(None, "--behaviors", help="Behavior catalog of new sessions [simulation]."),
     prior: Path | None = typer.Option(
         None, "--prior", help="Population prior (hredm policy prior) for new users of the personalised learner."
     ),
     robot: str | None = typer.Option(
         None, "--robot", help="Zenoh endpoint of a robot (hredm robot serve); default: the house inside the service."
     ),
-    robot_prefix: str = typer.Option("", "--robot-prefix", help="The robot's key prefix on the bus."),
+    robot_prefix: str | None = typer.Option(None, "--robot-prefix", help="The robot's key prefix on the bus."),
+    ssl_certfile: Path | None = typer.Option(None, "--ssl-certfile", help="TLS certificate: serve HTTPS and WSS."),
+    ssl_keyfile: Path | None = typer.Option(None, "--ssl-keyfile", help="TLS private key (with --ssl-certfile)."),
+    allow_insecure_remote: bool = typer.Option(
+        False, "--allow-insecure-remote", help="Bind beyond loopback without TLS (tokens cross the network in clear)."
+    ),
 ) -> None:
     """Run the HREDM service: REST API, a WebSocket per session, and the console at http://HOST:PORT/.
 
-    The API token is HREDM_API_TOKEN, or one made on first start and printed once (its hash is kept beside the
-    database).
+    Every option not given comes from its HREDM_* environment variable, else its default. The API token is
+    HREDM_API_TOKEN (16 characters at least), or one made on first start and printed once (its hash is kept
+    beside the database).
     """
     import uvicorn
+    from pydantic import ValidationError
 
     from hredm.service.app import create_app
     from hredm.service.settings import Settings
 
-    if not 1 <= port <= 65535:
-        raise ConfigError(f"--port must be 1 to 65535, got {port}")
-    settings = Settings(
-        host=host, port=port, db=db, catalog=catalog, prior=prior, robot_connect=robot, robot_prefix=robot_prefix
-    )
+    given: dict[str, Any] = {
+        "host": host,
+        "port": port,
+        "db": db,
+        "catalog": catalog,
+        "prior": prior,
+        "robot_connect": robot,
+        "robot_prefix": robot_prefix,
+        "ssl_certfile": ssl_certfile,
+        "ssl_keyfile": ssl_keyfile,
+        "allow_insecure_remote": allow_insecure_remote or None,
+    }
+    try:
+        settings = Settings(**{k: v for k, v in given.items() if v is not None})
+    except ValidationError as exc:
+        problems = "; ".join(f"{'.'.join(str(p) for p in e['loc'])}: {e['msg']}" for e in exc.errors())
+        raise ConfigError(f"invalid settings: {problems}") from None
+    if (settings.ssl_certfile is None) != (settings.ssl_keyfile is None):
+        raise ConfigError("--ssl-certfile and --ssl-keyfile go together")
+    if not settings.loopback and not settings.tls:
+        if not settings.allow_insecure_remote:
+            raise ConfigError(
+                f"binding to {settings.host} (beyond loopback) without TLS sends the API token in clear text: "
+                "give --ssl-certfile and --ssl-keyfile, or --allow-insecure-remote on a network you trust"
+            )
+        typer.echo(f"warning: serving on {settings.host} without TLS; tokens cross the network in clear text", err=True)
     app = create_app(settings)
-    url = f"http://{host}:{port}/"
+    url = f"{'https' if settings.tls else 'http'}://{settings.host}:{settings.port}/"
     if app.state.new_token:
         typer.echo(f"API token (shown once, keep it): {app.state.new_token}", err=True)
         typer.echo(f"console: {url}#token={app.state.new_token}", err=True)
     else:
         typer.echo(f"console: {url} (token: HREDM_API_TOKEN or the one printed on first start)", err=True)
-    uvicorn.run(app, host=host, port=port, log_level="warning", ws_max_size=settings.max_frame_bytes + 1024)
+    uvicorn.run(
+        app,
+        host=settings.host,
+        port=settings.port,
+        log_level="warning",
+        access_log=False,  # no URL, header or body of a request is ever logged
+        ws_max_size=settings.max_frame_bytes + 1024,
+        ssl_certfile=str(settings.ssl_certfile) if settings.ssl_certfile else None,
+        ssl_keyfile=str(settings.ssl_keyfile) if settings.ssl_keyfile else None,
+    )

@@ -28,7 +28,7 @@ from collections.abc import Iterator
 from dataclasses import dataclass, field
 from typing import Any
 
-from hredm.errors import ConfigError, HredmError
+from hredm.errors import BusError, ConfigError
 from hredm.execution import messages
 from hredm.execution.house import House, Pose
 from hredm.execution.robot import SimulatedRobot
@@ -39,10 +39,6 @@ log = logging.getLogger("hredm.bus")
 DEFAULT_ENDPOINT = "tcp/127.0.0.1:7447"
 GOAL, CANCEL, STATUS, SPEECH = "goal_pose", "hredm/robot/cancel", "hredm/robot/status", "hredm/speech"
 _DONE = {"succeeded": TaskResult.SUCCEEDED, "failed": TaskResult.FAILED, "canceled": TaskResult.CANCELED}
-
-
-class BusError(HredmError):
-    """The bus cannot be opened, or the robot does not answer."""
 
 
 @dataclass(frozen=True)

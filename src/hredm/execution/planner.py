@@ -13,15 +13,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from hredm.errors import PlanningError
 from hredm.execution.house import OccupancyMap, Pose
-
-
-class PlanningError(Exception):
-    """No path: ``reason`` is ``"start blocked"``, ``"goal blocked"``, ``"outside the map"`` or ``"unreachable"``."""
-
-    def __init__(self, reason: str, detail: str) -> None:
-        self.reason = reason
-        super().__init__(f"{reason}: {detail}")
 
 
 @dataclass(frozen=True)

@@ -13,14 +13,21 @@ Schema (``PRAGMA user_version`` holds its version; :data:`MIGRATIONS` brings an 
 
 Each interaction and the model version it produced are committed in one transaction (WAL journal, full sync),
 so a crash or a kill loses at most the interaction in flight and never corrupts the file. Deleting a user deletes
-all of their rows (foreign keys with ``ON DELETE CASCADE``).
+all of their rows (foreign keys with ``ON DELETE CASCADE``). A user has at most one open session (``ended IS
+NULL``), enforced by a unique partial index (since version 3).
+
+Every database error (locked by another process, read-only, disk full, I/O) becomes one :class:`StorageError`
+after the transaction that met it was rolled back; the memory's lock is never held past a failed ``BEGIN`` or
+``COMMIT``, so one error never wedges the service.
 """
 
 from __future__ import annotations
 
+import contextlib
 import secrets
 import sqlite3
 import threading
+from collections.abc import Iterator
 from dataclasses import asdict, dataclass
 from datetime import UTC, datetime
 from pathlib import Path
@@ -30,9 +37,10 @@ import numpy as np
 
 from hredm.catalogs import Catalog
 from hredm.decision.qtable import QTable
-from hredm.errors import ConfigError, DataFileError, HredmError
+from hredm.errors import ConfigError, ConflictError, DataFileError, NotFoundError, StorageError
 
-SCHEMA_VERSION = 2
+SCHEMA_VERSION = 3
+FRAMES_PER_USER = 500  # stored frames kept per user (the oldest go first)
 MIGRATIONS: dict[int, str] = {
     1: """
     CREATE TABLE users (
@@ -59,11 +67,12 @@ MIGRATIONS: dict[int, str] = {
     2: """
     ALTER TABLE users ADD COLUMN learner TEXT NOT NULL DEFAULT 'paper_q';
     """,
+    3: """
+    UPDATE sessions SET ended = started WHERE ended IS NULL AND id NOT IN (
+        SELECT MAX(id) FROM sessions WHERE ended IS NULL GROUP BY user_id);
+    CREATE UNIQUE INDEX one_open_session_per_user ON sessions (user_id) WHERE ended IS NULL;
+    """,
 }
-
-
-class NotFoundError(HredmError):
-    """A user, session or model that does not exist."""
 
 
 @dataclass(frozen=True)
@@ -117,12 +126,14 @@ class Memory:
 
     Args:
         path: The database file (created with its folder if missing); ``":memory:"`` for a throw-away one.
+        busy_timeout: Seconds to wait for another process's lock on the file before a :class:`StorageError`.
 
     Raises:
         DataFileError: If the file is not an SQLite database, or one of a newer schema than this hredm knows.
+        StorageError: If the file cannot be opened or migrated now (locked, read-only, full).
     """
 
-    def __init__(self, path: str | Path) -> None:
+    def __init__(self, path: str | Path, busy_timeout: float = 5.0) -> None:
         self.path = Path(path) if str(path) != ":memory:" else None
         if self.path is not None:
             if self.path.exists() and not self.path.is_file():
@@ -130,14 +141,20 @@ class Memory:
             self.path.parent.mkdir(parents=True, exist_ok=True)
         self._lock = threading.RLock()
         try:
-            self._db = sqlite3.connect(str(path), check_same_thread=False, isolation_level=None)
+            self._db = sqlite3.connect(str(path), timeout=busy_timeout, check_same_thread=False, isolation_level=None)
             self._db.row_factory = sqlite3.Row
             self._db.execute("PRAGMA foreign_keys = ON")
             if self.path is not None:
                 self._db.execute("PRAGMA journal_mode = WAL")
                 self._db.execute("PRAGMA synchronous = FULL")
             self._migrate()
+        except sqlite3.OperationalError as exc:
+            with contextlib.suppress(Exception):
+                self._db.close()
+            raise StorageError(f"cannot open the database {self._name}: {_describe(exc)}") from exc
         except sqlite3.DatabaseError as exc:
+            with contextlib.suppress(Exception):
+                self._db.close()
             raise DataFileError(path, f"not a usable hredm database: {exc}") from exc
 
     def _migrate(self) -> None:
@@ -151,16 +168,30 @@ class Memory:
             with self._lock:
                 self._db.executescript(f"BEGIN; {MIGRATIONS[target]} PRAGMA user_version = {target}; COMMIT;")
 
-    def _transaction(self) -> Any:
+    @property
+    def _name(self) -> str:
+        return self.path.name if self.path is not None else ":memory:"
+
+    def _transaction(self) -> _Transaction:
         return _Transaction(self._db, self._lock)
+
+    def _rows(self, sql: str, args: tuple[Any, ...] = ()) -> list[sqlite3.Row]:
+        """A read, under the lock (never inside another thread's open transaction), errors as StorageError."""
+        with self._lock, _storage_errors():
+            return self._db.execute(sql, args).fetchall()
 
     @property
     def schema_version(self) -> int:
-        return int(self._db.execute("PRAGMA user_version").fetchone()[0])
+        return int(self._rows("PRAGMA user_version")[0][0])
 
-    def close(self) -> None:
-        with self._lock:
+    def close(self, timeout: float = 10.0) -> None:
+        """Close the file; waits at most ``timeout`` for a transaction in flight (it is rolled back if cut)."""
+        got = self._lock.acquire(timeout=timeout)
+        try:
             self._db.close()
+        finally:
+            if got:
+                self._lock.release()
 
     # -- users -----------------------------------------------------------------------------------------------
 
@@ -182,13 +213,13 @@ class Memory:
         return user
 
     def user(self, user_id: str) -> User:
-        row = self._db.execute("SELECT * FROM users WHERE id = ?", (user_id,)).fetchone()
-        if row is None:
+        rows = self._rows("SELECT * FROM users WHERE id = ?", (user_id,))
+        if not rows:
             raise NotFoundError(f"no user {user_id!r}")
-        return _user(row)
+        return _user(rows[0])
 
     def users(self) -> list[User]:
-        return [_user(r) for r in self._db.execute("SELECT * FROM users ORDER BY created, id")]
+        return [_user(r) for r in self._rows("SELECT * FROM users ORDER BY created, id")]
 
     def update_user(
         self,
@@ -223,11 +254,11 @@ class Memory:
 
     def stored_model(self, user_id: str, catalog: Catalog) -> StoredModel | None:
         """The latest stored version of the user's model for ``catalog``, or ``None`` if they have none yet."""
-        row = self._db.execute(
+        rows = self._rows(
             "SELECT kind, qtable, version FROM models WHERE user_id = ? AND catalog = ? ORDER BY version DESC LIMIT 1",
             (user_id, catalog.name),
-        ).fetchone()
-        return None if row is None else StoredModel(row["kind"], row["qtable"], int(row["version"]))
+        )
+        return None if not rows else StoredModel(rows[0]["kind"], rows[0]["qtable"], int(rows[0]["version"]))
 
     def model(self, user_id: str, catalog: Catalog) -> tuple[QTable, int] | None:
         """The user's latest model for ``catalog`` as a Q-table (the learner's value view) and its version."""
@@ -274,12 +305,37 @@ class Memory:
     # -- sessions and interactions ---------------------------------------------------------------------------
 
     def start_session(self, user_id: str, mode: str) -> int:
+        """Open a session for the user; its id.
+
+        Raises:
+            NotFoundError: If there is no such user.
+            ConflictError: If the user already has an open session (one per user, also in the database).
+        """
         self.user(user_id)
+        try:
+            with self._transaction():
+                cursor = self._db.execute(
+                    "INSERT INTO sessions (user_id, mode, started) VALUES (?, ?, ?)", (user_id, mode, now())
+                )
+                return int(cursor.lastrowid or 0)
+        except ConflictError:
+            raise ConflictError(f"user {user_id} already has an open session; stop it first") from None
+
+    def open_sessions(self) -> list[tuple[int, str]]:
+        """``(session id, user id)`` of every session not ended."""
+        rows = self._rows("SELECT id, user_id FROM sessions WHERE ended IS NULL")
+        return [(int(r["id"]), r["user_id"]) for r in rows]
+
+    def end_user_sessions(self, user_id: str) -> None:
+        """End the user's open session, if any."""
         with self._transaction():
-            cursor = self._db.execute(
-                "INSERT INTO sessions (user_id, mode, started) VALUES (?, ?, ?)", (user_id, mode, now())
-            )
-            return int(cursor.lastrowid or 0)
+            self._db.execute("UPDATE sessions SET ended = ? WHERE user_id = ? AND ended IS NULL", (now(), user_id))
+
+    def end_open_sessions(self) -> int:
+        """End every open session (those a process that is gone left open); how many there were."""
+        with self._transaction():
+            cursor = self._db.execute("UPDATE sessions SET ended = ? WHERE ended IS NULL", (now(),))
+            return cursor.rowcount
 
     def end_session(self, session_id: int) -> None:
         with self._transaction():
@@ -311,7 +367,7 @@ class Memory:
                 clauses.append(clause)
                 args.append(value)
         where = f"WHERE {' AND '.join(clauses)}" if clauses else ""
-        rows = self._db.execute(f"SELECT * FROM interactions {where} ORDER BY time, id LIMIT ?", (*args, limit))
+        rows = self._rows(f"SELECT * FROM interactions {where} ORDER BY time, id LIMIT ?", (*args, limit))
         return [_interaction(r) for r in rows]
 
     def store_frame(self, user_id: str, jpeg: bytes) -> bool:
@@ -320,37 +376,94 @@ class Memory:
             return False
         with self._transaction():
             self._db.execute("INSERT INTO frames (user_id, time, jpeg) VALUES (?, ?, ?)", (user_id, now(), jpeg))
+            self._db.execute(
+                "DELETE FROM frames WHERE user_id = ? AND id NOT IN "
+                "(SELECT id FROM frames WHERE user_id = ? ORDER BY id DESC LIMIT ?)",
+                (user_id, user_id, FRAMES_PER_USER),
+            )
         return True
 
     def count(self, table: str, user_id: str | None = None) -> int:
         if table not in ("users", "models", "sessions", "interactions", "frames"):
             raise ConfigError(f"unknown table {table!r}")
         if user_id is None:
-            return int(self._db.execute(f"SELECT COUNT(*) FROM {table}").fetchone()[0])
+            return int(self._rows(f"SELECT COUNT(*) FROM {table}")[0][0])
         column = "id" if table == "users" else "user_id"
-        return int(self._db.execute(f"SELECT COUNT(*) FROM {table} WHERE {column} = ?", (user_id,)).fetchone()[0])
+        return int(self._rows(f"SELECT COUNT(*) FROM {table} WHERE {column} = ?", (user_id,))[0][0])
+
+
+def _describe(exc: sqlite3.Error) -> str:
+    text = str(exc)
+    if "locked" in text or "busy" in text:
+        return f"the database is locked by another process ({text})"
+    if "readonly" in text or "read-only" in text:
+        return f"the database is read-only ({text})"
+    if "full" in text:
+        return f"the disk is full ({text})"
+    return text
+
+
+@contextlib.contextmanager
+def _storage_errors() -> Iterator[None]:
+    """sqlite3's errors as hredm's: a constraint as :class:`ConflictError`, anything else as :class:`StorageError`."""
+    try:
+        yield
+    except sqlite3.IntegrityError as exc:
+        raise ConflictError(f"the change conflicts with the stored data ({exc})") from exc
+    except sqlite3.Error as exc:
+        raise StorageError(f"{_describe(exc)}; nothing was written") from exc
 
 
 class _Transaction:
-    """``BEGIN IMMEDIATE`` … ``COMMIT`` (``ROLLBACK`` on an error), holding the memory's lock."""
+    """``BEGIN IMMEDIATE`` … ``COMMIT`` (``ROLLBACK`` on an error), holding the memory's lock.
+
+    The lock is released on every path: a ``BEGIN`` that fails (another process holds the file), a body that
+    raises, a ``COMMIT`` that fails (disk full, read-only). sqlite3's errors leave as :class:`StorageError` (or
+    :class:`ConflictError` for a broken constraint), after the rollback.
+    """
 
     def __init__(self, db: sqlite3.Connection, lock: threading.RLock) -> None:
         self.db, self.lock = db, lock
+        self.owner = False
 
     def __enter__(self) -> None:
         self.lock.acquire()
-        if not self.db.in_transaction:
-            self.db.execute("BEGIN IMMEDIATE")
-            self.owner = True
-        else:
-            self.owner = False
-
-    def __exit__(self, kind: object, *_: object) -> None:
         try:
-            if self.owner and self.db.in_transaction:
-                self.db.execute("ROLLBACK" if kind else "COMMIT")
+            self.owner = not self.db.in_transaction
+            if self.owner:
+                with _storage_errors():
+                    self.db.execute("BEGIN IMMEDIATE")
+        except BaseException:
+            self.owner = False
+            self.lock.release()
+            raise
+
+    def __exit__(self, kind: type[BaseException] | None, value: BaseException | None, _: object) -> None:
+        try:
+            if not self.owner:
+                if isinstance(value, sqlite3.Error):  # an inner block: the outer one rolls back
+                    with _storage_errors():
+                        raise value
+                return
+            if kind is None:
+                try:
+                    with _storage_errors():
+                        self.db.execute("COMMIT")
+                except BaseException:
+                    self._rollback()
+                    raise
+                return
+            self._rollback()
+            if isinstance(value, sqlite3.Error):
+                with _storage_errors():
+                    raise value
         finally:
             self.lock.release()
+
+    def _rollback(self) -> None:
+        with contextlib.suppress(sqlite3.Error):
+            if self.db.in_transaction:
+                self.db.execute("ROLLBACK")
 
 
 def _user(row: sqlite3.Row) -> User:

@@ -17,15 +17,11 @@ from pathlib import Path
 import numpy as np
 from PIL import Image, UnidentifiedImageError
 
-from hredm.errors import ConfigError, DataFileError, HredmError
+from hredm.errors import ConfigError, DataFileError, SourceError
 
 log = logging.getLogger(__name__)
 
 IMAGE_SUFFIXES = {".jpg", ".jpeg", ".png", ".bmp", ".gif", ".tif", ".tiff", ".webp", ".pgm", ".ppm"}
-
-
-class SourceError(HredmError):
-    """A frame source cannot be opened or stopped delivering frames."""
 
 
 @dataclass(frozen=True)
@@ -66,18 +62,27 @@ def as_rgb(image: np.ndarray) -> np.ndarray:
     return np.ascontiguousarray(array[:, :, :3])
 
 
-def decode_image(data: bytes, name: str = "<bytes>") -> np.ndarray:
+def decode_image(data: bytes, name: str = "<bytes>", max_pixels: int | None = None) -> np.ndarray:
     """JPEG/PNG bytes as RGB.
 
+    Args:
+        max_pixels: Refuse an image of more pixels, read from its header before anything is decoded (a small
+            file can decode to hundreds of megabytes); ``None``: Pillow's own limit.
+
     Raises:
-        DataFileError: If the bytes are not a readable image.
+        DataFileError: If the bytes are not a readable image, or one over ``max_pixels``.
     """
     import io
 
     try:
         with Image.open(io.BytesIO(data)) as image:
+            width, height = image.size
+            if max_pixels is not None and width * height > max_pixels:
+                raise DataFileError(name, f"image of {width}×{height} pixels is over the limit of {max_pixels}")
             return np.asarray(image.convert("RGB"))
-    except (OSError, UnidentifiedImageError, Image.DecompressionBombError) as exc:
+    except Image.DecompressionBombError:
+        raise DataFileError(name, "image over the pixel limit (a decompression bomb?)") from None
+    except (OSError, UnidentifiedImageError, ValueError) as exc:
         raise DataFileError(name, f"not a readable image ({type(exc).__name__})") from None
 
 

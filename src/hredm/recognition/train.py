@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import copy
 import csv
 import io
 import math
@@ -21,7 +22,7 @@ from hredm.recognition.augment import AugmentConfig, augment
 from hredm.recognition.data import CLASS_NAMES, FaceDataset
 from hredm.recognition.metrics import ClassificationReport
 from hredm.recognition.network import MODELS, SEResNet, build_model
-from hredm.recognition.preprocess import Preprocessing, low_pass
+from hredm.recognition.preprocess import Preprocessing, low_pass, prepare
 
 CHECKPOINT_FORMAT = "hredm.emotion-checkpoint"
 LAST, BEST, METRICS, CURVE = "last.pt", "best.pt", "metrics.csv", "curve.png"
@@ -33,8 +34,16 @@ class TrainConfig:
 
     The paper fine-tunes a pretrained model for 400 epochs at lr 1e-4 with batch 100; no pretrained weights may
     be downloaded here, so the network trains from scratch with AdamW, a linear warm-up and a cosine decay,
-    label smoothing and zero-initialised residual branches. ``blur_train`` applies the preprocessing's low-pass
-    to the training images too (for sharp training data; the FER2013 copy's training split is blurred already).
+    label smoothing and zero-initialised residual branches.
+
+    ``tone_train`` (``blur_train``) applies the preprocessing's tone step (low-pass) to the training images too;
+    off by default, since the FER2013 copy's training split already went through the tone function (see
+    ``preprocess.py``). ``low_res_size``: every epoch but the last ``full_res_epochs`` trains at this side (the
+    network is fully convolutional; FER2013's own side is 48), the last ones at ``preprocessing.size`` (Table 1's
+    64); ``None`` trains at full size throughout. ``ema_decay``: an exponential moving average of the weights is
+    kept and evaluated beside them (0: none); ``best.pt`` holds whichever of the two scored best at full size.
+    ``compile``: the training forward pass goes through ``torch.compile`` (on 2 CPU cores about 25 % more images
+    per second at batch 128, after a minute of compiling).
     """
 
     model: str = "se_resnet50"
@@ -46,10 +55,15 @@ class TrainConfig:
     label_smoothing: float = 0.1
     bf16: bool = True
     blur_train: bool = False
+    tone_train: bool = False
+    low_res_size: int | None = 48
+    full_res_epochs: int = 3
+    ema_decay: float = 0.998
+    compile: bool = False
     seed: int = 0
     threads: int | None = None
     augment: AugmentConfig = field(default_factory=AugmentConfig)
-    preprocessing: Preprocessing = field(default_factory=lambda: Preprocessing(blur_sigma=4.5))
+    preprocessing: Preprocessing = field(default_factory=lambda: Preprocessing(tone="fer2013-equalize"))
 
     def __post_init__(self) -> None:
         if self.model not in MODELS:
@@ -60,6 +74,20 @@ class TrainConfig:
             raise ConfigError(f"batch size must be at least 2, got {self.batch_size}")
         if not 0 < self.learning_rate < 1:
             raise ConfigError(f"learning rate must be in (0, 1), got {self.learning_rate}")
+        if self.low_res_size is not None and not 16 <= self.low_res_size <= self.preprocessing.size:
+            raise ConfigError(
+                f"low-resolution size must be in [16, {self.preprocessing.size}], got {self.low_res_size}"
+            )
+        if self.full_res_epochs < 0:
+            raise ConfigError(f"full-resolution epochs must be at least 0, got {self.full_res_epochs}")
+        if not 0 <= self.ema_decay < 1:
+            raise ConfigError(f"EMA decay must be in [0, 1), got {self.ema_decay}")
+
+    def size_at(self, epoch: int) -> int:
+        """The input side of epoch ``epoch`` (0-based)."""
+        if self.low_res_size is None or epoch >= self.epochs - self.full_res_epochs:
+            return self.preprocessing.size
+        return self.low_res_size
 
     def to_dict(self) -> dict[str, Any]:
         return asdict(self)
@@ -67,6 +95,9 @@ class TrainConfig:
     @classmethod
     def from_dict(cls, data: dict[str, Any]) -> TrainConfig:
         data = dict(data)
+        # Recipes stored before these fields existed trained at full size without an average of the weights.
+        data.setdefault("low_res_size", None)
+        data.setdefault("ema_decay", 0.0)
         data["augment"] = AugmentConfig(**data.get("augment", {}))
         data["preprocessing"] = Preprocessing.from_dict(data["preprocessing"])
         return cls(**data)
@@ -82,6 +113,9 @@ class EpochMetrics:
     val_macro_f1: float
     learning_rate: float
     seconds: float
+    size: int = 64
+    val_accuracy_ema: float = float("nan")
+    val_macro_f1_ema: float = float("nan")
 
 
 def learning_rate_at(step: int, total_steps: int, warmup_steps: int, peak: float) -> float:
@@ -98,26 +132,47 @@ def to_input(images: torch.Tensor, prep: Preprocessing) -> torch.Tensor:
     return x.expand(-1, prep.channels, -1, -1).contiguous(memory_format=torch.channels_last)
 
 
+def resize_batch(x: torch.Tensor, size: int | None) -> torch.Tensor:
+    """``N×1×S×S`` intensities resampled to ``size`` (bilinear, as the training warp samples); ``None``: as is."""
+    if size is None or size == x.shape[-1]:
+        return x
+    return F.interpolate(x, size=(size, size), mode="bilinear", align_corners=False)
+
+
 @torch.no_grad()
 def predict_logits(
-    model: SEResNet, images: np.ndarray, prep: Preprocessing, bf16: bool, batch: int = 256
+    model: SEResNet,
+    images: np.ndarray,
+    prep: Preprocessing,
+    bf16: bool,
+    batch: int = 256,
+    size: int | None = None,
+    flip: bool = False,
 ) -> np.ndarray:
-    """Logits for uint8 ``N×S×S`` images (low-passed here as at inference), in batches."""
+    """Logits for uint8 ``N×S×S`` images (toned and low-passed here as at inference), in batches.
+
+    Args:
+        size: Resample the prepared images to this side first (the low-resolution epochs); ``None``: as given.
+        flip: Average the logits with those of the mirrored images.
+    """
     model.eval()
-    images = low_pass(images, prep.blur_sigma)
+    images = prepare(images, prep)
     out = []
     for start in range(0, len(images), batch):
-        x = torch.from_numpy(images[start : start + batch]).float().div_(255)[:, None]
+        x = resize_batch(torch.from_numpy(images[start : start + batch]).float().div_(255)[:, None], size)
         with torch.autocast("cpu", dtype=torch.bfloat16, enabled=bf16):
-            out.append(model(to_input(x, prep)).float())
+            logits = model(to_input(x, prep)).float()
+            if flip:
+                logits = (logits + model(to_input(x.flip(-1), prep)).float()) / 2
+        out.append(logits)
     return torch.cat(out).numpy()
 
 
 def evaluate_model(
-    model: SEResNet, data: FaceDataset, prep: Preprocessing, bf16: bool
+    model: SEResNet, data: FaceDataset, prep: Preprocessing, bf16: bool, size: int | None = None
 ) -> tuple[float, ClassificationReport]:
     """Cross-entropy and the classification report on a dataset."""
-    logits = predict_logits(model, data.images, prep, bf16)
+    logits = predict_logits(model, data.images, prep, bf16, size=size)
     loss = float(F.cross_entropy(torch.from_numpy(logits), torch.from_numpy(data.labels)))
     return loss, ClassificationReport.from_predictions(data.labels, logits.argmax(1), CLASS_NAMES)
 
@@ -155,6 +210,19 @@ def model_from_checkpoint(state: dict[str, Any]) -> tuple[SEResNet, TrainConfig]
     model = build_model(config.model, len(CLASS_NAMES))
     model.load_state_dict(state["model"])
     return model, config
+
+
+@torch.no_grad()
+def update_ema(ema: SEResNet, model: SEResNet, decay: float) -> None:
+    """``ema ← decay·ema + (1 − decay)·model`` for every parameter and float buffer; counters are copied."""
+    ema_floats, floats = [], []
+    for (_, e), (_, m) in zip(ema.state_dict().items(), model.state_dict().items(), strict=True):
+        if e.dtype.is_floating_point:
+            ema_floats.append(e)
+            floats.append(m)
+        else:
+            e.copy_(m)
+    torch._foreach_lerp_(ema_floats, floats, 1.0 - decay)
 
 
 def check_run_folder(out: str | Path, *, resume: bool, force: bool) -> None:
@@ -210,43 +278,59 @@ def train(
         [{"params": decay, "weight_decay": config.weight_decay}, {"params": no_decay, "weight_decay": 0.0}],
         lr=config.learning_rate,
     )
-    best = max((h.val_accuracy for h in history), default=-1.0)
+    full = config.preprocessing.size
+    best = max((max(h.val_accuracy, _or(h.val_accuracy_ema)) for h in history if h.size == full), default=-1.0)
     if state is not None:
         model.load_state_dict(state["model"])
         optimizer.load_state_dict(state["optimizer"])
+    ema: SEResNet | None = None
+    if config.ema_decay > 0:
+        ema = copy.deepcopy(model)
+        if state is not None and state.get("ema") is not None:
+            ema.load_state_dict(state["ema"])
     steps_per_epoch = len(train_set) // config.batch_size
     total_steps = steps_per_epoch * config.epochs
     warmup_steps = int(config.warmup_epochs * steps_per_epoch)
-    # The preprocessing's low-pass is applied to the training images only on request: see preprocess.py.
-    images = torch.from_numpy(low_pass(train_set.images, config.preprocessing.blur_sigma if config.blur_train else 0))
+    # The preprocessing's tone step and low-pass are applied to the training images only on request: see
+    # preprocess.py and the docstring of TrainConfig.
+    prep = config.preprocessing
+    train_prep = replace(prep, tone=prep.tone if config.tone_train else None, blur_sigma=0.0)
+    images = torch.from_numpy(
+        prepare(low_pass(train_set.images, prep.blur_sigma if config.blur_train else 0), train_prep)
+    )
     labels = torch.from_numpy(train_set.labels)
+    forward: Callable[[torch.Tensor], torch.Tensor] = torch.compile(model) if config.compile else model
     for epoch in range(len(history), config.epochs):
         started = time.perf_counter()
         generator = torch.Generator().manual_seed(config.seed * 100_003 + epoch)
         order = torch.randperm(len(train_set), generator=generator)
+        size = config.size_at(epoch)
         model.train()
         loss_sum, correct, seen = 0.0, 0, 0
         for step in range(steps_per_epoch):
             index = order[step * config.batch_size : (step + 1) * config.batch_size]
-            batch = augment(images[index].float().div_(255)[:, None], config.augment, generator)
+            batch = augment(images[index].float().div_(255)[:, None], config.augment, generator, size)
             target = labels[index]
             lr = learning_rate_at(epoch * steps_per_epoch + step, total_steps, warmup_steps, config.learning_rate)
             for group in optimizer.param_groups:
                 group["lr"] = lr
             with torch.autocast("cpu", dtype=torch.bfloat16, enabled=config.bf16):
-                logits = model(to_input(batch, config.preprocessing))
+                logits = forward(to_input(batch, config.preprocessing))
                 loss = F.cross_entropy(logits.float(), target, label_smoothing=config.label_smoothing)
             if not torch.isfinite(loss):
                 raise ConfigError(f"the loss became {loss.item()} at epoch {epoch + 1}; lower the learning rate")
             optimizer.zero_grad(set_to_none=True)
             loss.backward()
             optimizer.step()
+            if ema is not None:
+                update_ema(ema, model, config.ema_decay)
             loss_sum += float(loss.detach()) * len(index)
             correct += int((logits.argmax(1) == target).sum())
             seen += len(index)
             if progress is not None:
                 progress(step + 1, steps_per_epoch)
-        val_loss, report = evaluate_model(model, val_set, config.preprocessing, config.bf16)
+        val_loss, report = evaluate_model(model, val_set, prep, config.bf16, size)
+        ema_report = evaluate_model(ema, val_set, prep, config.bf16, size)[1] if ema is not None else None
         metrics = EpochMetrics(
             epoch + 1,
             loss_sum / seen,
@@ -256,6 +340,9 @@ def train(
             report.macro_f1,
             lr,
             time.perf_counter() - started,
+            size,
+            ema_report.accuracy if ema_report else float("nan"),
+            ema_report.macro_f1 if ema_report else float("nan"),
         )
         history.append(metrics)
         checkpoint = {
@@ -263,20 +350,41 @@ def train(
             "class_names": list(CLASS_NAMES),
             "config": config.to_dict(),
             "model": model.state_dict(),
+            "ema": ema.state_dict() if ema is not None else None,
             "optimizer": optimizer.state_dict(),
             "history": [asdict(h) for h in history],
             "data": data_description,
             "train_counts": train_set.class_counts(),
             "train_skipped": dict(train_set.skipped),
         }
-        if report.accuracy > best:
-            best = report.accuracy
-            save_checkpoint(out / BEST, {**checkpoint, "optimizer": None, "val_report": report.to_dict()})
+        # best.pt holds the better of the weights and their average, evaluated at the epoch's input size.
+        use_ema = ema_report is not None and ema is not None and ema_report.accuracy > report.accuracy
+        chosen = ema_report if use_ema and ema_report is not None else report
+        # Only epochs at the model's own input size compete: the exported model runs at that size.
+        if size == prep.size and chosen.accuracy > best:
+            best = chosen.accuracy
+            weights = ema.state_dict() if use_ema and ema is not None else model.state_dict()
+            save_checkpoint(
+                out / BEST,
+                {
+                    **checkpoint,
+                    "model": weights,
+                    "ema": None,
+                    "optimizer": None,
+                    "weights": "ema" if use_ema else "raw",
+                    "val_size": size,
+                    "val_report": chosen.to_dict(),
+                },
+            )
         save_checkpoint(last, checkpoint)
         write_history(out, history)
         if on_epoch is not None:
             on_epoch(metrics)
     return history
+
+
+def _or(value: float, default: float = -1.0) -> float:
+    return default if math.isnan(value) else value
 
 
 def write_history(out: Path, history: list[EpochMetrics]) -> None:

@@ -1,103 +1,85 @@
-"""A live session: the interaction engine in its own thread, the perception of its camera frames, and the
-fan-out of its events to the WebSockets watching it."""
+"""Live sessions: the interaction engine of each in its own thread, the perception of its camera frames, the
+fan-out of its events to the WebSockets watching it, and the one manager that starts, finds and ends them.
+
+Rules the manager keeps (all under one lock):
+
+* a user has at most one live session (also a unique index in the database): starting a second one stops the first;
+* at most ``max_sessions`` sessions are live (each has a thread): the next start is a :class:`CapacityError`;
+* a session whose loop dies (a storage error, a robot that fails) ends visibly: its watchers get an ``error`` and
+  an ``ended`` event, its state says ``failed``, and it is evicted;
+* a stopped session is evicted at once, whether the stop came over REST or a WebSocket.
+"""
 
 from __future__ import annotations
 
 import asyncio
 import collections
+import logging
 import threading
 import time
-from typing import Any
+from collections.abc import Callable
+from typing import Any, Protocol
 
 from hredm.catalogs import Catalog
 from hredm.decision.personal import PopulationPrior
 from hredm.emotions import Emotion
+from hredm.errors import CapacityError, ConflictError, HredmError, NotFoundError, SourceError
 from hredm.execution.bus import BusNavigator, BusSpeaker
 from hredm.execution.house import House
-from hredm.execution.speech import LogSpeaker
+from hredm.execution.speech import LogSpeaker, Speaker
 from hredm.interaction.channels import ConsoleUser
 from hredm.interaction.engine import InteractionEngine, LoopConfig, Reading
 from hredm.interaction.memory import Memory
 from hredm.interaction.robots import BusRobot, HouseRobot
 from hredm.perception.gestures import Gesture
 from hredm.perception.pipeline import PerceptionPipeline
-from hredm.perception.sources import Frame, SourceError, decode_image
+from hredm.perception.sources import Frame, decode_image
 from hredm.recognition.recognizer import EmotionRecognizer
 
+log = logging.getLogger(__name__)
 
-class Session:
-    """One user's session: ``simulation`` (emotions from buttons, the paper's simulation mode) or ``camera``."""
+QUEUE_SIZE = 256  # events waiting for one slow watcher; the oldest are dropped beyond it
 
-    def __init__(
-        self,
-        memory: Memory,
-        user_id: str,
-        catalog: Catalog,
-        house: House,
-        mode: str,
-        speedup: float,
-        consent_timeout: float,
-        recognizer: EmotionRecognizer | None = None,
-        prior: PopulationPrior | None = None,
-        navigator: BusNavigator | None = None,
-    ) -> None:
-        self.user_id, self.catalog, self.mode, self.memory = user_id, catalog, mode, memory
-        self.channel = ConsoleUser()
+
+class Robot(Protocol):
+    def execute(self, behavior: Any, stop: threading.Event) -> Any: ...
+
+    def state(self, behavior: str | None = None) -> dict[str, Any]: ...
+
+
+class EventHub:
+    """The events of one session: the last 200 kept for a watcher that joins late, and one bounded queue per
+    watcher (a watcher that does not read loses its oldest events, counted in ``dropped``, never the service's
+    memory)."""
+
+    def __init__(self) -> None:
+        self.session_id = 0
         self.history: collections.deque[dict[str, Any]] = collections.deque(maxlen=200)
+        self.dropped = 0
         self._subscribers: set[tuple[asyncio.AbstractEventLoop, asyncio.Queue[dict[str, Any]]]] = set()
         self._lock = threading.Lock()
-        self.navigator = navigator
-        self.robot: HouseRobot | BusRobot
-        # The browser speaks proposals too; a robot on the Zenoh bus says them and the skills' sentences itself.
-        self.speaker = LogSpeaker() if navigator is None else BusSpeaker(navigator)
-        if navigator is None:
-            self.robot = HouseRobot(house, catalog, self.speaker, on_feedback=self._robot_moved, speedup=speedup)
-        else:
-            self.robot = BusRobot(navigator, house, catalog, self.speaker, on_feedback=self._robot_moved)
-        config = LoopConfig(consent_timeout=consent_timeout, observe_timeout=1.0, after_timeout=120.0)
-        self.engine = InteractionEngine(
-            memory,
-            user_id,
-            catalog,
-            self.channel,
-            self.robot,
-            self.speaker,
-            config=config,
-            on_event=self.publish,
-            session_mode=mode,
-            prior=prior,
-        )
-        self.id = self.engine.session_id
-        self.pipeline = PerceptionPipeline(recognizer) if mode == "camera" else None
-        self._started, self._frames = time.monotonic(), 0
-        self._thread = threading.Thread(target=self._loop, name=f"session-{self.id}", daemon=True)
-        self._thread.start()
-
-    def _loop(self) -> None:
-        try:
-            while not self.engine.stopped.is_set():
-                self.engine.step()
-        finally:
-            self.engine.close()
-            self.publish({"type": "state", "state": "ended"})
-
-    def _robot_moved(self, state: dict[str, Any]) -> None:
-        self.publish({"type": "robot", **state})
-
-    # -- events ----------------------------------------------------------------------------------------------
 
     def publish(self, event: dict[str, Any]) -> None:
         """Send an event (from any thread) to every watcher."""
-        event = {"session": self.id, **event}
+        event = {"session": self.session_id, **event}
         with self._lock:
             if event["type"] != "robot":
                 self.history.append(event)
             watchers = list(self._subscribers)
         for loop, queue in watchers:
-            loop.call_soon_threadsafe(queue.put_nowait, event)
+            try:
+                loop.call_soon_threadsafe(self._put, queue, event)
+            except RuntimeError:  # the watcher's event loop has closed
+                self.unsubscribe(queue)
+
+    def _put(self, queue: asyncio.Queue[dict[str, Any]], event: dict[str, Any]) -> None:
+        if queue.full():
+            queue.get_nowait()
+            self.dropped += 1
+        queue.put_nowait(event)
 
     def subscribe(self) -> asyncio.Queue[dict[str, Any]]:
-        queue: asyncio.Queue[dict[str, Any]] = asyncio.Queue()
+        queue: asyncio.Queue[dict[str, Any]] = asyncio.Queue(QUEUE_SIZE)
         with self._lock:
             self._subscribers.add((asyncio.get_running_loop(), queue))
         return queue
@@ -106,13 +88,91 @@ class Session:
         with self._lock:
             self._subscribers = {s for s in self._subscribers if s[1] is not queue}
 
+
+class Session:
+    """One user's session: ``simulation`` (emotions from buttons, the paper's simulation mode) or ``camera``.
+
+    The caller (:class:`SessionManager`) builds its robot adapter and speaker and calls :meth:`start`.
+    """
+
+    def __init__(
+        self,
+        memory: Memory,
+        user_id: str,
+        catalog: Catalog,
+        mode: str,
+        robot: Robot,
+        speaker: Speaker,
+        events: EventHub,
+        config: LoopConfig,
+        recognizer: EmotionRecognizer | None = None,
+        prior: PopulationPrior | None = None,
+        navigator: BusNavigator | None = None,
+        on_end: Callable[[Session], None] | None = None,
+    ) -> None:
+        self.user_id, self.catalog, self.mode, self.memory = user_id, catalog, mode, memory
+        self.robot, self.speaker, self.events, self.navigator = robot, speaker, events, navigator
+        self.channel = ConsoleUser()
+        self.engine = InteractionEngine(
+            memory,
+            user_id,
+            catalog,
+            self.channel,
+            robot,
+            speaker,
+            config=config,
+            on_event=events.publish,
+            session_mode=mode,
+            prior=prior,
+        )
+        self.id = self.engine.session_id
+        events.session_id = self.id
+        self.pipeline = PerceptionPipeline(recognizer) if mode == "camera" else None
+        self.failure: str | None = None
+        self.frames_processed = 0
+        self.frames_dropped = 0  # frames replaced by a newer one before they were perceived (the sockets count)
+        self._on_end = on_end
+        self._frame_lock = threading.Lock()  # the pipeline is not thread-safe; several sockets may feed one session
+        self._started = time.monotonic()
+        self._thread = threading.Thread(target=self._loop, name=f"session-{self.id}", daemon=True)
+
+    @property
+    def history(self) -> collections.deque[dict[str, Any]]:
+        return self.events.history
+
+    def start(self) -> None:
+        self._thread.start()
+
+    def _loop(self) -> None:
+        try:
+            while not self.engine.stopped.is_set():
+                self.engine.step()
+        except Exception as exc:  # the loop must end visibly, whatever killed it
+            self.failure = (
+                exc.public_message() if isinstance(exc, HredmError) else f"internal error ({type(exc).__name__})"
+            )
+            if not isinstance(exc, HredmError):
+                log.exception("session %s failed", self.id)
+            self.events.publish({"type": "error", "detail": f"the session ended: {self.failure}"})
+            self.engine.stopped.set()
+            self.channel.close()
+        finally:
+            try:
+                self.engine.close()
+            except HredmError as exc:  # the database may still be unavailable: the session row stays open
+                log.warning("session %s: could not record its end: %s", self.id, exc)
+            self.events.publish({"type": "state", "state": "failed" if self.failure else "ended"})
+            if self._on_end is not None:
+                self._on_end(self)
+
     # -- input -----------------------------------------------------------------------------------------------
 
     def set_emotion(self, emotion: Emotion) -> None:
         self.channel.set_emotion(emotion)
 
     def answer(self, accept: bool, via: str = "click") -> bool:
-        return self.channel.answer(accept, via)
+        """The user's answer to the proposal being asked; only ``True`` itself is a yes."""
+        return self.channel.answer(accept is True, via)
 
     def control(self, action: str) -> None:
         if action == "pause":
@@ -126,20 +186,26 @@ class Session:
         """Stop the loop (cancelling the robot's task); with ``wait``, until its thread has finished."""
         self.engine.stop()
         self.channel.close()
-        if wait:
+        if wait and self._thread.is_alive() and threading.current_thread() is not self._thread:
             self._thread.join(wait)
 
-    def process_frame(self, jpeg: bytes) -> dict[str, Any]:
+    @property
+    def ended(self) -> bool:
+        return self.engine.stopped.is_set()
+
+    def process_frame(self, jpeg: bytes, max_pixels: int | None = None) -> dict[str, Any]:
         """Perceive one camera frame: faces out as an event; a confident target emotion and nods/shakes in.
 
         Raises:
-            SourceError: If the bytes are not an image.
+            SourceError: If the session takes no frames, or the bytes are not an image.
         """
         if self.pipeline is None:
             raise SourceError("this session is in simulation mode: it takes emotions, not camera frames")
-        image = decode_image(jpeg, "camera frame")
-        self._frames += 1
-        result = self.pipeline.process(Frame(image, time.monotonic() - self._started, self._frames, "browser"))
+        image = decode_image(jpeg, "camera frame", max_pixels=max_pixels)
+        with self._frame_lock:
+            self.frames_processed += 1
+            frame = Frame(image, time.monotonic() - self._started, self.frames_processed, "browser")
+            result = self.pipeline.process(frame)
         self.memory.store_frame(self.user_id, jpeg)  # kept only when the user enabled it for themselves
         target = result.target
         if target.emotion is not None and target.certain:
@@ -156,17 +222,179 @@ class Session:
             "faces": [f.to_dict() for f in result.faces],
             "target": target.to_dict(),
             "gestures": [g.to_dict() for g in result.gestures],
+            "processed": self.frames_processed,
+            "dropped": self.frames_dropped,
         }
-        self.publish(event)
+        self.events.publish(event)
         return event
 
     def state(self) -> dict[str, Any]:
+        if self.failure:
+            state = "failed"
+        elif self.engine.stopped.is_set():
+            state = "stopped"
+        else:
+            state = "paused" if self.engine.paused else "running"
         return {
             "id": self.id,
             "user_id": self.user_id,
             "catalog": self.catalog.name,
             "mode": self.mode,
-            "state": "stopped" if self.engine.stopped.is_set() else "paused" if self.engine.paused else "running",
+            "state": state,
             "asking": self.channel.asking.id if self.channel.asking else None,
             "robot": self.robot.state(),
+            "failure": self.failure,
         }
+
+
+class SessionManager:
+    """Starts, finds and ends the live sessions of one service (see the module's rules).
+
+    Args:
+        memory: The service's memory.
+        house: The house the simulated robot drives in.
+        config: The engine's timeouts.
+        speedup: Simulated seconds per real second of the house robot.
+        max_sessions: Live sessions at most.
+        prior: The population prior of new ``bayes`` users.
+        navigator: Builds the bus navigator of a session when a robot is on the bus; ``None``: the house robot.
+        recognizer: Builds the emotion recogniser on the first camera session.
+    """
+
+    def __init__(
+        self,
+        memory: Memory,
+        house: House,
+        config: LoopConfig,
+        speedup: float,
+        max_sessions: int,
+        prior: PopulationPrior | None = None,
+        navigator: Callable[[], BusNavigator] | None = None,
+        recognizer: Callable[[], EmotionRecognizer] | None = None,
+    ) -> None:
+        self.memory, self.house, self.config, self.speedup = memory, house, config, speedup
+        self.max_sessions, self.prior = max_sessions, prior
+        self._navigator, self._make_recognizer = navigator, recognizer or EmotionRecognizer
+        self._recognizer: EmotionRecognizer | None = None
+        self._sessions: dict[int, Session] = {}
+        self._lock = threading.RLock()  # one start or stop at a time
+        self._table = threading.Lock()  # the dict only, never held while waiting (a session's end takes it)
+
+    def start(self, user_id: str, mode: str, catalog: Catalog) -> Session:
+        """A new running session for the user (their previous one is stopped first).
+
+        Raises:
+            NotFoundError: If there is no such user.
+            CapacityError: If ``max_sessions`` sessions are live.
+            ConfigError: If the user has not consented, or the prior is of another catalog.
+        """
+        with self._lock:
+            self.memory.user(user_id)
+            self.stop_user(user_id)
+            if len(self.live()) >= self.max_sessions:
+                raise CapacityError(f"{self.max_sessions} sessions are live, the most this service runs; stop one")
+            if self.prior is not None:
+                self.prior.check_catalog(catalog, "the population prior")
+            recognizer = None
+            if mode == "camera":
+                if self._recognizer is None:
+                    self._recognizer = self._make_recognizer()
+                recognizer = self._recognizer
+            events = EventHub()
+            navigator = self._navigator() if self._navigator is not None else None
+
+            def moved(state: dict[str, Any]) -> None:
+                events.publish({"type": "robot", **state})
+
+            speaker: Speaker
+            robot: Robot
+            if navigator is None:
+                speaker = LogSpeaker()
+                robot = HouseRobot(self.house, catalog, speaker, on_feedback=moved, speedup=self.speedup)
+            else:  # the browser speaks proposals too; a robot on the bus says them and the skills' sentences itself
+                speaker = BusSpeaker(navigator)
+                robot = BusRobot(navigator, self.house, catalog, speaker, on_feedback=moved)
+
+            def build() -> Session:
+                return Session(
+                    self.memory,
+                    user_id,
+                    catalog,
+                    mode,
+                    robot,
+                    speaker,
+                    events,
+                    self.config,
+                    recognizer,
+                    self.prior,
+                    navigator,
+                    on_end=self._ended,
+                )
+
+            try:
+                session = build()
+            except ConflictError:
+                # The database holds an open session of this user that no live session here owns: a loop that died
+                # while the database was unavailable could not record its end. End it now, then start.
+                self.memory.end_user_sessions(user_id)
+                session = build()
+            with self._table:
+                self._sessions[session.id] = session
+            session.start()
+            return session
+
+    def _ended(self, session: Session) -> None:
+        with self._table:
+            if self._sessions.get(session.id) is session:
+                del self._sessions[session.id]
+
+    def get(self, session_id: int) -> Session:
+        """A live session.
+
+        Raises:
+            NotFoundError: If there is none of that id (never was, stopped, or failed).
+        """
+        with self._table:
+            session = self._sessions.get(session_id)
+        if session is None or session.ended:
+            raise NotFoundError(f"no live session {session_id}")
+        return session
+
+    def stop(self, session_id: int, wait: float = 10.0) -> Session:
+        """Stop a live session and evict it; the stopped session.
+
+        Raises:
+            NotFoundError: If there is no live session of that id.
+        """
+        with self._lock:
+            with self._table:
+                session = self._sessions.pop(session_id, None)
+            if session is None:
+                raise NotFoundError(f"no live session {session_id}")
+            session.stop(wait=wait)
+            return session
+
+    def stop_user(self, user_id: str, wait: float = 10.0) -> None:
+        """Stop every live session of a user (before their data is deleted)."""
+        with self._lock:
+            with self._table:
+                sessions = [s for s in self._sessions.values() if s.user_id == user_id]
+                for session in sessions:
+                    del self._sessions[session.id]
+            for session in sessions:
+                session.stop(wait=wait)
+
+    def stop_all(self, wait: float = 10.0) -> None:
+        with self._lock:
+            with self._table:
+                sessions = list(self._sessions.values())
+                self._sessions.clear()
+            for session in sessions:
+                session.stop(wait=wait)
+
+    def live(self) -> list[Session]:
+        with self._table:
+            return [s for s in self._sessions.values() if not s.ended]
+
+    def __len__(self) -> int:
+        return len(self.live())

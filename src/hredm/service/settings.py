@@ -4,13 +4,16 @@ from __future__ import annotations
 
 import hashlib
 import hmac
+import ipaddress
 import os
 import secrets
 from pathlib import Path
 from typing import Annotated
 
-from pydantic import Field, SecretStr
+from pydantic import Field, SecretStr, field_validator
 from pydantic_settings import BaseSettings, SettingsConfigDict
+
+MIN_TOKEN_LENGTH = 16
 
 
 class Settings(BaseSettings):
@@ -30,6 +33,18 @@ class Settings(BaseSettings):
         sessions drive the simulated house inside the service.
     robot_prefix: The robot's key prefix on the bus.
     robot_timeout: Seconds to wait for the robot to answer a goal.
+    db_busy_timeout: Seconds a write waits for another process's lock on the database before it fails (503).
+    max_sessions: Live sessions at most (each has a thread).
+    max_users: Users at most.
+    max_frame_pixels: Largest camera frame in pixels, checked before it is decoded.
+    allowed_origins: Origins besides the console's own whose pages may open a session's WebSocket.
+    cors_origins: Origins allowed to call the REST API from a browser (CORS); none by default.
+    allow_insecure_remote: Bind to an address other than loopback without TLS (tokens then cross the network in
+        clear text: only on a network you trust).
+    ssl_certfile: TLS certificate (with ``ssl_keyfile``): the service speaks HTTPS and WSS.
+    ssl_keyfile: TLS private key.
+    ticket_ttl: Seconds a WebSocket ticket stays valid.
+    auth_failure_limit: Failed authentications per client and minute before they are answered 429.
     """
 
     model_config = SettingsConfigDict(env_prefix="HREDM_")
@@ -47,6 +62,42 @@ class Settings(BaseSettings):
     robot_connect: str | None = None
     robot_prefix: str = ""
     robot_timeout: Annotated[float, Field(gt=0)] = 5.0
+    db_busy_timeout: Annotated[float, Field(ge=0, le=600)] = 5.0
+    max_sessions: Annotated[int, Field(ge=1, le=1000)] = 32
+    max_users: Annotated[int, Field(ge=1)] = 10_000
+    max_frame_pixels: Annotated[int, Field(ge=1)] = 4096 * 4096
+    allowed_origins: list[str] = []
+    cors_origins: list[str] = []
+    allow_insecure_remote: bool = False
+    ssl_certfile: Path | None = None
+    ssl_keyfile: Path | None = None
+    ticket_ttl: Annotated[float, Field(gt=0, le=600)] = 30.0
+    auth_failure_limit: Annotated[int, Field(ge=1)] = 10
+
+    @field_validator("api_token")
+    @classmethod
+    def _long_enough(cls, token: SecretStr | None) -> SecretStr | None:
+        if token is not None and len(token.get_secret_value()) < MIN_TOKEN_LENGTH:
+            raise ValueError(f"the API token must have at least {MIN_TOKEN_LENGTH} characters")
+        return token
+
+    @property
+    def loopback(self) -> bool:
+        return is_loopback(self.host)
+
+    @property
+    def tls(self) -> bool:
+        return self.ssl_certfile is not None and self.ssl_keyfile is not None
+
+
+def is_loopback(host: str) -> bool:
+    """Whether ``host`` is a loopback address or ``localhost``."""
+    if host == "localhost":
+        return True
+    try:
+        return ipaddress.ip_address(host.strip("[]")).is_loopback
+    except ValueError:
+        return False
 
 
 def _token_file(db: Path) -> Path:

@@ -74,17 +74,19 @@ async function startSession() {
     const mode = $("mode").value;
     const session = await api("POST", "/api/sessions", { user_id: state.user, mode });
     state.session = session;
-    openSocket(session.id);
+    await openSocket(session.id);
     for (const id of ["pause", "resume", "stop"]) $(id).disabled = false;
     if (mode === "camera") await startCamera();
     setStatus(`session ${session.id} (${mode}) running`);
   } catch (error) { setStatus(error.message); }
 }
 
-function openSocket(sessionId) {
+async function openSocket(sessionId) {
   if (state.socket) state.socket.close();
+  // A single-use ticket opens the socket: the API token itself never goes into a URL.
+  const { ticket } = await api("POST", `/api/sessions/${sessionId}/ticket`);
   const scheme = location.protocol === "https:" ? "wss" : "ws";
-  const socket = new WebSocket(`${scheme}://${location.host}/api/sessions/${sessionId}/ws?token=${encodeURIComponent(state.token)}`);
+  const socket = new WebSocket(`${scheme}://${location.host}/api/sessions/${sessionId}/ws?ticket=${encodeURIComponent(ticket)}`);
   socket.onmessage = (message) => handle(JSON.parse(message.data));
   socket.onclose = () => setStatus("session socket closed");
   state.socket = socket;

@@ -1,0 +1,60 @@
+"""``/api/users/{id}/model``: a user's decision model per catalog: see it, reset it, export it."""
+
+from __future__ import annotations
+
+from fastapi import APIRouter, Query, Response
+
+from hredm.catalogs import Catalog
+from hredm.emotions import EMOTIONS
+from hredm.errors import NotFoundError
+from hredm.service.deps import Services, ServicesDep
+from hredm.service.schemas import ModelOut, error_responses
+
+router = APIRouter(tags=["models"], responses=error_responses(404))
+CatalogName = Query(None, min_length=1, max_length=40, description="A shipped catalog (default: the service's)")
+
+
+def model_view(services: Services, user_id: str, catalog: Catalog) -> ModelOut:
+    user = services.memory.user(user_id)
+    stored = services.memory.model(user_id, catalog)
+    values = stored[0].values.round(4).tolist() if stored else [[0.0] * len(catalog)] * len(EMOTIONS)
+    kept = services.memory.stored_model(user_id, catalog)
+    return ModelOut(
+        user_id=user_id,
+        catalog=catalog.name,
+        learner=kept.kind if kept else user.learner,
+        version=stored[1] if stored else 0,
+        emotions=[e.label for e in EMOTIONS],
+        behaviors=list(catalog.ids),
+        values=values,
+    )
+
+
+@router.get("/users/{user_id}/model")
+def get_model(user_id: str, services: ServicesDep, catalog: str | None = CatalogName) -> ModelOut:
+    return model_view(services, user_id, services.catalog(catalog))
+
+
+@router.post("/users/{user_id}/model/reset")
+def reset_model(user_id: str, services: ServicesDep, catalog: str | None = CatalogName) -> ModelOut:
+    behaviors = services.catalog(catalog)
+    services.memory.reset_model(user_id, behaviors)  # 404 for an unknown user
+    return model_view(services, user_id, behaviors)
+
+
+@router.get(
+    "/users/{user_id}/model/export",
+    response_class=Response,
+    responses={200: {"content": {"application/json": {}}, "description": "The model as a Q-table JSON file"}},
+)
+def export_model(user_id: str, services: ServicesDep, catalog: str | None = CatalogName) -> Response:
+    behaviors = services.catalog(catalog)
+    services.memory.user(user_id)
+    stored = services.memory.model(user_id, behaviors)
+    if stored is None:
+        raise NotFoundError(f"user {user_id} has no model for catalog {behaviors.name!r} yet")
+    return Response(
+        stored[0].to_json(),
+        media_type="application/json",
+        headers={"Content-Disposition": f'attachment; filename="{user_id}-{behaviors.name}-qtable.json"'},
+    )

@@ -1,0 +1,207 @@
+"""``/api/sessions``: live sessions over REST, and each session's WebSocket.
+
+The WebSocket is opened with a single-use ticket from ``POST /api/sessions/{id}/ticket`` (the API token never
+travels in a URL) and only from the console's own origin or a configured one. Over it, the browser sends camera
+frames (binary JPEG) and commands (JSON text, the same strict models as REST); it receives every event of the
+session. Frames are perceived latest-first: a frame that arrives while the previous one is still being perceived
+replaces any frame waiting, and the one replaced is dropped (counted in the ``faces`` events' ``dropped``), so
+a fast camera never builds a backlog.
+"""
+
+from __future__ import annotations
+
+import asyncio
+import contextlib
+import json
+from typing import Any
+
+from fastapi import APIRouter, WebSocket, WebSocketDisconnect
+from pydantic import ValidationError
+
+from hredm.emotions import Emotion
+from hredm.errors import ConflictError, HredmError, NotFoundError
+from hredm.service.deps import Services, ServicesDep
+from hredm.service.schemas import (
+    COMMANDS,
+    ConsentCommand,
+    ControlCommand,
+    EmotionCommand,
+    NewSession,
+    SessionOut,
+    TicketOut,
+    error_responses,
+)
+from hredm.service.security import origin_allowed
+from hredm.service.sessions import Session
+
+router = APIRouter(tags=["sessions"], responses=error_responses(404))
+socket_router = APIRouter(tags=["sessions"])  # outside the token check: the socket authenticates by ticket
+
+
+@router.post("/sessions", status_code=201, responses=error_responses(409))
+def start_session(body: NewSession, services: ServicesDep) -> SessionOut:
+    session = services.sessions.start(body.user_id, body.mode, services.catalog(body.catalog))
+    return SessionOut(**session.state())
+
+
+@router.get("/sessions/{session_id}")
+def get_session(session_id: int, services: ServicesDep) -> SessionOut:
+    return SessionOut(**services.sessions.get(session_id).state())
+
+
+@router.post("/sessions/{session_id}/emotion")
+def enter_emotion(session_id: int, body: EmotionCommand, services: ServicesDep) -> SessionOut:
+    session = services.sessions.get(session_id)
+    session.set_emotion(Emotion.parse(body.emotion))
+    return SessionOut(**session.state())
+
+
+@router.post("/sessions/{session_id}/consent", responses=error_responses(409))
+def give_consent(session_id: int, body: ConsentCommand, services: ServicesDep) -> SessionOut:
+    session = services.sessions.get(session_id)
+    if not session.answer(body.accept, "click"):
+        raise ConflictError("nothing is being proposed right now")
+    return SessionOut(**session.state())
+
+
+@router.post("/sessions/{session_id}/control")
+def control(session_id: int, body: ControlCommand, services: ServicesDep) -> SessionOut:
+    if body.action == "stop":
+        return SessionOut(**services.sessions.stop(session_id).state())
+    session = services.sessions.get(session_id)
+    session.control(body.action)
+    return SessionOut(**session.state())
+
+
+@router.post("/sessions/{session_id}/ticket", status_code=201)
+def ticket(session_id: int, services: ServicesDep) -> TicketOut:
+    services.sessions.get(session_id)
+    return TicketOut(ticket=services.tickets.issue(session_id), expires_in=services.tickets.ttl)
+
+
+@socket_router.websocket("/api/sessions/{session_id}/ws")
+async def session_socket(websocket: WebSocket, session_id: int, ticket: str | None = None) -> None:
+    services: Services | None = getattr(websocket.app.state, "services", None)
+    if services is None:
+        await websocket.close(code=1013, reason="the service is starting or stopping")
+        return
+    if not origin_allowed(websocket.headers, services.settings.allowed_origins):
+        await websocket.close(code=1008, reason="origin not allowed")
+        return
+    if not services.tickets.redeem(ticket, session_id):
+        await websocket.close(code=1008, reason="missing, used or expired ticket")
+        return
+    try:
+        session = services.sessions.get(session_id)
+    except NotFoundError:
+        await websocket.close(code=1008, reason=f"no live session {session_id}")
+        return
+    await websocket.accept()
+    queue = session.events.subscribe()
+    await websocket.send_json({"type": "hello", **session.state(), "history": list(session.history)})
+    frames = _LatestFrame(session)
+    tasks = [
+        asyncio.create_task(_forward(queue, websocket)),
+        asyncio.create_task(_perceive(frames, websocket, session, services.settings.max_frame_pixels)),
+    ]
+    try:
+        await _receive(websocket, services, session, frames)
+    except WebSocketDisconnect:
+        pass
+    finally:
+        for task in tasks:
+            task.cancel()
+        session.events.unsubscribe(queue)
+
+
+class _LatestFrame:
+    """The one frame waiting to be perceived: a newer one replaces it (the replaced one counts as dropped)."""
+
+    def __init__(self, session: Session) -> None:
+        self.session = session
+        self.frame: bytes | None = None
+        self.ready = asyncio.Event()
+
+    def put(self, frame: bytes) -> None:
+        if self.frame is not None:
+            self.session.frames_dropped += 1
+        self.frame = frame
+        self.ready.set()
+
+    async def take(self) -> bytes:
+        await self.ready.wait()
+        self.ready.clear()
+        frame, self.frame = self.frame, None
+        assert frame is not None  # set together with ready
+        return frame
+
+
+async def _forward(queue: asyncio.Queue[dict[str, Any]], websocket: WebSocket) -> None:
+    with contextlib.suppress(Exception):
+        while True:
+            await websocket.send_json(await queue.get())
+
+
+async def _perceive(frames: _LatestFrame, websocket: WebSocket, session: Session, max_pixels: int) -> None:
+    with contextlib.suppress(WebSocketDisconnect, RuntimeError):
+        while True:
+            frame = await frames.take()
+            try:
+                await asyncio.to_thread(session.process_frame, frame, max_pixels)
+            except HredmError as exc:
+                await websocket.send_json({"type": "error", "detail": exc.public_message()})
+
+
+async def _receive(websocket: WebSocket, services: Services, session: Session, frames: _LatestFrame) -> None:
+    limit = services.settings.max_frame_bytes
+    while True:
+        message = await websocket.receive()
+        if message["type"] == "websocket.disconnect":
+            raise WebSocketDisconnect(message.get("code", 1000))
+        data, text = message.get("bytes"), message.get("text")
+        try:
+            if data is not None:
+                if len(data) > limit:
+                    await websocket.send_json({"type": "error", "detail": f"frame over {limit} bytes"})
+                    await websocket.close(code=1009, reason="frame too large")
+                    return
+                if session.pipeline is None:
+                    await websocket.send_json(
+                        {"type": "error", "detail": "this session is in simulation mode: it takes emotions, not frames"}
+                    )
+                    continue
+                frames.put(data)
+            elif text is not None:
+                await _command(websocket, services, session, text)
+        except HredmError as exc:
+            await websocket.send_json({"type": "error", "detail": exc.public_message()})
+
+
+async def _command(websocket: WebSocket, services: Services, session: Session, text: str) -> None:
+    """One JSON command, validated by the same strict models as REST (the input is never echoed back)."""
+    try:
+        raw = json.loads(text)
+    except ValueError:
+        raw = None
+    if not isinstance(raw, dict) or "type" not in raw:
+        await websocket.send_json({"type": "error", "detail": "expected a JSON object with a 'type'"})
+        return
+    if raw["type"] not in ("emotion", "consent", "control"):
+        kind = raw["type"] if isinstance(raw["type"], str) else type(raw["type"]).__name__
+        await websocket.send_json({"type": "error", "detail": f"unknown command {kind[:40]!r}"})
+        return
+    try:
+        command = COMMANDS.validate_python(raw)
+    except ValidationError as exc:
+        problems = "; ".join(f"{'.'.join(str(p) for p in e['loc'][1:])}: {e['msg']}" for e in exc.errors())
+        await websocket.send_json({"type": "error", "detail": f"invalid {raw['type']} command ({problems})"})
+        return
+    if isinstance(command, EmotionCommand):
+        session.set_emotion(Emotion.parse(command.emotion))
+    elif isinstance(command, ConsentCommand):
+        if not session.answer(command.accept, "click"):
+            await websocket.send_json({"type": "error", "detail": "nothing is being proposed right now"})
+    elif command.action == "stop":
+        await asyncio.to_thread(services.sessions.stop, session.id)
+    else:
+        session.control(command.action)

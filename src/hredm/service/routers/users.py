@@ -1,0 +1,47 @@
+"""``/api/users``: the people served, their consent and privacy settings."""
+
+from __future__ import annotations
+
+from fastapi import APIRouter, Response
+
+from hredm.errors import CapacityError
+from hredm.service.deps import ServicesDep
+from hredm.service.schemas import NewUser, UserChange, UserOut, error_responses
+
+router = APIRouter(tags=["users"])
+
+
+@router.get("/users")
+def list_users(services: ServicesDep) -> list[UserOut]:
+    return [UserOut(**vars(u)) for u in services.memory.users()]
+
+
+@router.post("/users", status_code=201)
+def create_user(body: NewUser, services: ServicesDep) -> UserOut:
+    if services.memory.count("users") >= services.settings.max_users:
+        raise CapacityError(f"{services.settings.max_users} users are stored, the most this service keeps")
+    user = services.memory.create_user(
+        body.display_name, consent=body.consent, store_frames=body.store_frames, learner=body.learner
+    )
+    return UserOut(**vars(user))
+
+
+@router.get("/users/{user_id}", responses=error_responses(404))
+def get_user(user_id: str, services: ServicesDep) -> UserOut:
+    return UserOut(**vars(services.memory.user(user_id)))
+
+
+@router.patch("/users/{user_id}", responses=error_responses(404))
+def change_user(user_id: str, body: UserChange, services: ServicesDep) -> UserOut:
+    user = services.memory.update_user(
+        user_id, consent=body.consent, store_frames=body.store_frames, learner=body.learner
+    )
+    return UserOut(**vars(user))
+
+
+@router.delete("/users/{user_id}", status_code=204, response_class=Response, responses=error_responses(404))
+def delete_user(user_id: str, services: ServicesDep) -> Response:
+    services.memory.user(user_id)
+    services.sessions.stop_user(user_id)  # its last interaction is written before the user's data goes
+    services.memory.delete_user(user_id)
+    return Response(status_code=204)

@@ -1,0 +1,173 @@
+"""What goes in and out of the service: strict request models (one per command, shared by REST and the WebSocket)
+and typed responses, so that the OpenAPI document describes every answer.
+
+Requests are strict: a field of the wrong JSON type is a 422, never coerced. Above all, a consent is a yes only
+when ``accept`` is the JSON literal ``true``: ``"true"``, ``"false"``, ``"no"``, ``1`` and ``null`` are refused.
+"""
+
+from __future__ import annotations
+
+from typing import Annotated, Any, Literal
+
+from pydantic import BaseModel, ConfigDict, Field, StrictBool, TypeAdapter
+
+Learner = Literal["paper_q", "bayes"]
+
+
+class Strict(BaseModel):
+    """No extra fields, no coercion between JSON types."""
+
+    model_config = ConfigDict(extra="forbid", strict=True)
+
+
+# -- requests --------------------------------------------------------------------------------------------------
+
+
+class NewUser(Strict):
+    display_name: str = Field(min_length=1, max_length=80)
+    consent: StrictBool = True
+    store_frames: StrictBool = False
+    learner: Learner = "paper_q"
+
+
+class UserChange(Strict):
+    consent: StrictBool | None = None
+    store_frames: StrictBool | None = None
+    learner: Learner | None = None
+
+
+class NewSession(Strict):
+    user_id: str = Field(min_length=1, max_length=40)
+    mode: Literal["simulation", "camera"] = "simulation"
+    catalog: str | None = Field(None, min_length=1, max_length=40)
+
+
+class EmotionCommand(Strict):
+    """The user's emotion, entered by hand (simulation mode, or the console's buttons)."""
+
+    type: Literal["emotion"] = "emotion"
+    emotion: str = Field(min_length=1, max_length=20)
+
+
+class ConsentCommand(Strict):
+    """The answer to the proposal being asked: only the JSON literal ``true`` accepts."""
+
+    type: Literal["consent"] = "consent"
+    accept: StrictBool
+
+
+class ControlCommand(Strict):
+    type: Literal["control"] = "control"
+    action: Literal["pause", "resume", "stop"]
+
+
+Command = Annotated[EmotionCommand | ConsentCommand | ControlCommand, Field(discriminator="type")]
+COMMANDS: TypeAdapter[EmotionCommand | ConsentCommand | ControlCommand] = TypeAdapter(Command)
+
+
+# -- responses -------------------------------------------------------------------------------------------------
+
+
+class ErrorOut(BaseModel):
+    detail: str | list[dict[str, Any]]
+
+
+class Health(BaseModel):
+    status: Literal["ok"]
+    version: str
+    schema_version: int
+
+
+class UserOut(BaseModel):
+    id: str
+    display_name: str
+    consent: bool
+    store_frames: bool
+    created: str
+    learner: str
+
+
+class BehaviorOut(BaseModel):
+    id: str
+    name: str
+    proposal: str
+    execution: list[dict[str, Any]]
+
+
+class CatalogOut(BaseModel):
+    name: str
+    description: str
+    source: str
+    behaviors: list[BehaviorOut]
+
+
+class ModelOut(BaseModel):
+    user_id: str
+    catalog: str
+    learner: str
+    version: int
+    emotions: list[str]
+    behaviors: list[str]
+    values: list[list[float]]
+
+
+class InteractionOut(BaseModel):
+    id: int | None
+    user_id: str
+    session_id: int | None
+    time: str
+    emotion_before: str
+    confidence_before: float
+    behavior: str
+    accepted: bool
+    consent_via: str
+    executed: bool
+    outcome: str
+    emotion_after: str | None
+    reward: float | None
+    model_version: int | None
+
+
+class PoseOut(BaseModel):
+    x: float
+    y: float
+    yaw: float
+
+
+class HouseOut(BaseModel):
+    width: float
+    height: float
+    origin: list[float]
+    places: dict[str, dict[str, float]]
+
+
+class SessionOut(BaseModel):
+    id: int
+    user_id: str
+    catalog: str
+    mode: str
+    state: Literal["running", "paused", "stopped", "failed"]
+    asking: str | None
+    robot: dict[str, Any]
+    failure: str | None = None
+
+
+class TicketOut(BaseModel):
+    """A single-use ticket that opens the session's WebSocket (``?ticket=``) within ``expires_in`` seconds."""
+
+    ticket: str
+    expires_in: float
+
+
+def error_responses(*codes: int) -> dict[int | str, dict[str, Any]]:
+    """OpenAPI entries for error answers, all with :class:`ErrorOut` bodies."""
+    text = {
+        401: "Missing or wrong bearer token",
+        404: "No such user, session, catalog or model",
+        409: "Conflicts with the current state",
+        413: "Request body too large",
+        422: "Invalid request",
+        429: "Too many failed authentications",
+        503: "Storage or robot unavailable, or the service is at capacity",
+    }
+    return {code: {"model": ErrorOut, "description": text[code]} for code in codes}

@@ -1,0 +1,367 @@
+"""Regression tests of the faults found from outside (issue 13's first section), each against the real app on a
+real SQLite file: a consent that is not a real yes, a database locked by another process, one user with many
+sessions, bodies and frames over the limits, settings, and the error mapping."""
+
+import io
+import json
+import subprocess
+import sys
+import threading
+import time
+
+import numpy as np
+import pytest
+from fastapi.testclient import TestClient
+from PIL import Image
+
+from hredm.errors import BusError, DataFileError, NotFoundError, PlanningError
+from hredm.interaction.memory import Memory
+from hredm.service.app import create_app
+from tests.service.conftest import AUTH, TOKEN, ws_url
+from tests.service.test_api import until
+
+NOT_A_YES = ["false", "no", "true", "yes", 1, 0, None, [], {}, "True"]
+
+
+def start(client, user_id, **body):
+    response = client.post("/api/sessions", json={"user_id": user_id, **body}, headers=AUTH)
+    assert response.status_code == 201, response.text
+    return response.json()
+
+
+@pytest.mark.parametrize("accept", NOT_A_YES)
+def test_a_websocket_consent_that_is_not_the_literal_true_never_makes_the_robot_act(client, user, accept):
+    session = start(client, user["id"])
+    with client.websocket_connect(ws_url(client, session["id"])) as ws:
+        ws.receive_json()
+        ws.send_text(json.dumps({"type": "emotion", "emotion": "sadness"}))
+        until(ws, "proposal")
+        ws.send_text(json.dumps({"type": "consent", "accept": accept}))
+        error, seen = until(ws, "error")
+        assert "invalid consent command" in error["detail"] and "accept" in error["detail"]
+        assert not any(e["type"] in ("consent", "outcome") for e in seen)
+        assert client.get(f"/api/sessions/{session['id']}", headers=AUTH).json()["asking"] is not None
+        ws.send_text(json.dumps({"type": "consent", "accept": False}))  # a real no declines
+        record, seen = until(ws, "interaction")
+    assert record["outcome"] == "declined" and not record["accepted"] and not record["executed"]
+    assert not any(e["type"] == "outcome" for e in seen)
+
+
+@pytest.mark.parametrize("accept", NOT_A_YES)
+def test_a_rest_consent_that_is_not_the_literal_true_is_refused(client, user, accept):
+    session = start(client, user["id"])
+    client.post(f"/api/sessions/{session['id']}/emotion", json={"emotion": "sadness"}, headers=AUTH)
+    for _ in range(100):
+        if client.get(f"/api/sessions/{session['id']}", headers=AUTH).json()["asking"]:
+            break
+        time.sleep(0.02)
+    response = client.post(f"/api/sessions/{session['id']}/consent", json={"accept": accept}, headers=AUTH)
+    assert response.status_code == 422
+    assert client.get(f"/api/sessions/{session['id']}", headers=AUTH).json()["asking"] is not None
+    assert client.get("/api/interactions", headers=AUTH).json() == []
+
+
+def test_the_channel_takes_only_true_itself_as_a_yes(client, user):
+    session = start(client, user["id"])
+    live = client.app.state.services.sessions.get(session["id"])
+    live.channel.offer(live.catalog.behaviors[0])
+    assert live.answer("false", "click")  # type: ignore[arg-type]  # a caller that slips past the models
+    assert live.channel.ask(live.catalog.behaviors[0], 0.1)[0].value == "declined"
+
+
+# -- the database locked by another process ---------------------------------------------------------------------
+
+
+class Locker:
+    """Another process that holds the database's write lock until told to let go."""
+
+    def __init__(self, path):
+        code = (
+            "import sqlite3, sys; c = sqlite3.connect(sys.argv[1], isolation_level=None); "
+            "c.execute('BEGIN IMMEDIATE'); print('locked', flush=True); sys.stdin.readline(); c.execute('ROLLBACK')"
+        )
+        self.process = subprocess.Popen(
+            [sys.executable, "-c", code, str(path)], stdin=subprocess.PIPE, stdout=subprocess.PIPE, text=True
+        )
+        assert self.process.stdout.readline().strip() == "locked"
+
+    def release(self):
+        self.process.stdin.write("\n")
+        self.process.stdin.flush()
+        self.process.wait(10)
+
+
+@pytest.fixture
+def quick_settings(settings):
+    return settings.model_copy(update={"db_busy_timeout": 0.2})
+
+
+def test_a_locked_database_is_a_503_and_never_wedges_the_service(quick_settings):
+    with TestClient(create_app(quick_settings)) as client:
+        ann = client.post("/api/users", json={"display_name": "Ann"}, headers=AUTH).json()
+        locker = Locker(quick_settings.db)
+        try:
+            for _ in range(3):  # each failed BEGIN used to keep the lock: the second write hung forever
+                started = time.monotonic()
+                response = client.post("/api/users", json={"display_name": "Bo"}, headers=AUTH)
+                assert response.status_code == 503 and "locked by another process" in response.json()["detail"]
+                assert time.monotonic() - started < 5
+            assert client.get(f"/api/users/{ann['id']}", headers=AUTH).status_code == 200  # reads go on
+        finally:
+            locker.release()
+        assert client.post("/api/users", json={"display_name": "Bo"}, headers=AUTH).status_code == 201
+        assert [u["display_name"] for u in client.get("/api/users", headers=AUTH).json()] == ["Ann", "Bo"]
+        closed = threading.Thread(target=client.app.state.services.memory.close)
+        closed.start()
+        closed.join(5)
+        assert not closed.is_alive()  # close no longer waits on a lock nobody releases
+
+
+def test_a_session_whose_database_fails_ends_visibly_is_evicted_and_loses_nothing(quick_settings):
+    with TestClient(create_app(quick_settings)) as client:
+        user = client.post("/api/users", json={"display_name": "Ann"}, headers=AUTH).json()
+        session = start(client, user["id"])
+        with client.websocket_connect(ws_url(client, session["id"])) as ws:
+            ws.receive_json()
+            ws.send_text(json.dumps({"type": "emotion", "emotion": "sadness"}))
+            until(ws, "proposal")
+            locker = Locker(quick_settings.db)
+            try:
+                ws.send_text(json.dumps({"type": "consent", "accept": False}))  # the decline cannot be written
+                error, _ = until(ws, "error")
+                state, _ = until(ws, "state")
+                while state["state"] != "failed":
+                    state, _ = until(ws, "state")
+            finally:
+                locker.release()
+        assert "the session ended" in error["detail"] and "locked" in error["detail"]
+        assert client.get(f"/api/sessions/{session['id']}", headers=AUTH).status_code == 404
+        assert client.get("/api/interactions", headers=AUTH).json() == []  # nothing half-written
+        again = start(client, user["id"])  # the user is served again once the database is back
+        assert again["state"] == "running"
+
+
+def test_a_memory_whose_begin_fails_releases_its_lock(tmp_path):
+    memory = Memory(tmp_path / "m.db", busy_timeout=0.1)
+    locker = Locker(tmp_path / "m.db")
+    try:
+        from hredm.errors import StorageError
+
+        with pytest.raises(StorageError, match="locked by another process"):
+            memory.create_user("Ann")
+        acquired = memory._lock.acquire(timeout=1)
+        assert acquired
+        memory._lock.release()
+    finally:
+        locker.release()
+    assert memory.create_user("Ann").display_name == "Ann"
+
+
+# -- one user, one session ------------------------------------------------------------------------------------
+
+
+def test_concurrent_session_starts_for_one_user_leave_exactly_one_running(client, user):
+    answers = []
+
+    def begin():
+        answers.append(client.post("/api/sessions", json={"user_id": user["id"]}, headers=AUTH))
+
+    threads = [threading.Thread(target=begin) for _ in range(4)]
+    for thread in threads:
+        thread.start()
+    for thread in threads:
+        thread.join(30)
+    assert all(a.status_code == 201 for a in answers)
+    live = client.app.state.services.sessions.live()
+    assert len(live) == 1 and live[0].user_id == user["id"]
+    assert len(client.app.state.services.memory.open_sessions()) == 1
+    running = [
+        a.json()["id"]
+        for a in answers
+        if client.get(f"/api/sessions/{a.json()['id']}", headers=AUTH).status_code == 200
+    ]
+    assert running == [live[0].id]
+
+
+def test_the_database_itself_refuses_a_second_open_session(tmp_path):
+    from hredm.errors import ConflictError
+
+    memory = Memory(tmp_path / "m.db")
+    ann = memory.create_user("Ann")
+    first = memory.start_session(ann.id, "simulation")
+    with pytest.raises(ConflictError, match="already has an open session"):
+        memory.start_session(ann.id, "simulation")
+    memory.end_session(first)
+    assert memory.start_session(ann.id, "simulation") != first
+
+
+def test_a_websocket_stop_evicts_the_session(client, user):
+    session = start(client, user["id"])
+    with client.websocket_connect(ws_url(client, session["id"])) as ws:
+        ws.receive_json()
+        ws.send_text(json.dumps({"type": "control", "action": "stop"}))
+        until(ws, "state")
+    for _ in range(100):
+        if client.get(f"/api/sessions/{session['id']}", headers=AUTH).status_code == 404:
+            break
+        time.sleep(0.02)
+    assert client.get(f"/api/sessions/{session['id']}", headers=AUTH).status_code == 404
+    assert client.app.state.services.sessions.live() == []
+
+
+def test_the_session_and_user_caps(settings):
+    with TestClient(create_app(settings.model_copy(update={"max_sessions": 1, "max_users": 2}))) as client:
+        ann, bo = (client.post("/api/users", json={"display_name": n}, headers=AUTH).json() for n in ("Ann", "Bo"))
+        third = client.post("/api/users", json={"display_name": "Cy"}, headers=AUTH)
+        assert third.status_code == 503 and "2 users" in third.json()["detail"]
+        start(client, ann["id"])
+        second = client.post("/api/sessions", json={"user_id": bo["id"]}, headers=AUTH)
+        assert second.status_code == 503 and "1 sessions are live" in second.json()["detail"]
+        assert start(client, ann["id"])["state"] == "running"  # the same user replaces their own
+
+
+# -- bodies, frames, queues --------------------------------------------------------------------------------------
+
+
+def test_a_chunked_body_over_the_limit_is_refused_and_never_echoed(client):
+    chunk = b'{"display_name": "' + b"A" * 60_000
+
+    def body():
+        for _ in range(35):  # about 2 MiB, with no Content-Length
+            yield chunk
+
+    response = client.post("/api/users", content=body(), headers={**AUTH, "Content-Type": "application/json"})
+    assert response.status_code == 413 and len(response.content) < 200
+    assert client.get("/api/users", headers=AUTH).json() == []
+
+
+def test_validation_errors_do_not_echo_the_input(client):
+    name = "SECRET-" + "x" * 100
+    response = client.post("/api/users", json={"display_name": name}, headers=AUTH)
+    assert response.status_code == 422 and "SECRET" not in response.text
+    assert response.json()["detail"][0]["loc"] == ["body", "display_name"]
+
+
+def test_a_small_frame_that_would_decode_to_a_huge_image_is_refused_unread(client, user):
+    buffer = io.BytesIO()
+    Image.new("1", (12_000, 12_000)).save(buffer, format="PNG")  # 20 kB that decode to 144 megapixels
+    assert len(buffer.getvalue()) < 300_000
+    session = start(client, user["id"], mode="camera")
+    with client.websocket_connect(ws_url(client, session["id"])) as ws:
+        ws.receive_json()
+        ws.send_bytes(buffer.getvalue())
+        error, _ = until(ws, "error")
+    assert "12000×12000 pixels is over the limit" in error["detail"]
+
+
+def test_a_watcher_that_never_reads_loses_its_oldest_events_not_the_services_memory():
+    import asyncio
+
+    from hredm.service.sessions import QUEUE_SIZE, EventHub
+
+    async def scenario():
+        hub = EventHub()
+        queue = hub.subscribe()
+        for i in range(QUEUE_SIZE * 3):
+            hub.publish({"type": "observation", "i": i})
+        await asyncio.sleep(0.05)
+        return hub, queue
+
+    hub, queue = asyncio.run(scenario())
+    assert queue.qsize() == QUEUE_SIZE and hub.dropped == QUEUE_SIZE * 2
+    assert len(hub.history) == 200
+
+
+def test_stored_frames_are_capped_per_user(tmp_path, monkeypatch):
+    import hredm.interaction.memory as memory_module
+
+    monkeypatch.setattr(memory_module, "FRAMES_PER_USER", 5)
+    memory = Memory(tmp_path / "m.db")
+    ann = memory.create_user("Ann", store_frames=True)
+    for i in range(12):
+        memory.store_frame(ann.id, bytes([i]))
+    assert memory.count("frames", ann.id) == 5
+
+
+# -- settings --------------------------------------------------------------------------------------------------
+
+
+def run_serve(monkeypatch, args, env=None):
+    """``hredm serve`` up to the point where it would listen: the app and uvicorn's arguments."""
+    import uvicorn
+    from typer.testing import CliRunner
+
+    from hredm.cli.main import app
+
+    captured = {}
+    monkeypatch.setattr(uvicorn, "run", lambda app, **kwargs: captured.update(app=app, **kwargs))
+    for name, value in (env or {}).items():
+        monkeypatch.setenv(name, value)
+    result = CliRunner().invoke(app, ["serve", *args])
+    return result, captured
+
+
+def test_serve_takes_its_settings_from_the_environment_unless_given(tmp_path, monkeypatch):
+    env = {"HREDM_DB": str(tmp_path / "env.db"), "HREDM_PORT": "8999", "HREDM_API_TOKEN": TOKEN}
+    result, captured = run_serve(monkeypatch, [], env)
+    assert result.exit_code == 0, result.output
+    assert captured["app"].state.settings.db == tmp_path / "env.db" and captured["port"] == 8999
+    result, captured = run_serve(monkeypatch, ["--db", str(tmp_path / "cli.db")], env)
+    assert captured["app"].state.settings.db == tmp_path / "cli.db"  # an option given wins
+    assert captured["access_log"] is False and captured["host"] == "127.0.0.1"
+
+
+def test_serve_refuses_a_short_token_and_a_remote_bind_without_tls(tmp_path, monkeypatch):
+    result, _ = run_serve(monkeypatch, ["--db", str(tmp_path / "m.db")], {"HREDM_API_TOKEN": "short"})
+    assert result.exit_code == 1 and "at least 16 characters" in result.output
+    args = ["--db", str(tmp_path / "m.db"), "--host", "0.0.0.0"]
+    result, captured = run_serve(monkeypatch, args, {"HREDM_API_TOKEN": TOKEN})
+    assert result.exit_code == 1 and "without TLS" in result.output and not captured
+    result, captured = run_serve(monkeypatch, [*args, "--allow-insecure-remote"], {"HREDM_API_TOKEN": TOKEN})
+    assert result.exit_code == 0 and "warning: serving on 0.0.0.0 without TLS" in result.output
+    assert captured["host"] == "0.0.0.0"
+
+
+# -- the error mapping -----------------------------------------------------------------------------------------
+
+
+class GoneUser(NotFoundError):
+    pass
+
+
+@pytest.mark.parametrize(
+    ("error", "status"),
+    [
+        (GoneUser("no user"), 404),  # a subclass answers with its parent's status
+        (BusError("the robot does not answer"), 503),
+        (PlanningError("unreachable", "no path to the kitchen"), 422),
+        (DataFileError("/srv/hredm/secret/folder/map.yaml", "bad field"), 422),
+    ],
+)
+def test_errors_map_by_isinstance_and_never_carry_absolute_paths(settings, error, status):
+    app = create_app(settings)
+
+    @app.get("/boom")
+    def boom():
+        raise error
+
+    with TestClient(app) as client:
+        response = client.get("/boom")
+    assert response.status_code == status
+    assert "/srv/hredm" not in response.text
+
+
+def test_every_error_class_is_an_hredm_error_with_a_status():
+    import hredm.errors as errors
+
+    classes = [c for c in vars(errors).values() if isinstance(c, type) and issubclass(c, Exception)]
+    assert len(classes) >= 11 and all(issubclass(c, errors.HredmError) and 400 <= c.status < 600 for c in classes)
+
+
+def test_recognition_of_frames_is_not_needed_for_simulation_sessions(client, user):
+    session = start(client, user["id"])
+    with client.websocket_connect(ws_url(client, session["id"])) as ws:
+        ws.receive_json()
+        ws.send_bytes(np.zeros(10, dtype=np.uint8).tobytes())
+        error, _ = until(ws, "error")
+    assert "simulation mode" in error["detail"]
