@@ -26,11 +26,12 @@ def pattern_images(n: int, seed: int = 0, size: int = TINY_SIZE) -> tuple[np.nda
 
 
 def tiny_config(**overrides: object) -> TrainConfig:
-    """The small network on 32×32 inputs, without the low-pass (generated images are not faces)."""
+    """The small network on 32×32 inputs, without the tone step (generated images are not faces), at one size."""
     settings = {
         "model": "se_resnet_small",
         "learning_rate": 2e-3,
         "threads": 2,
+        "low_res_size": None,
         "preprocessing": Preprocessing(size=TINY_SIZE),
         **overrides,
     }

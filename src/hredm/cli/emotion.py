@@ -167,18 +167,45 @@ def evaluate(
 def export(
     checkpoint: Path = typer.Option(..., "--checkpoint", help="A checkpoint from 'hredm emotion train' (best.pt)."),
     out: Path = typer.Option(..., "--out", help="The .onnx file to write."),
+    calibrate: Path | None = typer.Option(
+        None, "--calibrate", help="Fit the probabilities' temperature on this image folder of labelled crops."
+    ),
+    precision: float = typer.Option(
+        0.85, "--precision", help="With --calibrate: the threshold's target share of right readings."
+    ),
 ) -> None:
     """Export a checkpoint to one ONNX file with its metadata (classes, input, preprocessing, data, metrics).
 
-    Example: hredm emotion export --checkpoint runs/emotion/best.pt --out emotion.onnx
+    With --calibrate, a temperature fitted on held-out faces is baked into the model (calibrated probabilities),
+    and the confidence threshold above which readings are right PRECISION of the time is recorded; the perception
+    smoother waits on it.
+
+    Example: hredm emotion export --checkpoint runs/emotion/best.pt --out emotion.onnx --calibrate DATA/val
     """
     _require_training_extra()
     from hredm.errors import ConfigError
-    from hredm.recognition.export import export_onnx, read_metadata
+    from hredm.recognition.calibration import calibrate as fit
+    from hredm.recognition.data import load_image_folder
+    from hredm.recognition.export import checkpoint_logits, export_onnx, read_metadata
+    from hredm.recognition.train import load_checkpoint
 
     if out.suffix != ".onnx":
         raise ConfigError(f"--out must name a .onnx file, got {out}")
-    export_onnx(checkpoint, out)
+    if not 0 < precision < 1:
+        raise ConfigError(f"--precision must be in (0, 1), got {precision}")
+    calibration = None
+    if calibrate is not None:
+        size = load_checkpoint(checkpoint)["config"]["preprocessing"]["size"]
+        held_out = load_image_folder(calibrate, size, dedupe=False)
+        calibration = fit(checkpoint_logits(checkpoint, held_out.images), held_out.labels, str(calibrate), precision)
+        typer.echo(
+            f"calibration on {calibration.faces} faces: temperature {calibration.temperature:.3f}, ECE "
+            f"{calibration.ece_before:.4f} -> {calibration.ece_after:.4f} (fit on one half, measured on the other: "
+            f"{calibration.ece_after_heldout:.4f}), NLL {calibration.nll_before:.4f} -> {calibration.nll_after:.4f}; "
+            f"threshold {calibration.threshold:.3f} (right {precision:.0%} of the time, "
+            f"{calibration.threshold_coverage:.0%} of faces above it)"
+        )
+    export_onnx(checkpoint, out, calibration)
     metadata = read_metadata(out)
     accuracy = metadata["validation"].get("accuracy")
     typer.echo(

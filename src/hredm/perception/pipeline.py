@@ -13,6 +13,8 @@ from hredm.perception.sources import Frame, as_rgb
 from hredm.perception.tracking import FaceTracker, select_target
 from hredm.recognition.recognizer import EmotionRecognizer
 
+DEFAULT_THRESHOLD = 0.45  # for a model without calibration
+
 
 @dataclass(frozen=True)
 class PerceptionConfig:
@@ -22,14 +24,15 @@ class PerceptionConfig:
         detect_every: Detector on every n-th frame, optical flow in between.
         max_missed: Frames a face may be unseen (occlusion) before its track ends.
         smoothing_window: Recognitions averaged per face.
-        confidence_threshold: Below it an emotion is ``uncertain``.
+        confidence_threshold: Below it an emotion is ``uncertain``; ``None``: the recogniser's calibrated threshold
+            (:attr:`EmotionRecognizer.threshold`, derived from its calibrated probabilities), else 0.45.
         crop_margin: Margin around the face box, as a fraction of its side (negative: inside it).
     """
 
     detect_every: int = 3
     max_missed: int = 15
     smoothing_window: int = 5
-    confidence_threshold: float = 0.45
+    confidence_threshold: float | None = None
     crop_margin: float = -0.05
     gestures: GestureConfig = field(default_factory=GestureConfig)
 
@@ -75,7 +78,10 @@ class PerceptionPipeline:
         self.config = config or PerceptionConfig()
         self.recognizer = recognizer or EmotionRecognizer()
         self.tracker = FaceTracker(detector or HaarFaceDetector(), self.config.detect_every, self.config.max_missed)
-        self.smoother = EmotionSmoother(self.config.smoothing_window, self.config.confidence_threshold)
+        threshold = self.config.confidence_threshold
+        if threshold is None:
+            threshold = self.recognizer.threshold if self.recognizer.threshold is not None else DEFAULT_THRESHOLD
+        self.smoother = EmotionSmoother(self.config.smoothing_window, threshold)
         self.gestures = HeadGestureDetector(self.config.gestures)
         self.target_id: int | None = None
         self.totals: dict[str, float] = defaultdict(float)

@@ -12,13 +12,15 @@ from datetime import UTC, datetime
 from pathlib import Path
 from typing import Any
 
+import numpy as np
 import torch
 from torch import nn
 
 from hredm.errors import DataFileError
 from hredm.files import atomic_write_bytes
+from hredm.recognition.calibration import Calibration
 from hredm.recognition.data import CLASS_NAMES
-from hredm.recognition.train import load_checkpoint, model_from_checkpoint
+from hredm.recognition.train import load_checkpoint, model_from_checkpoint, predict_logits
 
 MODEL_FORMAT = "hredm.emotion-model"
 MODEL_VERSION = 1
@@ -27,14 +29,16 @@ OPSET = 18
 
 
 class _WithSoftmax(nn.Module):
-    """The network followed by a softmax: the ONNX model outputs probabilities over the five emotions."""
+    """The network followed by a softmax at a temperature: the ONNX model outputs (calibrated) probabilities over
+    the five emotions."""
 
-    def __init__(self, network: nn.Module) -> None:
+    def __init__(self, network: nn.Module, temperature: float = 1.0) -> None:
         super().__init__()
         self.network = network
+        self.temperature = temperature
 
     def forward(self, x: torch.Tensor) -> torch.Tensor:
-        return torch.softmax(self.network(x), dim=1)
+        return torch.softmax(self.network(x) / self.temperature, dim=1)
 
 
 @contextlib.contextmanager
@@ -51,11 +55,11 @@ def _quiet_exporter() -> Iterator[None]:
         logger.setLevel(level)
 
 
-def model_metadata(state: dict[str, Any]) -> dict[str, Any]:
-    """What the exported model says about itself (class names, input, preprocessing, data, metrics)."""
+def model_metadata(state: dict[str, Any], calibration: Calibration | None = None) -> dict[str, Any]:
+    """What the exported model says about itself (class names, input, preprocessing, data, metrics, calibration)."""
     config = state["config"]
     history = state.get("history", [])
-    best = max(history, key=lambda h: h["val_accuracy"]) if history else {}
+    best = max(history, key=lambda h: max(h["val_accuracy"], h.get("val_accuracy_ema") or 0)) if history else {}
     return {
         "format": MODEL_FORMAT,
         "version": MODEL_VERSION,
@@ -68,7 +72,10 @@ def model_metadata(state: dict[str, Any]) -> dict[str, Any]:
             "channels": config["preprocessing"]["channels"],
             "size": config["preprocessing"]["size"],
         },
-        "output": {"name": "probabilities", "meaning": "softmax over class_names"},
+        "output": {
+            "name": "probabilities",
+            "meaning": "softmax over class_names" + (" at the calibrated temperature" if calibration else ""),
+        },
         "preprocessing": {
             **config["preprocessing"],
             "color": "grayscale (ITU-R 601 luma), replicated to channels",
@@ -83,13 +90,23 @@ def model_metadata(state: dict[str, Any]) -> dict[str, Any]:
         "recipe": config,
         "epochs_trained": len(history),
         "best_epoch": best.get("epoch"),
+        "weights": state.get("weights", "raw"),
         "validation": state.get("val_report", {}),
+        "calibration": calibration.to_dict() if calibration else None,
         "exported": datetime.now(UTC).isoformat(timespec="seconds"),
     }
 
 
-def export_onnx(checkpoint: str | Path, out: str | Path) -> Path:
-    """Write ``out`` (one ``.onnx`` file, weights inside) from a training checkpoint.
+def checkpoint_logits(checkpoint: str | Path, images: np.ndarray, flip: bool = False) -> np.ndarray:
+    """The checkpoint's logits for uint8 ``N×S×S`` crops, preprocessed as at inference."""
+    state = load_checkpoint(checkpoint)
+    network, config = model_from_checkpoint(state)
+    return predict_logits(network, images, config.preprocessing, config.bf16, flip=flip)
+
+
+def export_onnx(checkpoint: str | Path, out: str | Path, calibration: Calibration | None = None) -> Path:
+    """Write ``out`` (one ``.onnx`` file, weights inside) from a training checkpoint; with ``calibration``, its
+    temperature is part of the graph and its findings are in the metadata.
 
     Raises:
         DataFileError: If the checkpoint is missing, corrupt or of another class list.
@@ -98,7 +115,7 @@ def export_onnx(checkpoint: str | Path, out: str | Path) -> Path:
 
     state = load_checkpoint(checkpoint)
     network, config = model_from_checkpoint(state)
-    model = _WithSoftmax(network).eval()
+    model = _WithSoftmax(network, calibration.temperature if calibration else 1.0).eval()
     prep = config.preprocessing
     example = torch.zeros(2, prep.channels, prep.size, prep.size)
     with tempfile.TemporaryDirectory() as tmp, _quiet_exporter():
@@ -118,7 +135,7 @@ def export_onnx(checkpoint: str | Path, out: str | Path) -> Path:
         proto = onnx.load(str(path))
     metadata = proto.metadata_props.add()
     metadata.key = METADATA_KEY
-    metadata.value = json.dumps(model_metadata(state))
+    metadata.value = json.dumps(model_metadata(state, calibration))
     proto.doc_string = f"hredm emotion recogniser ({config.model}), classes {', '.join(CLASS_NAMES)}"
     return atomic_write_bytes(out, proto.SerializeToString())
 

@@ -73,6 +73,11 @@ class EmotionRecognizer:
             self.preprocessing = replace(self.preprocessing, blur_sigma=blur_sigma)
         self.path = path
         self.flip_average = flip_average
+        calibration = self.metadata.get("calibration") or {}
+        self.temperature: float = float(calibration.get("temperature", 1.0))
+        self.threshold: float | None = calibration.get("threshold")
+        """The calibrated confidence above which readings were right ``calibration.threshold_precision`` of the
+        time on held-out faces (``None`` for a model without calibration)."""
         self._input = self.session.get_inputs()[0].name
 
     def predict(self, faces: Sequence[FaceImage], batch_size: int = 64) -> np.ndarray:
