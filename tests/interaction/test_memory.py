@@ -131,3 +131,33 @@ def test_a_version_1_file_is_migrated_and_keeps_its_data(tmp_path):
     assert memory.update_user(user.id, learner="bayes").learner == "bayes"
     with pytest.raises(ConfigError, match="unknown learner 'magic'"):
         memory.create_user("Bo", learner="magic")
+
+
+def test_a_version_2_file_gets_never_reused_session_ids_and_one_open_session_per_user(tmp_path):
+    from hredm.interaction.memory import MIGRATIONS
+
+    path = tmp_path / "v2.db"
+    raw = sqlite3.connect(path)
+    raw.executescript(f"BEGIN; {MIGRATIONS[1]} {MIGRATIONS[2]} PRAGMA user_version = 2; COMMIT;")
+    raw.execute("INSERT INTO users VALUES ('u-0000000001', 'Ann', 1, 0, '2026-01-01T00:00:00+00:00', 'paper_q')")
+    for started in ("2026-01-01T10:00", "2026-01-02T10:00"):  # two left open by a process that died
+        raw.execute(
+            "INSERT INTO sessions (user_id, mode, started) VALUES ('u-0000000001', 'simulation', ?)", (started,)
+        )
+    raw.execute(
+        "INSERT INTO interactions (user_id, session_id, time, emotion_before, confidence_before, behavior, accepted,"
+        " consent_via, executed, outcome) VALUES ('u-0000000001', 2, '2026-01-02T10:01', 'anger', 1, 'b', 1,"
+        " 'click', 1, 'succeeded')"
+    )
+    raw.commit()
+    raw.close()
+    memory = Memory(path)
+    assert memory.schema_version == 3
+    assert memory.open_sessions() == [(2, "u-0000000001")]  # the older one was ended
+    assert memory.count("interactions") == 1  # rebuilding the table cascaded nothing
+    memory.end_open_sessions()
+    new = memory.start_session("u-0000000001", "simulation")
+    memory.end_session(new)
+    memory.delete_user("u-0000000001")
+    bo = memory.create_user("Bo")
+    assert memory.start_session(bo.id, "simulation") > new  # ids of deleted sessions are never given again

@@ -120,7 +120,7 @@ def run_one_interaction(client, user_id):
         assert hello["type"] == "hello" and hello["mode"] == "simulation"
         ws.send_json({"type": "emotion", "emotion": "anger"})
         proposal, _ = until(ws, "proposal")
-        ws.send_json({"type": "consent", "accept": True})
+        ws.send_json({"type": "consent", "accept": True, "proposal": proposal["id"]})
         outcome, seen = until(ws, "outcome")
         assert any(e["type"] == "robot" for e in seen)  # the robot's feedback streamed while it drove
         ws.send_json({"type": "emotion", "emotion": "happiness"})
@@ -143,12 +143,14 @@ def test_a_websocket_session_end_to_end(client, user):
 def test_rest_consent_and_declines(client, user):
     session = client.post("/api/sessions", json={"user_id": user["id"]}, headers=AUTH).json()
     sid = session["id"]
-    assert client.post(f"/api/sessions/{sid}/consent", json={"accept": True}, headers=AUTH).status_code == 409
+    nothing = {"accept": True, "proposal": 1}
+    assert client.post(f"/api/sessions/{sid}/consent", json=nothing, headers=AUTH).status_code == 409
     with client.websocket_connect(ws_url(client, sid)) as ws:
         ws.receive_json()
         assert client.post(f"/api/sessions/{sid}/emotion", json={"emotion": "sad"}, headers=AUTH).status_code == 200
-        until(ws, "proposal")
-        assert client.post(f"/api/sessions/{sid}/consent", json={"accept": False}, headers=AUTH).status_code == 200
+        proposal, _ = until(ws, "proposal")
+        no = {"accept": False, "proposal": proposal["id"]}
+        assert client.post(f"/api/sessions/{sid}/consent", json=no, headers=AUTH).status_code == 200
         record, seen = until(ws, "interaction")
     assert record["outcome"] == "declined" and not record["executed"]
     assert not any(e["type"] == "outcome" for e in seen)  # nothing was executed
@@ -205,7 +207,7 @@ def test_malformed_websocket_commands_get_errors_not_crashes(client, user):
             ("{", "expected a JSON object"),
             (json.dumps({"type": "fly"}), "unknown command"),
             (json.dumps({"type": "emotion", "emotion": "joy"}), "joy"),
-            (json.dumps({"type": "consent", "accept": True}), "nothing is being proposed"),
+            (json.dumps({"type": "consent", "accept": True, "proposal": 1}), "not the one being asked"),
         ]:
             ws.send_text(text)
             error, _ = until(ws, "error")
@@ -256,7 +258,7 @@ def test_a_user_can_have_the_personalised_learner_starting_from_a_prior(tmp_path
             ws.send_json({"type": "emotion", "emotion": "sadness"})
             proposal, _ = until(ws, "proposal")
             assert proposal["behavior"] == catalog.ids[4]  # the prior's favourite comes first
-            ws.send_json({"type": "consent", "accept": False})
+            ws.send_json({"type": "consent", "accept": False, "proposal": proposal["id"]})
             until(ws, "interaction")
         model = client.get(f"/api/users/{user['id']}/model", headers=AUTH).json()
         assert model["learner"] == "bayes" and model["version"] == 1
@@ -299,7 +301,7 @@ def test_sessions_drive_a_robot_on_the_zenoh_bus_when_configured(tmp_path):
                 ws.receive_json()
                 ws.send_json({"type": "emotion", "emotion": "anger"})
                 proposal, _ = until(ws, "proposal")
-                ws.send_json({"type": "consent", "accept": True})
+                ws.send_json({"type": "consent", "accept": True, "proposal": proposal["id"]})
                 outcome, seen = until(ws, "outcome")
         assert outcome["result"] == "succeeded", outcome
         assert any(e["type"] == "robot" for e in seen)

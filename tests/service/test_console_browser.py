@@ -40,6 +40,16 @@ def write_y4m(path: Path, seconds: float = 2.0, fps: int = 15) -> Path:
     return path
 
 
+def wait_for(page, expression, timeout=10_000):
+    """Poll a JavaScript expression until it is true. (Playwright's wait_for_function evaluates strings with
+    eval, which the console's Content-Security-Policy rightly forbids; page.evaluate is not subject to it.)"""
+    deadline = time.monotonic() + timeout / 1000
+    while not page.evaluate(f"() => Boolean({expression})"):
+        if time.monotonic() > deadline:
+            raise AssertionError(f"still false after {timeout} ms: {expression}")
+        time.sleep(0.1)
+
+
 @pytest.fixture
 def service(tmp_path):
     port = free_port()
@@ -95,15 +105,17 @@ def test_console_sees_the_face_proposes_and_the_robot_acts_on_accept(service, tm
         browser = playwright.chromium.launch(executable_path=CHROMIUM, args=args, headless=True)
         try:
             page = browser.new_page(viewport={"width": 1400, "height": 1100})
+            violations = []  # the console must work under its own Content-Security-Policy
+            page.on("console", lambda m: "Content Security Policy" in m.text and violations.append(m.text))
             page.goto(f"{service}/#token={TOKEN}")
-            page.wait_for_function("document.getElementById('status').textContent === 'connected'")
+            wait_for(page, "document.getElementById('status').textContent === 'connected'")
             page.fill("#new-user-name", "Ann")
             page.click("#create-user")
-            page.wait_for_function("document.querySelectorAll('#user-select option').length === 1")
+            wait_for(page, "document.querySelectorAll('#user-select option').length === 1")
             page.select_option("#mode", "camera")
             page.click("#start")
             # the camera's face is found and boxed
-            page.wait_for_function("/^[0-9]+ face/.test(document.getElementById('faces').textContent)", timeout=30_000)
+            wait_for(page, "/^[0-9]+ face/.test(document.getElementById('faces').textContent)", timeout=30_000)
             green = page.evaluate(
                 "() => { const d = document.getElementById('overlay').getContext('2d')"
                 ".getImageData(0, 0, 320, 240).data; let n = 0;"
@@ -113,16 +125,17 @@ def test_console_sees_the_face_proposes_and_the_robot_acts_on_accept(service, tm
             page.screenshot(path=str(ARTIFACTS / "1-face.png"))
             # the astronaut smiles (the goal); the caregiver enters sadness, so the robot proposes
             page.click("#emotion-buttons button[data-emotion='sadness']")
-            page.wait_for_function("!document.getElementById('accept').disabled", timeout=20_000)
+            wait_for(page, "!document.getElementById('accept').disabled", timeout=20_000)
             proposal = page.text_content("#proposal-text")
             assert proposal.endswith("?")
             page.screenshot(path=str(ARTIFACTS / "2-proposal.png"))
             before = page.text_content("#robot-pos")
             page.click("#accept")
-            page.wait_for_function(f"document.getElementById('robot-pos').textContent !== {before!r}", timeout=20_000)
+            wait_for(page, f"document.getElementById('robot-pos').textContent !== {before!r}", timeout=20_000)
             page.wait_for_selector("#log tbody tr", timeout=60_000)
             row = page.text_content("#log tbody tr")
             assert "sadness" in row and "yes (click)" in row and "succeeded" in row
             page.screenshot(path=str(ARTIFACTS / "3-acted.png"))
+            assert violations == []
         finally:
             browser.close()

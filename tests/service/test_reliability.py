@@ -35,13 +35,13 @@ def test_a_websocket_consent_that_is_not_the_literal_true_never_makes_the_robot_
     with client.websocket_connect(ws_url(client, session["id"])) as ws:
         ws.receive_json()
         ws.send_text(json.dumps({"type": "emotion", "emotion": "sadness"}))
-        until(ws, "proposal")
-        ws.send_text(json.dumps({"type": "consent", "accept": accept}))
+        proposal, _ = until(ws, "proposal")
+        ws.send_text(json.dumps({"type": "consent", "accept": accept, "proposal": proposal["id"]}))
         error, seen = until(ws, "error")
         assert "invalid consent command" in error["detail"] and "accept" in error["detail"]
         assert not any(e["type"] in ("consent", "outcome") for e in seen)
         assert client.get(f"/api/sessions/{session['id']}", headers=AUTH).json()["asking"] is not None
-        ws.send_text(json.dumps({"type": "consent", "accept": False}))  # a real no declines
+        ws.send_text(json.dumps({"type": "consent", "accept": False, "proposal": proposal["id"]}))  # a real no
         record, seen = until(ws, "interaction")
     assert record["outcome"] == "declined" and not record["accepted"] and not record["executed"]
     assert not any(e["type"] == "outcome" for e in seen)
@@ -52,10 +52,12 @@ def test_a_rest_consent_that_is_not_the_literal_true_is_refused(client, user, ac
     session = start(client, user["id"])
     client.post(f"/api/sessions/{session['id']}/emotion", json={"emotion": "sadness"}, headers=AUTH)
     for _ in range(100):
-        if client.get(f"/api/sessions/{session['id']}", headers=AUTH).json()["asking"]:
+        state = client.get(f"/api/sessions/{session['id']}", headers=AUTH).json()
+        if state["asking"]:
             break
         time.sleep(0.02)
-    response = client.post(f"/api/sessions/{session['id']}/consent", json={"accept": accept}, headers=AUTH)
+    body = {"accept": accept, "proposal": state["proposal"]}
+    response = client.post(f"/api/sessions/{session['id']}/consent", json=body, headers=AUTH)
     assert response.status_code == 422
     assert client.get(f"/api/sessions/{session['id']}", headers=AUTH).json()["asking"] is not None
     assert client.get("/api/interactions", headers=AUTH).json() == []
@@ -124,10 +126,11 @@ def test_a_session_whose_database_fails_ends_visibly_is_evicted_and_loses_nothin
         with client.websocket_connect(ws_url(client, session["id"])) as ws:
             ws.receive_json()
             ws.send_text(json.dumps({"type": "emotion", "emotion": "sadness"}))
-            until(ws, "proposal")
+            proposal, _ = until(ws, "proposal")
             locker = Locker(quick_settings.db)
             try:
-                ws.send_text(json.dumps({"type": "consent", "accept": False}))  # the decline cannot be written
+                no = {"type": "consent", "accept": False, "proposal": proposal["id"]}
+                ws.send_text(json.dumps(no))  # the decline cannot be written
                 error, _ = until(ws, "error")
                 state, _ = until(ws, "state")
                 while state["state"] != "failed":
@@ -365,3 +368,126 @@ def test_recognition_of_frames_is_not_needed_for_simulation_sessions(client, use
         ws.send_bytes(np.zeros(10, dtype=np.uint8).tobytes())
         error, _ = until(ws, "error")
     assert "simulation mode" in error["detail"]
+
+
+# -- found by the hostile review -----------------------------------------------------------------------------
+
+
+def test_a_yes_meant_for_an_earlier_proposal_or_sent_blind_answers_nothing(settings):
+    with TestClient(create_app(settings.model_copy(update={"consent_timeout": 0.5}))) as client:
+        user = client.post("/api/users", json={"display_name": "Ann"}, headers=AUTH).json()
+        session = start(client, user["id"])
+        with client.websocket_connect(ws_url(client, session["id"])) as ws:
+            ws.receive_json()
+            ws.send_text(json.dumps({"type": "emotion", "emotion": "sadness"}))
+            first, _ = until(ws, "proposal")
+            until(ws, "interaction")  # it times out: a no
+            ws.send_text(json.dumps({"type": "emotion", "emotion": "sadness"}))
+            second, _ = until(ws, "proposal")
+            assert second["id"] == first["id"] + 1
+            ws.send_text(json.dumps({"type": "consent", "accept": True, "proposal": first["id"]}))  # late
+            ws.send_text(json.dumps({"type": "consent", "accept": True, "proposal": second["id"] + 1}))  # a guess
+            errors = [until(ws, "error")[0]["detail"] for _ in range(2)]
+            record, seen = until(ws, "interaction")
+        assert all("not the one being asked" in e for e in errors)
+        assert record["outcome"] == "declined" and record["consent_via"] == "timeout" and not record["executed"]
+        assert not any(e["type"] == "outcome" for e in seen)
+        missing = client.post(f"/api/sessions/{session['id']}/consent", json={"accept": True}, headers=AUTH)
+        assert missing.status_code == 422  # no answer without the proposal it answers
+
+
+def test_withdrawing_consent_ends_the_live_session_at_once(client, user):
+    session = start(client, user["id"])
+    changed = client.patch(f"/api/users/{user['id']}", json={"consent": False}, headers=AUTH)
+    assert changed.status_code == 200 and changed.json()["consent"] is False
+    assert client.get(f"/api/sessions/{session['id']}", headers=AUTH).status_code == 404
+    refused = client.post("/api/sessions", json={"user_id": user["id"]}, headers=AUTH)
+    assert refused.status_code == 422 and "not consented" in refused.json()["detail"]
+
+
+def test_a_yes_given_while_paused_lapses(client, user):
+    session = start(client, user["id"])
+    with client.websocket_connect(ws_url(client, session["id"])) as ws:
+        ws.receive_json()
+        ws.send_text(json.dumps({"type": "emotion", "emotion": "sadness"}))
+        proposal, _ = until(ws, "proposal")
+        ws.send_text(json.dumps({"type": "control", "action": "pause"}))
+        until(ws, "state")
+        ws.send_text(json.dumps({"type": "consent", "accept": True, "proposal": proposal["id"]}))
+        record, seen = until(ws, "interaction")
+    assert not record["executed"] and record["consent_via"] == "paused"
+    assert not any(e["type"] == "outcome" for e in seen)
+
+
+def test_session_ids_are_never_reused_after_a_user_is_deleted(client):
+    ann = client.post("/api/users", json={"display_name": "Ann"}, headers=AUTH).json()
+    first = start(client, ann["id"])
+    stale = ws_url(client, first["id"])
+    assert client.delete(f"/api/users/{ann['id']}", headers=AUTH).status_code == 204
+    bo = client.post("/api/users", json={"display_name": "Bo"}, headers=AUTH).json()
+    second = start(client, bo["id"])
+    assert second["id"] != first["id"]
+    from starlette.websockets import WebSocketDisconnect
+
+    with pytest.raises(WebSocketDisconnect), client.websocket_connect(stale) as ws:
+        ws.receive_json()  # the deleted user's ticket opens nothing
+
+
+def test_deleting_a_user_while_their_session_starts_leaves_no_session(client):
+    for _ in range(5):
+        user = client.post("/api/users", json={"display_name": "Ann"}, headers=AUTH).json()
+        uid = user["id"]
+        threads = [
+            threading.Thread(
+                target=client.post, args=("/api/sessions",), kwargs={"json": {"user_id": uid}, "headers": AUTH}
+            ),
+            threading.Thread(target=client.delete, args=(f"/api/users/{uid}",), kwargs={"headers": AUTH}),
+        ]
+        for thread in threads:
+            thread.start()
+        for thread in threads:
+            thread.join(30)
+        if client.get(f"/api/users/{user['id']}", headers=AUTH).status_code == 404:
+            assert [s for s in client.app.state.services.sessions.live() if s.user_id == user["id"]] == []
+
+
+def test_reads_go_on_and_queued_writes_fail_together_while_another_process_holds_the_file(quick_settings):
+    with TestClient(create_app(quick_settings)) as client:
+        client.post("/api/users", json={"display_name": "Ann"}, headers=AUTH)
+        locker = Locker(quick_settings.db)
+        try:
+            answers, took = [], []
+
+            def write():
+                began = time.monotonic()
+                answers.append(client.post("/api/users", json={"display_name": "Bo"}, headers=AUTH).status_code)
+                took.append(time.monotonic() - began)
+
+            threads = [threading.Thread(target=write) for _ in range(4)]
+            for thread in threads:
+                thread.start()
+            began = time.monotonic()
+            assert client.get("/api/users", headers=AUTH).status_code == 200
+            assert time.monotonic() - began < 0.5  # a read never waits for the lock
+            for thread in threads:
+                thread.join(30)
+        finally:
+            locker.release()
+        assert answers == [503] * 4 and max(took) < 3
+
+
+def test_deeply_nested_json_on_the_socket_is_an_error_not_a_crash(client, user):
+    session = start(client, user["id"])
+    with client.websocket_connect(ws_url(client, session["id"])) as ws:
+        ws.receive_json()
+        ws.send_text("[" * 200_000 + "]" * 200_000)
+        error, _ = until(ws, "error")
+        assert "expected a JSON object" in error["detail"]
+        ws.send_text(json.dumps({"type": "consent", "accept": True, "x" * 100_000: 1, "proposal": 1}))
+        error, _ = until(ws, "error")
+    assert len(error["detail"]) < 400  # an unknown field's name is not echoed whole
+
+
+def test_long_ids_are_refused_not_echoed(client):
+    response = client.get("/api/users/" + "a" * 5000, headers=AUTH)
+    assert response.status_code == 422 and len(response.text) < 1000

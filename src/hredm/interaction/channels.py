@@ -60,6 +60,7 @@ class ConsoleUser:
         self._fresh = False
         self._answer: tuple[bool, str] | None = None
         self._asking: Behavior | None = None
+        self._proposal = 0  # the id of the latest proposal offered; an answer must name it
         self._closed = False
 
     def push_reading(self, reading: Reading) -> None:
@@ -71,18 +72,26 @@ class ConsoleUser:
     def set_emotion(self, emotion: Emotion) -> None:
         self.push_reading(Reading(emotion, 1.0, "entered"))
 
-    def answer(self, accept: bool, via: str) -> bool:
-        """The user's yes or no; False if nothing is being asked."""
+    def answer(self, accept: bool, via: str, proposal: int | None = None) -> bool:
+        """The user's yes or no to the proposal being asked; False if nothing is being asked, or if ``proposal``
+        names another one (an answer meant for an earlier proposal never answers a later one). Only ``True``
+        itself is a yes. ``proposal=None`` answers whatever is asked: for nods and shakes seen while it is asked."""
         with self._cond:
-            if self._asking is None:
+            if self._asking is None or (proposal is not None and proposal != self._proposal):
                 return False
-            self._answer = (accept, via)
-            self._cond.notify_all()
+            if self._answer is None:  # the first answer counts
+                self._answer = (accept is True, via)
+                self._cond.notify_all()
             return True
 
     @property
     def asking(self) -> Behavior | None:
         return self._asking
+
+    @property
+    def proposal(self) -> int | None:
+        """The id of the proposal being asked, or ``None``."""
+        return self._proposal if self._asking is not None else None
 
     def observe(self, timeout: float) -> Reading:
         deadline = time.monotonic() + timeout
@@ -96,15 +105,19 @@ class ConsoleUser:
             assert self._reading is not None  # set together with _fresh
             return self._reading
 
-    def offer(self, behavior: Behavior) -> None:
-        """The proposal is about to be shown: from now on a click or nod answers it (even before :meth:`ask`)."""
+    def offer(self, behavior: Behavior) -> int:
+        """The proposal is about to be shown: from now on an answer naming its id (the one returned, sent with the
+        ``proposal`` event) answers it, even before :meth:`ask`."""
         with self._cond:
+            self._proposal += 1
             self._asking, self._answer = behavior, None
+            return self._proposal
 
     def ask(self, behavior: Behavior, timeout: float) -> tuple[Consent, str]:
         deadline = time.monotonic() + timeout
         with self._cond:
             if self._asking is not behavior:  # not offered first: answers count from now
+                self._proposal += 1
                 self._asking, self._answer = behavior, None
             try:
                 while self._answer is None:

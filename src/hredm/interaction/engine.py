@@ -211,17 +211,29 @@ class InteractionEngine:
         self._at_goal = False
         action = self._choose(state)
         behavior = self.catalog.behaviors[action]
-        offer = getattr(self.channel, "offer", None)  # a live channel must take answers as soon as it shows it
-        if offer is not None:
-            offer(behavior)
-        self._emit("proposal", behavior=behavior.id, name=behavior.name, text=behavior.proposal, emotion=state.label)
+        # A live channel takes answers from the moment it shows the proposal, and only answers that name its id,
+        # which the proposal event carries (so no answer meant for an earlier proposal, or sent blind, counts).
+        offer = getattr(self.channel, "offer", None)
+        proposal = offer(behavior) if offer is not None else None
+        self._emit(
+            "proposal",
+            id=proposal,
+            behavior=behavior.id,
+            name=behavior.name,
+            text=behavior.proposal,
+            emotion=state.label,
+        )
         self.speaker.speak(behavior.proposal)
         consent, via = self.channel.ask(behavior, self.config.consent_timeout)
+        if consent is Consent.ACCEPTED and (self.paused or self.stopped.is_set()):
+            # Paused or stopped while the proposal was open: a yes given then lapses (the caregiver stepped in;
+            # the situation may have changed by the time the loop resumes). The next proposal asks again.
+            consent, via = Consent.TIMEOUT, "paused" if self.paused else "stopped"
         self._emit("consent", behavior=behavior.id, consent=consent.value, via=via)
-        if consent is not Consent.ACCEPTED or not self._wait_if_paused():
-            return self._declined_record(
-                state, before, action, behavior, via if consent is Consent.DECLINED else "timeout"
-            )
+        if consent is not Consent.ACCEPTED:
+            if consent is Consent.TIMEOUT and via not in ("paused", "stopped"):
+                via = "timeout"
+            return self._declined_record(state, before, action, behavior, via)
         self._declined.clear()
         outcome = self.robot.execute(behavior, self.stopped)
         self._emit("outcome", **outcome.to_dict())

@@ -37,7 +37,7 @@ import numpy as np
 
 from hredm.catalogs import Catalog
 from hredm.decision.qtable import QTable
-from hredm.errors import ConfigError, ConflictError, DataFileError, NotFoundError, StorageError
+from hredm.errors import CapacityError, ConfigError, ConflictError, DataFileError, NotFoundError, StorageError
 
 SCHEMA_VERSION = 3
 FRAMES_PER_USER = 500  # stored frames kept per user (the oldest go first)
@@ -67,12 +67,22 @@ MIGRATIONS: dict[int, str] = {
     2: """
     ALTER TABLE users ADD COLUMN learner TEXT NOT NULL DEFAULT 'paper_q';
     """,
+    # Session ids are never reused (AUTOINCREMENT: a ticket or a stale console of a deleted user's session must
+    # never reach a later one), and a user has at most one open session. SQLite cannot add AUTOINCREMENT to a
+    # table, so the table is rebuilt (with foreign keys off, see NO_FOREIGN_KEYS).
     3: """
+    CREATE TABLE sessions_v3 (
+        id INTEGER PRIMARY KEY AUTOINCREMENT, user_id TEXT NOT NULL REFERENCES users(id) ON DELETE CASCADE,
+        mode TEXT NOT NULL, started TEXT NOT NULL, ended TEXT);
+    INSERT INTO sessions_v3 (id, user_id, mode, started, ended) SELECT id, user_id, mode, started, ended FROM sessions;
+    DROP TABLE sessions;
+    ALTER TABLE sessions_v3 RENAME TO sessions;
     UPDATE sessions SET ended = started WHERE ended IS NULL AND id NOT IN (
         SELECT MAX(id) FROM sessions WHERE ended IS NULL GROUP BY user_id);
     CREATE UNIQUE INDEX one_open_session_per_user ON sessions (user_id) WHERE ended IS NULL;
     """,
 }
+NO_FOREIGN_KEYS = {3}  # migrations that rebuild a table another one refers to
 
 
 @dataclass(frozen=True)
@@ -104,7 +114,7 @@ class Interaction:
     confidence_before: float
     behavior: str
     accepted: bool
-    consent_via: str  # click, nod, shake, timeout, simulated
+    consent_via: str  # click, nod, shake, timeout, paused, stopped, simulated
     executed: bool
     outcome: str  # succeeded, failed, canceled, declined
     emotion_after: str | None
@@ -140,6 +150,7 @@ class Memory:
                 raise DataFileError(self.path, "the database path is not a file")
             self.path.parent.mkdir(parents=True, exist_ok=True)
         self._lock = threading.RLock()
+        self.busy_timeout = busy_timeout
         try:
             self._db = sqlite3.connect(str(path), timeout=busy_timeout, check_same_thread=False, isolation_level=None)
             self._db.row_factory = sqlite3.Row
@@ -148,6 +159,16 @@ class Memory:
                 self._db.execute("PRAGMA journal_mode = WAL")
                 self._db.execute("PRAGMA synchronous = FULL")
             self._migrate()
+            # Reads go through a second connection: in WAL mode they never wait for a writer, this process's or
+            # another's, so a locked file stalls writes only.
+            self._reader = self._db
+            self._read_lock = self._lock
+            if self.path is not None:
+                self._reader = sqlite3.connect(
+                    str(path), timeout=busy_timeout, check_same_thread=False, isolation_level=None
+                )
+                self._reader.row_factory = sqlite3.Row
+                self._read_lock = threading.RLock()
         except sqlite3.OperationalError as exc:
             with contextlib.suppress(Exception):
                 self._db.close()
@@ -164,21 +185,33 @@ class Memory:
                 self.path or ":memory:", f"schema version {version} is newer than this hredm's {SCHEMA_VERSION}"
             )
         for target in range(version + 1, SCHEMA_VERSION + 1):
-            # One script per version, schema change and version bump in one transaction.
+            # One script per version, schema change and version bump in one transaction. A rebuild runs with
+            # foreign keys off (a DROP would cascade) and checks them before it commits.
+            off = target in NO_FOREIGN_KEYS
             with self._lock:
-                self._db.executescript(f"BEGIN; {MIGRATIONS[target]} PRAGMA user_version = {target}; COMMIT;")
+                if off:
+                    self._db.execute("PRAGMA foreign_keys = OFF")
+                try:
+                    check = "PRAGMA foreign_key_check;" if off else ""
+                    self._db.executescript(
+                        f"BEGIN; {MIGRATIONS[target]} {check} PRAGMA user_version = {target}; COMMIT;"
+                    )
+                finally:
+                    if off:
+                        self._db.execute("PRAGMA foreign_keys = ON")
 
     @property
     def _name(self) -> str:
         return self.path.name if self.path is not None else ":memory:"
 
     def _transaction(self) -> _Transaction:
-        return _Transaction(self._db, self._lock)
+        return _Transaction(self._db, self._lock, self.busy_timeout)
 
     def _rows(self, sql: str, args: tuple[Any, ...] = ()) -> list[sqlite3.Row]:
-        """A read, under the lock (never inside another thread's open transaction), errors as StorageError."""
-        with self._lock, _storage_errors():
-            return self._db.execute(sql, args).fetchall()
+        """A read of committed data (the reader connection, never inside a writer's open transaction); errors as
+        StorageError."""
+        with self._read_lock, _storage_errors():
+            return self._reader.execute(sql, args).fetchall()
 
     @property
     def schema_version(self) -> int:
@@ -189,6 +222,8 @@ class Memory:
         got = self._lock.acquire(timeout=timeout)
         try:
             self._db.close()
+            if self._reader is not self._db:
+                self._reader.close()
         finally:
             if got:
                 self._lock.release()
@@ -196,15 +231,27 @@ class Memory:
     # -- users -----------------------------------------------------------------------------------------------
 
     def create_user(
-        self, display_name: str, *, consent: bool = True, store_frames: bool = False, learner: str = "paper_q"
+        self,
+        display_name: str,
+        *,
+        consent: bool = True,
+        store_frames: bool = False,
+        learner: str = "paper_q",
+        max_users: int | None = None,
     ) -> User:
-        """A new user with a pseudonymous id (``u-`` and 10 hex digits); the display name is theirs to choose."""
+        """A new user with a pseudonymous id (``u-`` and 10 hex digits); the display name is theirs to choose.
+
+        Raises:
+            CapacityError: If ``max_users`` users are stored already (counted in the same transaction).
+        """
         name = display_name.strip()
         if not name or len(name) > 80:
             raise ConfigError(f"display name must have 1 to 80 characters, got {len(name)}")
         _check_learner(learner)
         user = User(f"u-{secrets.token_hex(5)}", name, consent, store_frames, now(), learner)
         with self._transaction():
+            if max_users is not None and self._db.execute("SELECT COUNT(*) FROM users").fetchone()[0] >= max_users:
+                raise CapacityError(f"{max_users} users are stored, the most this service keeps")
             self._db.execute(
                 "INSERT INTO users (id, display_name, consent, store_frames, created, learner)"
                 " VALUES (?, ?, ?, ?, ?, ?)",
@@ -215,7 +262,7 @@ class Memory:
     def user(self, user_id: str) -> User:
         rows = self._rows("SELECT * FROM users WHERE id = ?", (user_id,))
         if not rows:
-            raise NotFoundError(f"no user {user_id!r}")
+            raise NotFoundError(f"no user {user_id[:40]!r}")
         return _user(rows[0])
 
     def users(self) -> list[User]:
@@ -422,12 +469,15 @@ class _Transaction:
     :class:`ConflictError` for a broken constraint), after the rollback.
     """
 
-    def __init__(self, db: sqlite3.Connection, lock: threading.RLock) -> None:
-        self.db, self.lock = db, lock
+    def __init__(self, db: sqlite3.Connection, lock: threading.RLock, timeout: float) -> None:
+        self.db, self.lock, self.timeout = db, lock, timeout
         self.owner = False
 
     def __enter__(self) -> None:
-        self.lock.acquire()
+        # Waiting for this process's lock is bounded like waiting for the file's: when another process holds the
+        # file, queued writes fail together after about one timeout instead of one timeout each in turn.
+        if not self.lock.acquire(timeout=self.timeout + 1.0):
+            raise StorageError("the database is busy (another write is waiting for it); nothing was written")
         try:
             self.owner = not self.db.in_transaction
             if self.owner:

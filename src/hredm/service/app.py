@@ -84,7 +84,10 @@ def create_app(settings: Settings | None = None) -> FastAPI:
         description="HREDM as a service: users, their decision models, interactions, live sessions.",
     )
     app.state.settings, app.state.new_token, app.state.services = settings, new_token, None
-    app.state.token_digest, app.state.failed_auth = token_digest, FailedAuth(settings.auth_failure_limit)
+    app.state.token_digest, app.state.failed_auth = (
+        token_digest,
+        FailedAuth(settings.auth_failure_limit, step=settings.auth_failure_delay),
+    )
     # Outermost first: the security headers on every answer (a 413 too), then the body limit.
     app.add_middleware(BodyLimit, limit=settings.max_body_bytes)
     if settings.cors_origins:
@@ -104,7 +107,8 @@ def create_app(settings: Settings | None = None) -> FastAPI:
     async def invalid_request(_: Request, exc: RequestValidationError) -> JSONResponse:
         # Where and what, never the input itself (which may be a large or hostile body).
         errors = [
-            {"loc": list(e.get("loc", ())), "msg": e.get("msg", ""), "type": e.get("type", "")} for e in exc.errors()
+            {"loc": [str(p)[:40] for p in e.get("loc", ())], "msg": e.get("msg", ""), "type": e.get("type", "")}
+            for e in exc.errors()[:10]
         ]
         return JSONResponse({"detail": errors}, status_code=422)
 

@@ -9,9 +9,11 @@ from __future__ import annotations
 
 from typing import Annotated, Any, Literal
 
-from pydantic import BaseModel, ConfigDict, Field, StrictBool, TypeAdapter
+from fastapi import Path
+from pydantic import BaseModel, ConfigDict, Field, StrictBool, StrictInt, TypeAdapter
 
 Learner = Literal["paper_q", "bayes"]
+UserId = Annotated[str, Path(min_length=1, max_length=40)]
 
 
 class Strict(BaseModel):
@@ -50,10 +52,12 @@ class EmotionCommand(Strict):
 
 
 class ConsentCommand(Strict):
-    """The answer to the proposal being asked: only the JSON literal ``true`` accepts."""
+    """The answer to one proposal, named by the ``id`` of its ``proposal`` event: only the JSON literal ``true``
+    accepts, and an answer naming another proposal (an earlier one, or a guess) answers nothing."""
 
     type: Literal["consent"] = "consent"
     accept: StrictBool
+    proposal: StrictInt = Field(ge=1)
 
 
 class ControlCommand(Strict):
@@ -148,6 +152,7 @@ class SessionOut(BaseModel):
     mode: str
     state: Literal["running", "paused", "stopped", "failed"]
     asking: str | None
+    proposal: int | None = None
     robot: dict[str, Any]
     failure: str | None = None
 

@@ -14,6 +14,7 @@ from __future__ import annotations
 
 import asyncio
 import collections
+import hashlib
 import logging
 import threading
 import time
@@ -170,9 +171,10 @@ class Session:
     def set_emotion(self, emotion: Emotion) -> None:
         self.channel.set_emotion(emotion)
 
-    def answer(self, accept: bool, via: str = "click") -> bool:
-        """The user's answer to the proposal being asked; only ``True`` itself is a yes."""
-        return self.channel.answer(accept is True, via)
+    def answer(self, accept: bool, via: str = "click", proposal: int | None = None) -> bool:
+        """The user's answer to the proposal being asked (only if ``proposal`` is its id, when given); only
+        ``True`` itself is a yes."""
+        return self.channel.answer(accept is True, via, proposal)
 
     def control(self, action: str) -> None:
         if action == "pause":
@@ -217,6 +219,7 @@ class Session:
                 self.answer(gesture.gesture is Gesture.NOD, gesture.gesture.value)
         event = {
             "type": "faces",
+            "frame": hashlib.blake2b(jpeg, digest_size=6).hexdigest(),  # which frame this perceives
             "width": int(image.shape[1]),
             "height": int(image.shape[0]),
             "faces": [f.to_dict() for f in result.faces],
@@ -242,6 +245,7 @@ class Session:
             "mode": self.mode,
             "state": state,
             "asking": self.channel.asking.id if self.channel.asking else None,
+            "proposal": self.channel.proposal,
             "robot": self.robot.state(),
             "failure": self.failure,
         }
@@ -384,13 +388,37 @@ class SessionManager:
             for session in sessions:
                 session.stop(wait=wait)
 
+    def delete_user(self, user_id: str) -> None:
+        """Stop the user's live session and delete the user and all their data, with no session start between.
+
+        Raises:
+            NotFoundError: If there is no such user.
+        """
+        with self._lock:
+            self.memory.user(user_id)
+            self.stop_user(user_id)
+            self.memory.delete_user(user_id)
+
+    def change_user(self, user_id: str, **changes: Any) -> Any:
+        """Change a user's settings (``Memory.update_user``); withdrawing consent also stops their live session,
+        with no session start between."""
+        with self._lock:
+            user = self.memory.update_user(user_id, **changes)
+            if changes.get("consent") is False:
+                self.stop_user(user_id)
+            return user
+
     def stop_all(self, wait: float = 10.0) -> None:
+        """Stop every session: all are told at once, then waited for together (at most ``wait`` in all)."""
         with self._lock:
             with self._table:
                 sessions = list(self._sessions.values())
                 self._sessions.clear()
             for session in sessions:
-                session.stop(wait=wait)
+                session.stop()
+            deadline = time.monotonic() + wait
+            for session in sessions:
+                session.stop(wait=max(0.01, deadline - time.monotonic()))
 
     def live(self) -> list[Session]:
         with self._table:

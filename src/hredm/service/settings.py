@@ -45,6 +45,7 @@ class Settings(BaseSettings):
     ssl_keyfile: TLS private key.
     ticket_ttl: Seconds a WebSocket ticket stays valid.
     auth_failure_limit: Failed authentications per client and minute before they are answered 429.
+    auth_failure_delay: Seconds added to the answer of each further recent failure of a client (at most 2 s).
     """
 
     model_config = SettingsConfigDict(env_prefix="HREDM_")
@@ -73,6 +74,7 @@ class Settings(BaseSettings):
     ssl_keyfile: Path | None = None
     ticket_ttl: Annotated[float, Field(gt=0, le=600)] = 30.0
     auth_failure_limit: Annotated[int, Field(ge=1)] = 10
+    auth_failure_delay: Annotated[float, Field(ge=0, le=1)] = 0.1
 
     @field_validator("api_token")
     @classmethod

@@ -8,7 +8,7 @@ from hredm.catalogs import Catalog
 from hredm.emotions import EMOTIONS
 from hredm.errors import NotFoundError
 from hredm.service.deps import Services, ServicesDep
-from hredm.service.schemas import ModelOut, error_responses
+from hredm.service.schemas import ModelOut, UserId, error_responses
 
 router = APIRouter(tags=["models"], responses=error_responses(404))
 CatalogName = Query(None, min_length=1, max_length=40, description="A shipped catalog (default: the service's)")
@@ -31,12 +31,12 @@ def model_view(services: Services, user_id: str, catalog: Catalog) -> ModelOut:
 
 
 @router.get("/users/{user_id}/model")
-def get_model(user_id: str, services: ServicesDep, catalog: str | None = CatalogName) -> ModelOut:
+def get_model(user_id: UserId, services: ServicesDep, catalog: str | None = CatalogName) -> ModelOut:
     return model_view(services, user_id, services.catalog(catalog))
 
 
 @router.post("/users/{user_id}/model/reset")
-def reset_model(user_id: str, services: ServicesDep, catalog: str | None = CatalogName) -> ModelOut:
+def reset_model(user_id: UserId, services: ServicesDep, catalog: str | None = CatalogName) -> ModelOut:
     behaviors = services.catalog(catalog)
     services.memory.reset_model(user_id, behaviors)  # 404 for an unknown user
     return model_view(services, user_id, behaviors)
@@ -47,7 +47,7 @@ def reset_model(user_id: str, services: ServicesDep, catalog: str | None = Catal
     response_class=Response,
     responses={200: {"content": {"application/json": {}}, "description": "The model as a Q-table JSON file"}},
 )
-def export_model(user_id: str, services: ServicesDep, catalog: str | None = CatalogName) -> Response:
+def export_model(user_id: UserId, services: ServicesDep, catalog: str | None = CatalogName) -> Response:
     behaviors = services.catalog(catalog)
     services.memory.user(user_id)
     stored = services.memory.model(user_id, behaviors)

@@ -59,8 +59,8 @@ def enter_emotion(session_id: int, body: EmotionCommand, services: ServicesDep) 
 @router.post("/sessions/{session_id}/consent", responses=error_responses(409))
 def give_consent(session_id: int, body: ConsentCommand, services: ServicesDep) -> SessionOut:
     session = services.sessions.get(session_id)
-    if not session.answer(body.accept, "click"):
-        raise ConflictError("nothing is being proposed right now")
+    if not session.answer(body.accept, "click", body.proposal):
+        raise ConflictError(f"proposal {body.proposal} is not the one being asked right now")
     return SessionOut(**session.state())
 
 
@@ -89,7 +89,10 @@ async def session_socket(websocket: WebSocket, session_id: int, ticket: str | No
         await websocket.close(code=1008, reason="origin not allowed")
         return
     if not services.tickets.redeem(ticket, session_id):
-        await websocket.close(code=1008, reason="missing, used or expired ticket")
+        client = websocket.client.host if websocket.client else "unknown"
+        too_many = await websocket.app.state.failed_auth.fail(client)  # slowed, as a wrong token is
+        reason = "too many failed authentications" if too_many else "missing, used or expired ticket"
+        await websocket.close(code=1008, reason=reason)
         return
     try:
         session = services.sessions.get(session_id)
@@ -181,7 +184,7 @@ async def _command(websocket: WebSocket, services: Services, session: Session, t
     """One JSON command, validated by the same strict models as REST (the input is never echoed back)."""
     try:
         raw = json.loads(text)
-    except ValueError:
+    except (ValueError, RecursionError):  # not JSON, or nested too deep to parse
         raw = None
     if not isinstance(raw, dict) or "type" not in raw:
         await websocket.send_json({"type": "error", "detail": "expected a JSON object with a 'type'"})
@@ -193,14 +196,15 @@ async def _command(websocket: WebSocket, services: Services, session: Session, t
     try:
         command = COMMANDS.validate_python(raw)
     except ValidationError as exc:
-        problems = "; ".join(f"{'.'.join(str(p) for p in e['loc'][1:])}: {e['msg']}" for e in exc.errors())
+        problems = "; ".join(f"{'.'.join(str(p)[:40] for p in e['loc'][1:])}: {e['msg']}" for e in exc.errors()[:5])
         await websocket.send_json({"type": "error", "detail": f"invalid {raw['type']} command ({problems})"})
         return
     if isinstance(command, EmotionCommand):
         session.set_emotion(Emotion.parse(command.emotion))
     elif isinstance(command, ConsentCommand):
-        if not session.answer(command.accept, "click"):
-            await websocket.send_json({"type": "error", "detail": "nothing is being proposed right now"})
+        if not session.answer(command.accept, "click", command.proposal):
+            detail = f"proposal {command.proposal} is not the one being asked right now"
+            await websocket.send_json({"type": "error", "detail": detail})
     elif command.action == "stop":
         await asyncio.to_thread(services.sessions.stop, session.id)
     else:

@@ -4,9 +4,8 @@ from __future__ import annotations
 
 from fastapi import APIRouter, Response
 
-from hredm.errors import CapacityError
 from hredm.service.deps import ServicesDep
-from hredm.service.schemas import NewUser, UserChange, UserOut, error_responses
+from hredm.service.schemas import NewUser, UserChange, UserId, UserOut, error_responses
 
 router = APIRouter(tags=["users"])
 
@@ -18,30 +17,31 @@ def list_users(services: ServicesDep) -> list[UserOut]:
 
 @router.post("/users", status_code=201)
 def create_user(body: NewUser, services: ServicesDep) -> UserOut:
-    if services.memory.count("users") >= services.settings.max_users:
-        raise CapacityError(f"{services.settings.max_users} users are stored, the most this service keeps")
     user = services.memory.create_user(
-        body.display_name, consent=body.consent, store_frames=body.store_frames, learner=body.learner
+        body.display_name,
+        consent=body.consent,
+        store_frames=body.store_frames,
+        learner=body.learner,
+        max_users=services.settings.max_users,
     )
     return UserOut(**vars(user))
 
 
 @router.get("/users/{user_id}", responses=error_responses(404))
-def get_user(user_id: str, services: ServicesDep) -> UserOut:
+def get_user(user_id: UserId, services: ServicesDep) -> UserOut:
     return UserOut(**vars(services.memory.user(user_id)))
 
 
 @router.patch("/users/{user_id}", responses=error_responses(404))
-def change_user(user_id: str, body: UserChange, services: ServicesDep) -> UserOut:
-    user = services.memory.update_user(
+def change_user(user_id: UserId, body: UserChange, services: ServicesDep) -> UserOut:
+    # Withdrawing consent ends the user's live session at once: no further proposal is made to them.
+    user = services.sessions.change_user(
         user_id, consent=body.consent, store_frames=body.store_frames, learner=body.learner
     )
     return UserOut(**vars(user))
 
 
 @router.delete("/users/{user_id}", status_code=204, response_class=Response, responses=error_responses(404))
-def delete_user(user_id: str, services: ServicesDep) -> Response:
-    services.memory.user(user_id)
-    services.sessions.stop_user(user_id)  # its last interaction is written before the user's data goes
-    services.memory.delete_user(user_id)
+def delete_user(user_id: UserId, services: ServicesDep) -> Response:
+    services.sessions.delete_user(user_id)  # their session ends, its last interaction written, then their data goes
     return Response(status_code=204)

@@ -111,6 +111,7 @@ function handle(event) {
 }
 
 function showProposal(event) {
+  state.proposal = event.id;  // an answer names the proposal it answers
   $("proposal-text").textContent = event.text;
   $("accept").disabled = $("decline").disabled = false;
   if ("speechSynthesis" in window) speechSynthesis.speak(new SpeechSynthesisUtterance(event.text));
@@ -123,7 +124,7 @@ function hideProposal(answer) {
 
 function answer(accept) {
   if (state.socket && state.socket.readyState === WebSocket.OPEN) {
-    state.socket.send(JSON.stringify({ type: "consent", accept }));
+    state.socket.send(JSON.stringify({ type: "consent", accept, proposal: state.proposal }));
   }
 }
 
