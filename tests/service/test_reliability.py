@@ -2,8 +2,11 @@
 real SQLite file: a consent that is not a real yes, a database locked by another process, one user with many
 sessions, bodies and frames over the limits, settings, and the error mapping."""
 
+import contextlib
+import hashlib
 import io
 import json
+import sqlite3
 import subprocess
 import sys
 import threading
@@ -17,6 +20,7 @@ from PIL import Image
 from hredm.errors import BusError, DataFileError, NotFoundError, PlanningError
 from hredm.interaction.memory import Memory
 from hredm.service.app import create_app
+from hredm.service.settings import Settings
 from tests.service.conftest import AUTH, TOKEN, ws_url
 from tests.service.test_api import until
 
@@ -491,3 +495,136 @@ def test_deeply_nested_json_on_the_socket_is_an_error_not_a_crash(client, user):
 def test_long_ids_are_refused_not_echoed(client):
     response = client.get("/api/users/" + "a" * 5000, headers=AUTH)
     assert response.status_code == 422 and len(response.text) < 1000
+
+
+# -- faults: the browser, the disk, a restart ---------------------------------------------------------------------
+
+
+def test_a_browser_that_disconnects_during_a_proposal_never_makes_the_robot_act(settings):
+    with TestClient(create_app(settings.model_copy(update={"consent_timeout": 0.5}))) as client:
+        user = client.post("/api/users", json={"display_name": "Ann"}, headers=AUTH).json()
+        session = start(client, user["id"])
+        with client.websocket_connect(ws_url(client, session["id"])) as ws:
+            ws.receive_json()
+            ws.send_text(json.dumps({"type": "emotion", "emotion": "sadness"}))
+            until(ws, "proposal")
+        for _ in range(100):  # the socket is gone; the proposal runs out
+            records = client.get("/api/interactions", headers=AUTH).json()
+            if records:
+                break
+            time.sleep(0.05)
+    assert [(r["outcome"], r["consent_via"], r["executed"]) for r in records] == [("declined", "timeout", False)]
+
+
+@pytest.fixture
+def small_disk(tmp_path):
+    """A 2 MiB file system of its own (tmpfs), to fill or make read-only; skipped where mounting is not allowed."""
+    mount = tmp_path / "disk"
+    mount.mkdir()
+    made = subprocess.run(["mount", "-t", "tmpfs", "-o", "size=2m", "tmpfs", str(mount)], capture_output=True)
+    if made.returncode != 0:
+        pytest.skip(f"cannot mount a tmpfs here: {made.stderr.decode().strip()}")
+    yield mount
+    subprocess.run(["umount", "-l", str(mount)], check=False)
+
+
+def test_a_full_disk_is_a_clear_503_the_service_stays_up_and_nothing_is_half_written(settings, small_disk):
+    with TestClient(create_app(settings.model_copy(update={"db": small_disk / "memory.db"}))) as client:
+        ann = client.post("/api/users", json={"display_name": "Ann"}, headers=AUTH).json()
+        filler = small_disk / "filler"
+        with filler.open("wb") as handle, contextlib.suppress(OSError):
+            while True:
+                handle.write(b"\0" * 65536)
+        answers = [client.post("/api/users", json={"display_name": "B" * 80}, headers=AUTH) for _ in range(40)]
+        assert {a.status_code for a in answers} >= {503}
+        assert all(a.status_code in (201, 503) for a in answers)
+        assert "full" in next(a for a in answers if a.status_code == 503).json()["detail"]
+        assert client.get("/health").status_code == 200
+        filler.unlink()
+        assert client.post("/api/users", json={"display_name": "Cy"}, headers=AUTH).status_code == 201
+        created = sum(a.status_code == 201 for a in answers)
+        assert len(client.get("/api/users", headers=AUTH).json()) == 2 + created  # every 201 is there, whole
+        assert client.get(f"/api/users/{ann['id']}", headers=AUTH).status_code == 200
+    check = sqlite3.connect(small_disk / "memory.db").execute("PRAGMA integrity_check").fetchone()[0]
+    assert check == "ok"
+
+
+def test_a_read_only_database_is_a_clear_503_and_reads_go_on(client):
+    # A tmpfs cannot be remounted read-only while SQLite holds the file open, so the fault is injected in SQLite
+    # itself: with query_only every write fails exactly as on a read-only file (SQLITE_READONLY).
+    client.post("/api/users", json={"display_name": "Ann"}, headers=AUTH)
+    writer = client.app.state.services.memory._db
+    writer.execute("PRAGMA query_only = ON")
+    try:
+        refused = client.post("/api/users", json={"display_name": "Bo"}, headers=AUTH)
+        assert refused.status_code == 503 and "read-only" in refused.json()["detail"]
+        assert "nothing was written" in refused.json()["detail"]
+        assert [u["display_name"] for u in client.get("/api/users", headers=AUTH).json()] == ["Ann"]
+    finally:
+        writer.execute("PRAGMA query_only = OFF")
+    assert client.post("/api/users", json={"display_name": "Bo"}, headers=AUTH).status_code == 201
+
+
+def test_a_restart_on_the_same_database_keeps_every_model_exactly(settings):
+    from tests.service.test_api import run_one_interaction
+
+    with TestClient(create_app(settings)) as client:
+        users = [client.post("/api/users", json={"display_name": n}, headers=AUTH).json() for n in ("Ann", "Bo")]
+        for user in users:
+            run_one_interaction(client, user["id"])
+        before = {u["id"]: client.get(f"/api/users/{u['id']}/model/export", headers=AUTH).content for u in users}
+    with TestClient(create_app(settings)) as client:
+        after = {u["id"]: client.get(f"/api/users/{u['id']}/model/export", headers=AUTH).content for u in users}
+        assert client.app.state.services.memory.open_sessions() == []  # nothing left open by the first run
+    digest = {k: hashlib.sha256(v).hexdigest() for k, v in before.items()}
+    assert digest == {k: hashlib.sha256(v).hexdigest() for k, v in after.items()}
+
+
+def test_a_robot_that_dies_mid_task_fails_safe_and_the_session_recovers_when_it_is_back(tmp_path):
+    from tests.execution.test_bus import free_port
+
+    endpoint = f"tcp/127.0.0.1:{free_port()}"
+
+    def robot():
+        command = [sys.executable, "-c", "from hredm.cli.main import run; run()", "robot", "serve"]
+        process = subprocess.Popen(
+            [*command, "--listen", endpoint, "--speedup", "1"], stderr=subprocess.PIPE, text=True
+        )
+        assert "robot serving" in process.stderr.readline()
+        return process
+
+    process = robot()
+    settings = Settings(db=tmp_path / "m.db", api_token=TOKEN, robot_connect=endpoint, robot_timeout=1.5)
+    try:
+        with TestClient(create_app(settings)) as client:
+            user = client.post("/api/users", json={"display_name": "Ann"}, headers=AUTH).json()
+            session = start(client, user["id"])
+            with client.websocket_connect(ws_url(client, session["id"])) as ws:
+                ws.receive_json()
+                ws.send_json({"type": "emotion", "emotion": "anger"})
+                proposal, _ = until(ws, "proposal")
+                ws.send_json({"type": "consent", "accept": True, "proposal": proposal["id"]})
+                until(ws, "robot")  # it is on its way
+                process.kill()  # kill -9, mid-task
+                process.wait(10)
+                outcome, _ = until(ws, "outcome")
+                ws.send_json({"type": "emotion", "emotion": "anger"})  # still angry afterwards
+                record, _ = until(ws, "interaction")
+                assert outcome["result"] == "unknown" and "stopped answering" in outcome["reason"]
+                assert not record["executed"] and record["outcome"] == "unknown" and record["reward"] is None
+                process = robot()  # a robot is back on the same endpoint
+                ws.send_json({"type": "emotion", "emotion": "anger"})
+                for _ in range(5):
+                    proposal, _ = until(ws, "proposal")
+                    ws.send_json({"type": "consent", "accept": True, "proposal": proposal["id"]})
+                    outcome, _ = until(ws, "outcome")
+                    ws.send_json({"type": "emotion", "emotion": "anger"})
+                    until(ws, "interaction")
+                    if outcome["result"] == "succeeded":
+                        break
+                assert outcome["result"] == "succeeded", outcome
+            executed = [i["executed"] for i in client.get("/api/interactions", headers=AUTH).json()]
+            assert executed[0] is False
+    finally:
+        process.kill()
+        process.wait(10)

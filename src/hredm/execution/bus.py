@@ -211,6 +211,8 @@ class BusNavigator:
     def __init__(self, session: Any, config: BusConfig, answer_timeout: float = 5.0, frame_id: str = "map") -> None:
         self.session, self.config, self.answer_timeout, self.frame_id = session, config, answer_timeout, frame_id
         self.last_error = ""
+        self.lost = False
+        """True when the last goal ended because the robot did not answer (not because it reported a failure)."""
         self.pose: Pose | None = None
         self.odometer = 0.0
         self._lock = threading.Condition()
@@ -242,14 +244,14 @@ class BusNavigator:
         data = messages.pose_stamped(goal, stamp, self.frame_id)
         deadline = time.monotonic() + self.answer_timeout
         with self._lock:
-            self._task, self._last, self.last_error = stamp, None, ""
+            self._task, self._last, self.last_error, self.lost = stamp, None, "", False
             # Repeat the goal until the robot answers: the first put can leave before the link is up.
             while self._last is None and time.monotonic() < deadline:
                 self._goal.put(data)
                 self._lock.wait(min(0.25, max(0.0, deadline - time.monotonic())))
             if self._last is None:
                 self.last_error = f"no robot answered on {self.config.key(GOAL)!r} within {self.answer_timeout:g} s"
-                self._task = None
+                self._task, self.lost = None, True
                 return False
             if self._last.status == "failed":
                 self.last_error = self._last.error
@@ -265,6 +267,7 @@ class BusNavigator:
             if time.monotonic() - self._heard > self.answer_timeout:
                 self.last_error = f"the robot stopped answering for {self.answer_timeout:g} s"
                 self._last = messages.TaskStatus(self._task, "failed", self._last.pose, error=self.last_error)
+                self.lost = True
                 return True
             return False
 

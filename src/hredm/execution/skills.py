@@ -280,11 +280,16 @@ class Executor:
         return best[1] if best else None
 
     def _go(self, goal: Pose) -> tuple[TaskResult, str]:
+        """Drive to ``goal``. A robot that does not answer (gone, or never there) gives ``UNKNOWN``, not
+        ``FAILED``: nothing is known to have been done, so nothing is recorded as executed."""
         if not self.navigator.submit(goal):
-            return TaskResult.FAILED, self.navigator.last_error or "goal rejected"
+            lost = getattr(self.navigator, "lost", False)
+            return (TaskResult.UNKNOWN if lost else TaskResult.FAILED), self.navigator.last_error or "goal rejected"
         while not self.navigator.is_complete():
             self.tick()
         result = self.navigator.result()
+        if result is TaskResult.FAILED and getattr(self.navigator, "lost", False):
+            return TaskResult.UNKNOWN, self.navigator.last_error
         return result, self.navigator.last_error if result is TaskResult.FAILED else f"at ({goal.x:.2f}, {goal.y:.2f})"
 
     def _wait(self, seconds: float) -> TaskResult:

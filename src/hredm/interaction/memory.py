@@ -116,7 +116,7 @@ class Interaction:
     accepted: bool
     consent_via: str  # click, nod, shake, timeout, paused, stopped, simulated
     executed: bool
-    outcome: str  # succeeded, failed, canceled, declined
+    outcome: str  # succeeded, failed, canceled, declined, unknown (the robot did not answer: not executed)
     emotion_after: str | None
     reward: float | None
     time: str = ""
