@@ -96,7 +96,16 @@ def test_export_and_train_resume(cli, tmp_path):
     metadata = read_metadata(onnx_path)
     assert metadata["architecture"] == "se_resnet_small" and metadata["best_epoch"] in (1, 2)
     assert metadata["epochs_trained"] == metadata["best_epoch"]  # best.pt is the state at its epoch
-    assert metadata["preprocessing"]["blur_sigma"] == 4.5 and metadata["training_data"]["source"] == str(data)
+    assert metadata["preprocessing"]["tone"] == "fer2013-equalize" and metadata["preprocessing"]["blur_sigma"] == 0
+    assert metadata["training_data"]["source"] == str(data) and metadata["calibration"] is None
+    calibrated = tmp_path / "calibrated.onnx"
+    args = ("emotion", "export", "--checkpoint", run / "best.pt", "--out", calibrated, "--calibrate", data / "val")
+    exported = cli(*args)
+    assert exported.exit_code == 0 and "calibration on 40 faces: temperature" in exported.stdout, exported.output
+    calibration = read_metadata(calibrated)["calibration"]
+    assert calibration["temperature"] > 0 and calibration["faces"] == 40
+    bad = cli(*args[:-2], "--calibrate", data / "val", "--precision", "1.5")
+    assert bad.exit_code == 1 and "--precision must be in (0, 1)" in bad.stderr
 
 
 @pytest.mark.parametrize(

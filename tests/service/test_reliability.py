@@ -628,3 +628,13 @@ def test_a_robot_that_dies_mid_task_fails_safe_and_the_session_recovers_when_it_
     finally:
         process.kill()
         process.wait(10)
+
+
+def test_an_integral_float_is_the_proposal_id_the_schema_allows_found_by_fuzzing(client, user):
+    # JSON Schema's "integer" includes 3.0; Schemathesis sent one and the strict model refused it (a 422 for a
+    # schema-valid request). A string or a boolean id stays refused.
+    session = start(client, user["id"])
+    url = f"/api/sessions/{session['id']}/consent"
+    assert client.post(url, json={"accept": False, "proposal": 1.0}, headers=AUTH).status_code == 409  # no proposal
+    for bad in ("1", True, 1.5):
+        assert client.post(url, json={"accept": False, "proposal": bad}, headers=AUTH).status_code == 422

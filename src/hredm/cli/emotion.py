@@ -120,6 +120,7 @@ def evaluate(
     model: Path | None = typer.Option(None, "--model", help="An exported .onnx model (default: the shipped one)."),
     flip: bool = typer.Option(False, "--flip", help="Test-time flip: average with the mirrored crop."),
     blur_sigma: float | None = typer.Option(None, "--blur-sigma", help="Override the model's input low-pass."),
+    tone: str | None = typer.Option(None, "--tone", help="Override the model's tone step (a step's name, or none)."),
     out: Path | None = typer.Option(None, "--out", help="Also write report.json and confusion.png to this folder."),
     as_json: bool = typer.Option(False, "--json", help="Print one JSON object instead of tables."),
 ) -> None:
@@ -135,7 +136,7 @@ def evaluate(
     from hredm.recognition.plots import plot_confusion
     from hredm.recognition.recognizer import EmotionRecognizer
 
-    recognizer = EmotionRecognizer(model, flip_average=flip, blur_sigma=blur_sigma)
+    recognizer = EmotionRecognizer(model, flip_average=flip, blur_sigma=blur_sigma, tone=tone)
     evaluation = evaluate_folder(data, recognizer)
     report = evaluation.report
     document = {
@@ -143,6 +144,7 @@ def evaluate(
         "model": str(recognizer.path),
         "flip": flip,
         "blur_sigma": recognizer.preprocessing.blur_sigma,
+        "tone": recognizer.preprocessing.tone,
         **report.to_dict(),
         "skipped": dict(evaluation.skipped),
     }

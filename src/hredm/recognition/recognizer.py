@@ -42,6 +42,8 @@ class EmotionRecognizer:
         threads: onnxruntime intra-op threads.
         flip_average: Also classify the mirrored crop and average (test-time flip; twice the compute).
         blur_sigma: Override the model's low-pass (see ``preprocess.py``); ``None`` keeps the model's own.
+        tone: Override the model's tone step: a name of ``TONES``, ``"none"`` for no step; ``None`` keeps the
+            model's own (to measure what the step buys; a model is meant to run with its own).
 
     Raises:
         DataFileError: If the model is missing, corrupt, or not an hredm model of the five emotions.
@@ -53,6 +55,7 @@ class EmotionRecognizer:
         threads: int = 2,
         flip_average: bool = False,
         blur_sigma: float | None = None,
+        tone: str | None = None,
     ) -> None:
         import onnxruntime as ort
 
@@ -71,6 +74,8 @@ class EmotionRecognizer:
         self.preprocessing = Preprocessing.from_dict(self.metadata["preprocessing"])
         if blur_sigma is not None:
             self.preprocessing = replace(self.preprocessing, blur_sigma=blur_sigma)
+        if tone is not None:
+            self.preprocessing = replace(self.preprocessing, tone=None if tone == "none" else tone)
         self.path = path
         self.flip_average = flip_average
         calibration = self.metadata.get("calibration") or {}

@@ -10,9 +10,18 @@ from __future__ import annotations
 from typing import Annotated, Any, Literal
 
 from fastapi import Path
-from pydantic import BaseModel, ConfigDict, Field, StrictBool, StrictInt, TypeAdapter
+from pydantic import BaseModel, BeforeValidator, ConfigDict, Field, StrictBool, StrictInt, TypeAdapter
 
 Learner = Literal["paper_q", "bayes"]
+
+
+def _integral(value: Any) -> Any:
+    """JSON Schema's integers include ``3.0``: take a float with no fractional part as the integer it is (a string
+    or a boolean stays refused by the strict check after this)."""
+    return int(value) if isinstance(value, float) and value.is_integer() else value
+
+
+JsonInt = Annotated[StrictInt, BeforeValidator(_integral)]
 UserId = Annotated[str, Path(min_length=1, max_length=40)]
 
 
@@ -57,7 +66,7 @@ class ConsentCommand(Strict):
 
     type: Literal["consent"] = "consent"
     accept: StrictBool
-    proposal: StrictInt = Field(ge=1)
+    proposal: JsonInt = Field(ge=1)
 
 
 class ControlCommand(Strict):

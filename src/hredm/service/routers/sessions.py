@@ -13,6 +13,7 @@ from __future__ import annotations
 import asyncio
 import contextlib
 import json
+import logging
 from typing import Any
 
 from fastapi import APIRouter, WebSocket, WebSocketDisconnect
@@ -34,6 +35,7 @@ from hredm.service.schemas import (
 from hredm.service.security import origin_allowed
 from hredm.service.sessions import Session
 
+log = logging.getLogger(__name__)
 router = APIRouter(tags=["sessions"], responses=error_responses(404))
 socket_router = APIRouter(tags=["sessions"])  # outside the token check: the socket authenticates by ticket
 
@@ -153,6 +155,9 @@ async def _perceive(frames: _LatestFrame, websocket: WebSocket, session: Session
                 await asyncio.to_thread(session.process_frame, frame, max_pixels)
             except HredmError as exc:
                 await websocket.send_json({"type": "error", "detail": exc.public_message()})
+            except Exception:  # a bug must not silently stop this socket's perception
+                log.exception("session %s: a frame could not be perceived", session.id)
+                await websocket.send_json({"type": "error", "detail": "internal error while perceiving a frame"})
 
 
 async def _receive(websocket: WebSocket, services: Services, session: Session, frames: _LatestFrame) -> None:
