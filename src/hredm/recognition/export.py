@@ -59,7 +59,13 @@ def model_metadata(state: dict[str, Any], calibration: Calibration | None = None
     """What the exported model says about itself (class names, input, preprocessing, data, metrics, calibration)."""
     config = state["config"]
     history = state.get("history", [])
-    best = max(history, key=lambda h: max(h["val_accuracy"], h.get("val_accuracy_ema") or 0)) if history else {}
+    # best.pt is chosen among the epochs at the model's own input size (see train.py); older runs had one size.
+    full = [h for h in history if h.get("size", config["preprocessing"]["size"]) == config["preprocessing"]["size"]]
+    best = (
+        max(full or history, key=lambda h: max(h["val_accuracy"], _or_zero(h.get("val_accuracy_ema"))))
+        if history
+        else {}
+    )
     return {
         "format": MODEL_FORMAT,
         "version": MODEL_VERSION,
@@ -102,6 +108,10 @@ def checkpoint_logits(checkpoint: str | Path, images: np.ndarray, flip: bool = F
     state = load_checkpoint(checkpoint)
     network, config = model_from_checkpoint(state)
     return predict_logits(network, images, config.preprocessing, config.bf16, flip=flip)
+
+
+def _or_zero(value: float | None) -> float:
+    return 0.0 if value is None or value != value else float(value)  # missing, or NaN (no average was kept)
 
 
 def export_onnx(checkpoint: str | Path, out: str | Path, calibration: Calibration | None = None) -> Path:
