@@ -13,6 +13,7 @@ from __future__ import annotations
 
 import argparse
 import asyncio
+import contextlib
 import hashlib
 import io
 import json
@@ -79,7 +80,10 @@ async def stream(base: str, user: str, jpegs: list[bytes], fps: float, duration:
     sent: dict[str, float] = {}
     latencies: list[float] = []
     observations, dropped = 0, 0
-    async with websockets.connect(ws_url, max_size=None) as ws:
+    closed = False
+    # No client pings: on 2 busy cores this process itself may answer late, and a lost connection would then be
+    # the benchmark's doing, not the service's.
+    async with websockets.connect(ws_url, max_size=None, ping_interval=None) as ws:
         await ws.recv()  # hello
 
         async def send() -> None:
@@ -88,7 +92,8 @@ async def stream(base: str, user: str, jpegs: list[bytes], fps: float, duration:
                 await asyncio.sleep(max(0.0, start + k / fps - time.monotonic()))
                 jpeg = jpegs[k % len(jpegs)]
                 sent[hashlib.blake2b(jpeg, digest_size=6).hexdigest()] = time.monotonic()
-                await ws.send(jpeg)
+                with contextlib.suppress(websockets.ConnectionClosed):
+                    await ws.send(jpeg)
 
         sender = asyncio.create_task(send())
         deadline = time.monotonic() + duration + 3
@@ -97,6 +102,9 @@ async def stream(base: str, user: str, jpegs: list[bytes], fps: float, duration:
                 event = json.loads(await asyncio.wait_for(ws.recv(), timeout=max(0.01, deadline - time.monotonic())))
             except TimeoutError:
                 break
+            except websockets.ConnectionClosed:
+                closed = True
+                break
             if event.get("type") == "faces":
                 observations += 1
                 dropped = event.get("dropped", dropped)
@@ -104,7 +112,7 @@ async def stream(base: str, user: str, jpegs: list[bytes], fps: float, duration:
                     latencies.append(time.monotonic() - sent[event["frame"]])
         sender.cancel()
     await asyncio.to_thread(call, f"{base}/api/sessions/{session['id']}/control", "POST", {"action": "stop"})
-    return {"observations": observations, "latencies": latencies, "dropped": dropped}
+    return {"observations": observations, "latencies": latencies, "dropped": dropped, "closed": closed}
 
 
 async def read_rest(base: str, duration: float, rate: float) -> dict[str, list[float]]:
@@ -174,7 +182,12 @@ def main() -> None:
                     f"{percentile(latency, 95):>4.0f}ms {percentile(latency, 99):>4.0f}ms {dropped:>8d} "
                     f"{percentile(health, 50):>9.1f}ms {percentile(health, 99):>4.0f}ms "
                     f"{percentile(users, 99):>12.0f}ms "
-                    f"{before:>7.0f}MB {after:>4.0f}MB",
+                    f"{before:>7.0f}MB {after:>4.0f}MB"
+                    + (
+                        f"  ({sum(s['closed'] for s in result['streams'])} sockets closed)"
+                        if any(s["closed"] for s in result["streams"])
+                        else ""
+                    ),
                     flush=True,
                 )
         finally:

@@ -73,3 +73,8 @@ _ALIASES: dict[str, Emotion] = {
     "surprise": Emotion.SURPRISE,
     "surprised": Emotion.SURPRISE,
 }
+
+
+def emotion_names() -> list[str]:
+    """Every name :meth:`Emotion.parse` takes: the five labels and their aliases, sorted."""
+    return sorted(_ALIASES)

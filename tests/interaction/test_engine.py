@@ -10,7 +10,7 @@ from hredm.catalogs import load_catalog
 from hredm.decision.qtable import QTable
 from hredm.decision.users import get_user
 from hredm.emotions import Emotion
-from hredm.errors import ConfigError
+from hredm.errors import ConflictError
 from hredm.execution.house import load_house
 from hredm.execution.speech import LogSpeaker
 from hredm.interaction.channels import ConsoleUser, SimulatedUser
@@ -182,7 +182,7 @@ def test_stop_cancels_the_robot_mid_task(memory):
 
 def test_a_user_without_consent_is_not_served(memory):
     user = memory.create_user("Ann", consent=False)
-    with pytest.raises(ConfigError, match="has not consented to be served"):
+    with pytest.raises(ConflictError, match="has not consented to be served"):
         InteractionEngine(
             memory, user.id, CATALOG, ScriptedUser([], []), SpyRobot(HOUSE, CATALOG, LogSpeaker()), LogSpeaker()
         )

@@ -194,7 +194,8 @@ def test_camera_frames_find_the_face_and_bad_frames_are_reported(client, user):
         error, _ = until(ws, "error")
         assert "frame over 300000 bytes" in error["detail"]
         with pytest.raises(WebSocketDisconnect) as closed:
-            ws.receive_json()
+            for _ in range(100):  # events already on their way (the loop's waiting) may come before the close
+                ws.receive_json()
         assert closed.value.code == 1009
     assert client.get(f"/api/users/{user['id']}", headers=AUTH).json()["store_frames"] is False
 

@@ -406,7 +406,7 @@ def test_withdrawing_consent_ends_the_live_session_at_once(client, user):
     assert changed.status_code == 200 and changed.json()["consent"] is False
     assert client.get(f"/api/sessions/{session['id']}", headers=AUTH).status_code == 404
     refused = client.post("/api/sessions", json={"user_id": user["id"]}, headers=AUTH)
-    assert refused.status_code == 422 and "not consented" in refused.json()["detail"]
+    assert refused.status_code == 409 and "not consented" in refused.json()["detail"]
 
 
 def test_a_yes_given_while_paused_lapses(client, user):
@@ -638,3 +638,12 @@ def test_an_integral_float_is_the_proposal_id_the_schema_allows_found_by_fuzzing
     assert client.post(url, json={"accept": False, "proposal": 1.0}, headers=AUTH).status_code == 409  # no proposal
     for bad in ("1", True, 1.5):
         assert client.post(url, json={"accept": False, "proposal": bad}, headers=AUTH).status_code == 422
+
+
+def test_a_body_that_is_not_utf8_is_a_documented_400_and_405_lists_every_method_found_by_fuzzing(client):
+    answer = client.post("/api/users", content=b"\xa9it\x0c", headers={**AUTH, "Content-Type": "application/json"})
+    assert answer.status_code in (400, 422)
+    documented = client.get("/openapi.json").json()["paths"]["/api/users"]["post"]["responses"]
+    assert "400" in documented
+    allowed = client.options("/api/users/u-1", headers=AUTH)
+    assert allowed.status_code == 405 and set(allowed.headers["allow"].split(", ")) == {"GET", "PATCH", "DELETE"}

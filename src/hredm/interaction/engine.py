@@ -28,7 +28,7 @@ from hredm.decision.personal import PopulationPrior
 from hredm.decision.qlearning import QLearningConfig, get_preset
 from hredm.decision.qtable import QTable
 from hredm.emotions import GOAL, Emotion
-from hredm.errors import ConfigError
+from hredm.errors import ConflictError
 from hredm.execution.skills import ExecutionOutcome
 from hredm.execution.speech import Speaker
 from hredm.interaction.memory import Interaction, Memory
@@ -119,7 +119,7 @@ class InteractionEngine:
     ) -> None:
         user = memory.user(user_id)
         if not user.consent:
-            raise ConfigError(f"user {user_id} has not consented to be served; set their consent first")
+            raise ConflictError(f"user {user_id} has not consented to be served; set their consent first")
         self.memory, self.user_id, self.catalog = memory, user_id, catalog
         self.channel, self.robot, self.speaker = channel, robot, speaker
         self.config = config or LoopConfig()

@@ -10,9 +10,13 @@ from __future__ import annotations
 from typing import Annotated, Any, Literal
 
 from fastapi import Path
-from pydantic import BaseModel, BeforeValidator, ConfigDict, Field, StrictBool, StrictInt, TypeAdapter
+from pydantic import BaseModel, BeforeValidator, ConfigDict, Field, StrictBool, StrictInt, TypeAdapter, field_validator
+
+from hredm.emotions import Emotion, emotion_names
+from hredm.errors import ConfigError
 
 Learner = Literal["paper_q", "bayes"]
+EMOTION_NAMES = emotion_names()
 
 
 def _integral(value: Any) -> Any:
@@ -54,10 +58,20 @@ class NewSession(Strict):
 
 
 class EmotionCommand(Strict):
-    """The user's emotion, entered by hand (simulation mode, or the console's buttons)."""
+    """The user's emotion, entered by hand (simulation mode, or the console's buttons): one of the five or an
+    alias (listed in the schema)."""
 
     type: Literal["emotion"] = "emotion"
-    emotion: str = Field(min_length=1, max_length=20)
+    emotion: str = Field(min_length=1, max_length=20, json_schema_extra={"enum": EMOTION_NAMES})
+
+    @field_validator("emotion")
+    @classmethod
+    def _known(cls, name: str) -> str:
+        try:
+            Emotion.parse(name)
+        except ConfigError as exc:
+            raise ValueError(str(exc)) from None  # a 422 that names the five
+        return name
 
 
 class ConsentCommand(Strict):
@@ -176,6 +190,7 @@ class TicketOut(BaseModel):
 def error_responses(*codes: int) -> dict[int | str, dict[str, Any]]:
     """OpenAPI entries for error answers, all with :class:`ErrorOut` bodies."""
     text = {
+        400: "A body that cannot be parsed (not UTF-8 JSON)",
         401: "Missing or wrong bearer token",
         404: "No such user, session, catalog or model",
         409: "Conflicts with the current state",

@@ -290,7 +290,8 @@ class SessionManager:
         Raises:
             NotFoundError: If there is no such user.
             CapacityError: If ``max_sessions`` sessions are live.
-            ConfigError: If the user has not consented, or the prior is of another catalog.
+            ConflictError: If the user has not consented to be served.
+            ConfigError: If the prior is of another catalog.
         """
         with self._lock:
             self.memory.user(user_id)

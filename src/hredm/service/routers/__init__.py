@@ -10,7 +10,7 @@ from hredm.service.routers import catalogs, house, interactions, models, session
 from hredm.service.schemas import error_responses
 
 api = APIRouter(
-    prefix="/api", dependencies=[Depends(require_token)], responses=error_responses(401, 413, 422, 429, 503)
+    prefix="/api", dependencies=[Depends(require_token)], responses=error_responses(400, 401, 413, 422, 429, 503)
 )
 for module in (users, catalogs, models, interactions, house, sessions):
     api.include_router(module.router)
