@@ -10,13 +10,23 @@ from __future__ import annotations
 from typing import Annotated, Any, Literal
 
 from fastapi import Path
-from pydantic import BaseModel, BeforeValidator, ConfigDict, Field, StrictBool, StrictInt, TypeAdapter, field_validator
+from pydantic import (
+    BaseModel,
+    BeforeValidator,
+    ConfigDict,
+    Field,
+    JsonValue,
+    StrictBool,
+    StrictInt,
+    TypeAdapter,
+    field_validator,
+)
 
 from hredm.emotions import Emotion, emotion_names
 from hredm.errors import ConfigError
 
 Learner = Literal["paper_q", "bayes"]
-EMOTION_NAMES = emotion_names()
+EMOTION_NAMES: list[JsonValue] = list(emotion_names())
 
 
 def _integral(value: Any) -> Any:
