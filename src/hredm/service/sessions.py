@@ -16,6 +16,7 @@ import asyncio
 import collections
 import hashlib
 import logging
+import os
 import threading
 import time
 from collections.abc import Callable
@@ -110,8 +111,10 @@ class Session:
         prior: PopulationPrior | None = None,
         navigator: BusNavigator | None = None,
         on_end: Callable[[Session], None] | None = None,
+        perception_slots: threading.Semaphore | None = None,
     ) -> None:
         self.user_id, self.catalog, self.mode, self.memory = user_id, catalog, mode, memory
+        self._slots = perception_slots or threading.Semaphore(1)
         self.robot, self.speaker, self.events, self.navigator = robot, speaker, events, navigator
         self.channel = ConsoleUser()
         self.engine = InteractionEngine(
@@ -204,7 +207,7 @@ class Session:
         if self.pipeline is None:
             raise SourceError("this session is in simulation mode: it takes emotions, not camera frames")
         image = decode_image(jpeg, "camera frame", max_pixels=max_pixels)
-        with self._frame_lock:
+        with self._frame_lock, self._slots:  # one frame of this session at a time, few of all sessions at once
             self.frames_processed += 1
             frame = Frame(image, time.monotonic() - self._started, self.frames_processed, "browser")
             result = self.pipeline.process(frame)
@@ -281,6 +284,9 @@ class SessionManager:
         self._navigator, self._make_recognizer = navigator, recognizer or EmotionRecognizer
         self._recognizer: EmotionRecognizer | None = None
         self._sessions: dict[int, Session] = {}
+        # Frames perceived at once across all sessions: one per core, so perception threads do not crowd the event
+        # loop out of the interpreter (the rest wait their turn; each socket keeps only its latest frame).
+        self._perception_slots = threading.Semaphore(max(1, os.cpu_count() or 1))
         self._lock = threading.RLock()  # one start or stop at a time
         self._table = threading.Lock()  # the dict only, never held while waiting (a session's end takes it)
 
@@ -334,6 +340,7 @@ class SessionManager:
                     self.prior,
                     navigator,
                     on_end=self._ended,
+                    perception_slots=self._perception_slots,
                 )
 
             try:
