@@ -377,27 +377,33 @@ def test_recognition_of_frames_is_not_needed_for_simulation_sessions(client, use
 # -- found by the hostile review -----------------------------------------------------------------------------
 
 
-def test_a_yes_meant_for_an_earlier_proposal_or_sent_blind_answers_nothing(settings):
+@pytest.fixture
+def impatient(settings):
+    """A client of a service whose proposals time out after half a second, and a user of it."""
     with TestClient(create_app(settings.model_copy(update={"consent_timeout": 0.5}))) as client:
-        user = client.post("/api/users", json={"display_name": "Ann"}, headers=AUTH).json()
-        session = start(client, user["id"])
-        with client.websocket_connect(ws_url(client, session["id"])) as ws:
-            ws.receive_json()
-            ws.send_text(json.dumps({"type": "emotion", "emotion": "sadness"}))
-            first, _ = until(ws, "proposal")
-            until(ws, "interaction")  # it times out: a no
-            ws.send_text(json.dumps({"type": "emotion", "emotion": "sadness"}))
-            second, _ = until(ws, "proposal")
-            assert second["id"] == first["id"] + 1
-            ws.send_text(json.dumps({"type": "consent", "accept": True, "proposal": first["id"]}))  # late
-            ws.send_text(json.dumps({"type": "consent", "accept": True, "proposal": second["id"] + 1}))  # a guess
-            errors = [until(ws, "error")[0]["detail"] for _ in range(2)]
-            record, seen = until(ws, "interaction")
-        assert all("not the one being asked" in e for e in errors)
-        assert record["outcome"] == "declined" and record["consent_via"] == "timeout" and not record["executed"]
-        assert not any(e["type"] == "outcome" for e in seen)
-        missing = client.post(f"/api/sessions/{session['id']}/consent", json={"accept": True}, headers=AUTH)
-        assert missing.status_code == 422  # no answer without the proposal it answers
+        yield client, client.post("/api/users", json={"display_name": "Ann"}, headers=AUTH).json()
+
+
+def test_a_yes_meant_for_an_earlier_proposal_or_sent_blind_answers_nothing(impatient):
+    client, user = impatient
+    session = start(client, user["id"])
+    with client.websocket_connect(ws_url(client, session["id"])) as ws:
+        ws.receive_json()
+        ws.send_text(json.dumps({"type": "emotion", "emotion": "sadness"}))
+        first, _ = until(ws, "proposal")
+        until(ws, "interaction")  # it times out: a no
+        ws.send_text(json.dumps({"type": "emotion", "emotion": "sadness"}))
+        second, _ = until(ws, "proposal")
+        assert second["id"] == first["id"] + 1
+        ws.send_text(json.dumps({"type": "consent", "accept": True, "proposal": first["id"]}))  # late
+        ws.send_text(json.dumps({"type": "consent", "accept": True, "proposal": second["id"] + 1}))  # a guess
+        errors = [until(ws, "error")[0]["detail"] for _ in range(2)]
+        record, seen = until(ws, "interaction")
+    assert all("not the one being asked" in e for e in errors)
+    assert record["outcome"] == "declined" and record["consent_via"] == "timeout" and not record["executed"]
+    assert not any(e["type"] == "outcome" for e in seen)
+    missing = client.post(f"/api/sessions/{session['id']}/consent", json={"accept": True}, headers=AUTH)
+    assert missing.status_code == 422  # no answer without the proposal it answers
 
 
 def test_withdrawing_consent_ends_the_live_session_at_once(client, user):
@@ -500,19 +506,18 @@ def test_long_ids_are_refused_not_echoed(client):
 # -- faults: the browser, the disk, a restart ---------------------------------------------------------------------
 
 
-def test_a_browser_that_disconnects_during_a_proposal_never_makes_the_robot_act(settings):
-    with TestClient(create_app(settings.model_copy(update={"consent_timeout": 0.5}))) as client:
-        user = client.post("/api/users", json={"display_name": "Ann"}, headers=AUTH).json()
-        session = start(client, user["id"])
-        with client.websocket_connect(ws_url(client, session["id"])) as ws:
-            ws.receive_json()
-            ws.send_text(json.dumps({"type": "emotion", "emotion": "sadness"}))
-            until(ws, "proposal")
-        for _ in range(100):  # the socket is gone; the proposal runs out
-            records = client.get("/api/interactions", headers=AUTH).json()
-            if records:
-                break
-            time.sleep(0.05)
+def test_a_browser_that_disconnects_during_a_proposal_never_makes_the_robot_act(impatient):
+    client, user = impatient
+    session = start(client, user["id"])
+    with client.websocket_connect(ws_url(client, session["id"])) as ws:
+        ws.receive_json()
+        ws.send_text(json.dumps({"type": "emotion", "emotion": "sadness"}))
+        until(ws, "proposal")
+    for _ in range(100):  # the socket is gone; the proposal runs out
+        records = client.get("/api/interactions", headers=AUTH).json()
+        if records:
+            break
+        time.sleep(0.05)
     assert [(r["outcome"], r["consent_via"], r["executed"]) for r in records] == [("declined", "timeout", False)]
 
 
