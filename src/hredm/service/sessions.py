@@ -177,7 +177,7 @@ class Session:
     def answer(self, accept: bool, via: str = "click", proposal: int | None = None) -> bool:
         """The user's answer to the proposal being asked (only if ``proposal`` is its id, when given); only
         ``True`` itself is a yes."""
-        return self.channel.answer(accept is True, via, proposal)
+        return self.channel.answer(accept, via, proposal)  # the channel takes only True itself as a yes
 
     def control(self, action: str) -> None:
         if action == "pause":
