@@ -7,6 +7,7 @@ whole frames (a frame whose face is not found counts as wrong) and on the found 
 accuracy on the original crops of the same faces.
 
 Run: .venv/bin/python benchmarks/perception_whole_frames.py [--data ../shared/data/fer2013/val] [--limit 1000]
+     [--detector retinaface|haar] [--no-align]
 """
 
 from __future__ import annotations
@@ -17,9 +18,10 @@ from pathlib import Path
 import numpy as np
 
 from hredm.perception.faces import Box
-from hredm.perception.pipeline import PerceptionPipeline
+from hredm.perception.pipeline import PerceptionConfig, PerceptionPipeline
 from hredm.perception.sources import Frame
 from hredm.recognition.data import CLASS_NAMES, load_image_folder
+from hredm.recognition.recognizer import EmotionRecognizer
 
 WIDTH, HEIGHT = 640, 480
 
@@ -47,11 +49,15 @@ def main() -> None:
     parser.add_argument("--data", type=Path, default=Path("../shared/data/fer2013/val"))
     parser.add_argument("--limit", type=int, default=1000, help="faces used (a seeded sample), 0 for all")
     parser.add_argument("--seed", type=int, default=0)
+    parser.add_argument("--detector", default="retinaface", help="retinaface or haar")
+    parser.add_argument("--no-align", action="store_true", help="square crops around the box, even with landmarks")
+    parser.add_argument("--model", type=Path, help="ONNX emotion model (default: the shipped one)")
     args = parser.parse_args()
     data = load_image_folder(args.data, 48, dedupe=False)
     rng = np.random.default_rng(args.seed)
     order = rng.permutation(len(data))[: args.limit or None]
-    pipeline = PerceptionPipeline()
+    config = PerceptionConfig(detector=args.detector, align=not args.no_align)
+    pipeline = PerceptionPipeline(EmotionRecognizer(args.model), config=config)
     crop_predictions = pipeline.recognizer.predict([data.images[i] for i in order]).argmax(1)
     found, whole_correct, found_correct, found_crop_correct = 0, 0, 0, 0
     for n, index in enumerate(order):
@@ -68,7 +74,9 @@ def main() -> None:
             found_crop_correct += crop_predictions[n] == data.labels[index]
     total = len(order)
     crop_accuracy = float(np.mean(crop_predictions == data.labels[order]))
+    crops = "square crops" if args.no_align else "aligned crops where there are landmarks"
     print(f"{total} FER2013 validation faces from {args.data}, placed into 640x480 frames (seed {args.seed})")
+    print(f"  detector {args.detector}, {crops}, model {pipeline.recognizer.path.name}")
     print(f"  face found (IoU > 0.3 with where it was placed): {found / total:.4f}")
     print(f"  five-class accuracy, whole frames (missed = wrong): {whole_correct / total:.4f}")
     print(f"  five-class accuracy, frames where the face was found: {found_correct / max(found, 1):.4f}")

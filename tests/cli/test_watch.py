@@ -3,10 +3,11 @@
 import json
 
 import numpy as np
+import pytest
 from PIL import Image
 from skimage import data
 
-from tests.perception.videos import astronaut_frames
+from tests.perception.videos import head_frames
 
 
 def test_folder_of_images_json(cli, tiny_onnx, tmp_path):
@@ -25,16 +26,17 @@ def test_folder_of_images_json(cli, tiny_onnx, tmp_path):
     assert "skipped broken.jpg: not a readable image" in result.stderr
 
 
-def test_video_with_a_nod_writes_an_annotated_video(cli, tiny_onnx, tmp_path):
+@pytest.mark.parametrize("detector", ["retinaface", "haar"])
+def test_video_with_a_nod_writes_an_annotated_video(cli, tiny_onnx, tmp_path, detector):
     import cv2
 
     video = tmp_path / "nod.avi"
     writer = cv2.VideoWriter(str(video), cv2.VideoWriter_fourcc(*"MJPG"), 30, (640, 480))
-    for frame in astronaut_frames("nod"):
+    for frame in head_frames("nod"):
         writer.write(cv2.cvtColor(frame, cv2.COLOR_RGB2BGR))
     writer.release()
     out = tmp_path / "annotated.mp4"
-    result = cli("watch", "--source", video, "--model", tiny_onnx, "--json", "--out", out)
+    result = cli("watch", "--source", video, "--model", tiny_onnx, "--json", "--out", out, "--detector", detector)
     assert result.exit_code == 0, result.output
     lines = [json.loads(line) for line in result.stdout.splitlines()]
     assert len(lines) == 60
@@ -57,3 +59,6 @@ def test_bad_sources(cli, tiny_onnx, tmp_path):
     assert bad_out.exit_code == 1 and "--out must end in" in bad_out.stderr
     unreadable = cli("watch", "--source", tmp_path / "x.png", "--model", tiny_onnx)
     assert unreadable.exit_code == 1 and "not a readable image" in unreadable.stderr
+    detector = cli("watch", "--source", "0", "--model", tiny_onnx, "--detector", "yolo")
+    assert detector.exit_code == 1
+    assert detector.stderr.strip() == "error: unknown face detector 'yolo'; expected one of retinaface, haar"

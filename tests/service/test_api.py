@@ -328,3 +328,28 @@ def test_house_and_session_state(client, user):
     assert client.get("/api/sessions/999", headers=AUTH).status_code == 404
     assert client.post("/api/users/u-none/model/reset", headers=AUTH).status_code == 404
     assert client.get("/api/users/u-none/model/export", headers=AUTH).status_code == 404
+
+
+def test_the_face_detector_of_camera_sessions_is_a_setting(tmp_path, monkeypatch):
+    from fastapi.testclient import TestClient
+    from pydantic import ValidationError
+
+    from hredm.perception.faces import HaarFaceDetector
+
+    with pytest.raises(ValidationError, match="'retinaface' or 'haar'"):
+        Settings(detector="yolo")
+    assert Settings().detector == "retinaface"
+    monkeypatch.setenv("HREDM_DETECTOR", "haar")
+    settings = Settings(db=tmp_path / "m.db", api_token=TOKEN)
+    assert settings.detector == "haar"
+    app = create_app(settings)
+    with TestClient(app) as c:
+        user = c.post("/api/users", json={"display_name": "Ann"}, headers=AUTH).json()
+        session = c.post("/api/sessions", json={"user_id": user["id"], "mode": "camera"}, headers=AUTH).json()
+        with c.websocket_connect(ws_url(c, session["id"])) as ws:
+            ws.receive_json()
+            ws.send_bytes(jpeg(data.astronaut()))
+            faces, _ = until(ws, "faces")
+            assert len(faces["faces"]) == 1
+        (live,) = app.state.services.sessions.live()
+        assert isinstance(live.pipeline.tracker.detector, HaarFaceDetector)

@@ -585,6 +585,7 @@ def test_a_restart_on_the_same_database_keeps_every_model_exactly(settings):
     assert digest == {k: hashlib.sha256(v).hexdigest() for k, v in after.items()}
 
 
+@pytest.mark.timeout(180)  # a wait for an event that never comes fails here, not after the suite's 600 s
 def test_a_robot_that_dies_mid_task_fails_safe_and_the_session_recovers_when_it_is_back(tmp_path):
     from tests.execution.test_bus import free_port
 
@@ -618,8 +619,8 @@ def test_a_robot_that_dies_mid_task_fails_safe_and_the_session_recovers_when_it_
                 assert outcome["result"] == "unknown" and "stopped answering" in outcome["reason"]
                 assert not record["executed"] and record["outcome"] == "unknown" and record["reward"] is None
                 process = robot()  # a robot is back on the same endpoint
-                ws.send_json({"type": "emotion", "emotion": "anger"})
-                for _ in range(5):
+                for _ in range(5):  # each try starts from a new reading, as a person's would
+                    ws.send_json({"type": "emotion", "emotion": "anger"})
                     proposal, _ = until(ws, "proposal")
                     ws.send_json({"type": "consent", "accept": True, "proposal": proposal["id"]})
                     outcome, _ = until(ws, "outcome")

@@ -40,6 +40,10 @@ def train(
     low_res_size: int = typer.Option(48, "--low-res-size", help="Input side of all but the last epochs (0: none)."),
     full_res_epochs: int = typer.Option(3, "--full-res-epochs", help="Last epochs at the model's size (64)."),
     ema_decay: float = typer.Option(0.998, "--ema-decay", help="Average of the weights per step (0: none)."),
+    full_res_lr: float | None = typer.Option(
+        None, "--full-res-lr", help="Peak of a cosine of their own for the full-size epochs (default: one cosine)."
+    ),
+    init: Path | None = typer.Option(None, "--init", help="Start from an exported .onnx model's weights."),
     erase: float = typer.Option(0.0, "--erase", help="Probability of random erasing per image."),
     compile_model: bool = typer.Option(False, "--compile", help="torch.compile the training step (faster)."),
     resume: bool = typer.Option(False, "--resume", help="Continue the run in OUT from its last checkpoint."),
@@ -66,10 +70,16 @@ def train(
         low_res_size=low_res_size or None,
         full_res_epochs=full_res_epochs,
         ema_decay=ema_decay,
+        full_res_learning_rate=full_res_lr,
+        init=str(init) if init is not None else None,
         compile=compile_model,
         augment=AugmentConfig(erase=erase),
     )
     check_run_folder(out, resume=resume, force=force)  # before the slow data load
+    if init is not None:
+        from hredm.recognition.export import read_metadata
+
+        read_metadata(init)  # an unreadable model is said now, not after the data load
     train_set, val_set = load_splits(data, config.preprocessing.size)
     for name, split in (("train", train_set), ("val", val_set)):
         skipped = ", ".join(f"{n} {reason}" for reason, n in sorted(split.skipped.items())) or "nothing"

@@ -29,6 +29,9 @@ def serve(
     allow_insecure_remote: bool = typer.Option(
         False, "--allow-insecure-remote", help="Bind beyond loopback without TLS (tokens cross the network in clear)."
     ),
+    detector: str | None = typer.Option(
+        None, "--detector", help="Face detector of camera sessions: retinaface or haar [retinaface, or HREDM_DETECTOR]."
+    ),
 ) -> None:
     """Run the HREDM service: REST API, a WebSocket per session, and the console at http://HOST:PORT/.
 
@@ -53,6 +56,7 @@ def serve(
         "ssl_certfile": ssl_certfile,
         "ssl_keyfile": ssl_keyfile,
         "allow_insecure_remote": allow_insecure_remote or None,
+        "detector": detector,
     }
     try:
         settings = Settings(**{k: v for k, v in given.items() if v is not None})

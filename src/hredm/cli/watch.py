@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import time
 from pathlib import Path
 
 import typer
@@ -17,6 +18,9 @@ def watch(
     as_json: bool = typer.Option(False, "--json", help="Print one JSON object per frame or image."),
     model: Path | None = typer.Option(None, "--model", help="An exported .onnx emotion model (default: shipped)."),
     max_frames: int | None = typer.Option(None, "--max-frames", help="Stop after this many frames."),
+    detector: str = typer.Option(
+        "retinaface", "--detector", help="Face detector: retinaface (learned, with landmarks) or haar."
+    ),
 ) -> None:
     """Detect, track and recognise faces, and read nods (yes) and shakes (no) of the target user.
 
@@ -24,18 +28,25 @@ def watch(
     """
     from hredm.errors import ConfigError
     from hredm.perception.annotate import AnnotatedOutput, annotate
+    from hredm.perception.faces import make_detector
     from hredm.perception.pipeline import PerceptionPipeline
     from hredm.perception.sources import CameraSource, FolderSource, open_source
     from hredm.recognition.recognizer import EmotionRecognizer
 
     if out is not None and out.suffix.lower() not in (".mp4", ".avi", ".png", ".jpg"):
         raise ConfigError(f"--out must end in .mp4, .avi, .png or .jpg, got {out}")
+    face_detector = make_detector(detector)  # before the source opens: a wrong name opens no camera
     stream = open_source(source)
-    pipeline = PerceptionPipeline(EmotionRecognizer(model))
+    pipeline = PerceptionPipeline(EmotionRecognizer(model), face_detector)
     writer = AnnotatedOutput(out, getattr(stream, "fps", 30.0), stream.independent) if out is not None else None
-    frames = 0
+    frames, frames_in = 0, iter(stream)
     try:
-        for frame in stream:
+        while True:
+            started = time.perf_counter()
+            frame = next(frames_in, None)
+            if frame is None:
+                break
+            pipeline.totals["read"] += time.perf_counter() - started
             if stream.independent:
                 pipeline.reset()
             result = pipeline.process(frame)

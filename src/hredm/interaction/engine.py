@@ -236,10 +236,10 @@ class InteractionEngine:
             return self._declined_record(state, before, action, behavior, via)
         self._declined.clear()
         outcome = self.robot.execute(behavior, self.stopped)
+        if outcome.succeeded:  # before the outcome is shown: what the user says after seeing it is not stale
+            self.channel.executed(behavior)
         self._emit("outcome", **outcome.to_dict())
         executed = outcome.result.value in ("succeeded", "failed")
-        if outcome.succeeded:
-            self.channel.executed(behavior)
         stopped = self.stopped.is_set()
         after = Reading(None, 0.0, "stopped") if stopped else self.channel.observe(self.config.after_timeout)
         self._emit("observation", **_reading(after))

@@ -14,7 +14,7 @@ _GREEN, _GREY, _WHITE, _BLUE = (60, 200, 60), (160, 160, 160), (255, 255, 255), 
 
 
 def annotate(result: PerceptionResult) -> np.ndarray:
-    """An RGB copy of the frame with every face's box and id, the emotion bars of each, and the last gesture."""
+    """An RGB copy of the frame with every face's box, id and landmarks, its emotion bars, and the last gesture."""
     import cv2
 
     image = result.frame.image.copy()
@@ -25,6 +25,8 @@ def annotate(result: PerceptionResult) -> np.ndarray:
         target = face.track_id == result.target.track_id
         color = _GREEN if face.certain else _GREY
         cv2.rectangle(image, (x, y), (x + w, y + h), color, 3 if target else 1)
+        for px, py in face.box.landmarks or ():
+            cv2.circle(image, (round(px), round(py)), 2, _BLUE, -1)
         label = (
             f"#{face.track_id} {face.emotion.label if face.emotion is not None else 'uncertain'} {face.confidence:.2f}"
         )

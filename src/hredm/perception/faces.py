@@ -1,8 +1,9 @@
-"""Faces: boxes, a pluggable detector (OpenCV's Haar cascade by default) and FER2013-like crops."""
+"""Faces: boxes with landmarks, pluggable detectors (a learned RetinaFace by default, or OpenCV's Haar cascades),
+and FER2013-like crops: aligned by the eyes where landmarks are known, else square around the box."""
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from pathlib import Path
 from typing import Any, Protocol
 
@@ -10,15 +11,27 @@ import numpy as np
 
 from hredm.errors import ConfigError
 
+Point = tuple[float, float]
+
+DETECTORS = ("retinaface", "haar")
+
 
 @dataclass(frozen=True)
 class Box:
-    """An axis-aligned box in pixels of the full frame."""
+    """An axis-aligned box in pixels of the full frame, with the face's five landmarks where the detector gives them.
+
+    Attributes:
+        landmarks: The eye on the image's left, the eye on its right, the nose tip, the mouth corner on the left and
+            the one on the right (RetinaFace's five points), in frame pixels; ``None`` for detectors without them.
+        score: The detector's confidence (``None`` where it has none).
+    """
 
     x: float
     y: float
     w: float
     h: float
+    landmarks: tuple[Point, Point, Point, Point, Point] | None = None
+    score: float | None = None
 
     @property
     def center(self) -> tuple[float, float]:
@@ -37,7 +50,9 @@ class Box:
         return inter / union if union > 0 else 0.0
 
     def shifted(self, dx: float, dy: float) -> Box:
-        return Box(self.x + dx, self.y + dy, self.w, self.h)
+        """The box (and its landmarks) moved by ``(dx, dy)``."""
+        marks = None if self.landmarks is None else tuple((x + dx, y + dy) for x, y in self.landmarks)
+        return replace(self, x=self.x + dx, y=self.y + dy, landmarks=marks)  # type: ignore[arg-type]
 
     def as_list(self) -> list[int]:
         """``[x, y, w, h]`` rounded, as in JSON output."""
@@ -183,3 +198,64 @@ def face_crop(gray: np.ndarray, box: Box, margin: float = -0.05) -> np.ndarray:
         gray = cv2.copyMakeBorder(gray, pad, pad, pad, pad, cv2.BORDER_REPLICATE)
         x0, y0, x1, y1 = x0 + pad, y0 + pad, x1 + pad, y1 + pad
     return gray[y0:y1, x0:x1]
+
+
+@dataclass(frozen=True)
+class AlignedFraming:
+    """Where FER2013 puts a face, as fractions of the crop's side (medians over its validation crops, measured with
+    the learned detector by ``benchmarks/fer_framing.py``; docs/perception.md).
+
+    Attributes:
+        eye_distance: Distance between the eyes.
+        eyes_to_mouth: Distance from the eyes' midpoint to the mouth's.
+        eye_x: Horizontal position of the eyes' midpoint.
+        eye_y: Vertical position of the eyes' midpoint (from the top).
+    """
+
+    eye_distance: float = 0.360
+    eyes_to_mouth: float = 0.378
+    eye_x: float = 0.503
+    eye_y: float = 0.389
+
+
+def aligned_crop(gray: np.ndarray, landmarks: tuple[Point, ...], framing: AlignedFraming | None = None) -> np.ndarray:
+    """A square crop with the eyes level, framed like FER2013, at the frame's own resolution.
+
+    The side follows from the eye distance or, when that is the larger estimate, from the eyes-to-mouth distance (a
+    head turned sideways narrows the first, one tilted back shortens the second). Outside the frame the border
+    pixels are repeated.
+
+    Raises:
+        ConfigError: If the landmarks are not finite, or would make a crop over twice the frame's size.
+    """
+    import cv2
+
+    framing = framing or AlignedFraming()
+    if not all(np.isfinite(v) for point in landmarks for v in point):
+        raise ConfigError(f"landmarks must be finite numbers, got {landmarks}")
+    (lx, ly), (rx, ry), _, (mlx, mly), (mrx, mry) = landmarks
+    cx, cy = (lx + rx) / 2, (ly + ry) / 2
+    eyes = float(np.hypot(rx - lx, ry - ly))
+    mouth = float(np.hypot((mlx + mrx) / 2 - cx, (mly + mry) / 2 - cy))
+    side = max(eyes / framing.eye_distance, mouth / framing.eyes_to_mouth, 8.0)
+    if side > 2 * max(gray.shape[:2]):
+        raise ConfigError(f"landmarks {eyes:.0f} px apart make a crop larger than twice the frame {gray.shape[:2]}")
+    matrix = cv2.getRotationMatrix2D((cx, cy), float(np.degrees(np.arctan2(ry - ly, rx - lx))), 1.0)
+    matrix[:, 2] += np.array([framing.eye_x * side - cx, framing.eye_y * side - cy])
+    size = round(side)
+    return cv2.warpAffine(gray, matrix, (size, size), flags=cv2.INTER_LINEAR, borderMode=cv2.BORDER_REPLICATE)
+
+
+def make_detector(name: str = "retinaface") -> FaceDetector:
+    """A detector by name: ``retinaface`` (learned, with landmarks; the default) or ``haar`` (OpenCV's cascades).
+
+    Raises:
+        ConfigError: If the name is not one of :data:`DETECTORS`.
+    """
+    if name == "retinaface":
+        from hredm.perception.retinaface import RetinaFaceDetector
+
+        return RetinaFaceDetector()
+    if name == "haar":
+        return HaarFaceDetector()
+    raise ConfigError(f"unknown face detector {name!r}; expected one of {', '.join(DETECTORS)}")

@@ -83,7 +83,14 @@ class EmotionSmoother:
         """Add one recognition of a visible face and return the smoothed estimate."""
         history = self._history.setdefault(track_id, deque(maxlen=self.window))
         history.append(np.asarray(probabilities, dtype=float))
-        mean = np.mean(history, axis=0)
+        return self._estimate(track_id, box, timestamp)
+
+    def current(self, track_id: int, box: Box, timestamp: float) -> EmotionObservation | None:
+        """The smoothed estimate without a new recognition (``None`` if the track has none yet)."""
+        return self._estimate(track_id, box, timestamp) if self._history.get(track_id) else None
+
+    def _estimate(self, track_id: int, box: Box, timestamp: float) -> EmotionObservation:
+        mean = np.mean(self._history[track_id], axis=0)
         best = int(np.argmax(mean))
         confident = mean[best] >= self.threshold
         return EmotionObservation(

@@ -6,11 +6,14 @@ import time
 from collections import defaultdict
 from dataclasses import dataclass, field
 
-from hredm.perception.faces import FaceDetector, HaarFaceDetector, face_crop, to_gray
+import numpy as np
+
+from hredm.perception.faces import AlignedFraming, FaceDetector, aligned_crop, face_crop, make_detector, to_gray
 from hredm.perception.gestures import GestureConfig, GestureEvent, HeadGestureDetector
 from hredm.perception.observations import EmotionObservation, EmotionSmoother
+from hredm.perception.pose import head_pose
 from hredm.perception.sources import Frame, as_rgb
-from hredm.perception.tracking import FaceTracker, select_target
+from hredm.perception.tracking import FaceTracker, Track, select_target
 from hredm.recognition.recognizer import EmotionRecognizer
 
 DEFAULT_THRESHOLD = 0.45  # for a model without calibration
@@ -21,19 +24,37 @@ class PerceptionConfig:
     """Settings of the whole layer; see each part for the meaning of its own.
 
     Attributes:
+        detector: ``retinaface`` (learned, with landmarks: aligned crops and head-pose gestures) or ``haar``
+            (OpenCV's cascades: square crops and optical-flow gestures); used when no detector object is given.
         detect_every: Detector on every n-th frame, optical flow in between.
+        scan_every: The whole frame scanned for new faces on every n-th frame (detectors that can look again near
+            known faces; see :class:`~hredm.perception.tracking.FaceTracker`).
         max_missed: Frames a face may be unseen (occlusion) before its track ends.
+        recognise_every: Recognise each face on every n-th frame (and on the first frame it is seen); in between
+            its estimate stays the smoothed one (an expression lasts far longer than a frame).
         smoothing_window: Recognitions averaged per face.
         confidence_threshold: Below it an emotion is ``uncertain``; ``None``: the recogniser's calibrated threshold
             (:attr:`EmotionRecognizer.threshold`, derived from its calibrated probabilities), else 0.45.
-        crop_margin: Margin around the face box, as a fraction of its side (negative: inside it).
+        crop_margin: Margin around the face box, as a fraction of its side (negative: inside it), for faces
+            without landmarks.
+        align: Crop faces with landmarks by their eyes (:func:`~hredm.perception.faces.aligned_crop`).
+        min_pose_eye_distance: Head pose (and so a nod or a shake) is read only from faces whose eyes are at least
+            this many pixels apart and whose box lies inside the frame: on smaller faces a pixel of landmark noise is
+            two degrees, and landmarks of a face cut by the frame's edge are guesses (a still head at the edge read
+            as nodding in the hostile review). 24 px: an adult about 1.6 m from a 640-pixel-wide camera.
     """
 
+    detector: str = "retinaface"
     detect_every: int = 3
+    scan_every: int = 15
     max_missed: int = 15
+    recognise_every: int = 1
     smoothing_window: int = 5
     confidence_threshold: float | None = None
     crop_margin: float = -0.05
+    align: bool = True
+    min_pose_eye_distance: float = 24.0
+    framing: AlignedFraming = field(default_factory=AlignedFraming)
     gestures: GestureConfig = field(default_factory=GestureConfig)
 
 
@@ -65,7 +86,7 @@ class PerceptionPipeline:
 
     Args:
         recognizer: The emotion recogniser (the shipped model by default).
-        detector: The face detector (OpenCV's Haar cascade by default).
+        detector: The face detector (default: the one ``config.detector`` names).
         config: Thresholds and rates.
     """
 
@@ -77,7 +98,10 @@ class PerceptionPipeline:
     ) -> None:
         self.config = config or PerceptionConfig()
         self.recognizer = recognizer or EmotionRecognizer()
-        self.tracker = FaceTracker(detector or HaarFaceDetector(), self.config.detect_every, self.config.max_missed)
+        detector = detector or make_detector(self.config.detector)
+        self.tracker = FaceTracker(
+            detector, self.config.detect_every, self.config.max_missed, scan_every=self.config.scan_every
+        )
         threshold = self.config.confidence_threshold
         if threshold is None:
             threshold = self.recognizer.threshold if self.recognizer.threshold is not None else DEFAULT_THRESHOLD
@@ -103,19 +127,24 @@ class PerceptionPipeline:
         tracks = self.tracker.update(gray)
         clock = _lap(timings, "detect+track", clock)
         visible = [t for t in tracks if t.visible]
-        crops = [face_crop(gray, t.box, self.config.crop_margin) for t in visible]
-        probabilities = self.recognizer.predict(crops)
+        by_id = {}
+        if self.frames % max(1, self.config.recognise_every):
+            for track in visible:
+                estimate = self.smoother.current(track.id, track.box, frame.timestamp)
+                if estimate is not None:
+                    by_id[track.id] = estimate
+        due = [t for t in visible if t.id not in by_id]
+        probabilities = self.recognizer.predict([self._crop(gray, t) for t in due])
         clock = _lap(timings, "recognise", clock)
-        by_id = {
-            t.id: self.smoother.update(t.id, t.box, p, frame.timestamp)
-            for t, p in zip(visible, probabilities, strict=True)
-        }
+        for track, p in zip(due, probabilities, strict=True):
+            by_id[track.id] = self.smoother.update(track.id, track.box, p, frame.timestamp)
         faces = [by_id.get(t.id) or self.smoother.lost(t.id, t.box, frame.timestamp) for t in tracks]
+        self.gestures.retain({t.id for t in tracks})
         target_track = select_target(visible, gray.shape, self.target_id)
         events = []
         if target_track is not None:
             self.target_id = target_track.id
-            event = self.gestures.update(target_track.id, target_track.motion, target_track.box.h, frame.timestamp)
+            event = self._gesture(target_track, gray.shape, frame.timestamp)
             events = [event] if event else []
             target = by_id[target_track.id]
         else:
@@ -125,6 +154,24 @@ class PerceptionPipeline:
             self.totals[stage] += seconds
         self.frames += 1
         return PerceptionResult(frame, faces, target, events, timings)
+
+    def _crop(self, gray: np.ndarray, track: Track) -> np.ndarray:
+        if self.config.align and track.box.landmarks is not None:
+            return aligned_crop(gray, track.box.landmarks, self.config.framing)
+        return face_crop(gray, track.box, self.config.crop_margin)
+
+    def _gesture(self, track: Track, shape: tuple[int, ...], timestamp: float) -> GestureEvent | None:
+        """Pose of a face with landmarks where the detector saw it this frame; else optical-flow motion."""
+        box = track.box
+        if box.landmarks is None:
+            return self.gestures.update(track.id, track.motion, box.h, timestamp)
+        self.gestures.record_motion(track.id, track.motion, timestamp)
+        inside = box.x >= 0 and box.y >= 0 and box.x + box.w <= shape[1] and box.y + box.h <= shape[0]
+        (lx, ly), (rx, ry) = box.landmarks[:2]
+        if not track.detected or not inside or np.hypot(rx - lx, ry - ly) < self.config.min_pose_eye_distance:
+            return None
+        pose = head_pose(box.landmarks)
+        return self.gestures.update_pose(track.id, pose, timestamp, box.h) if pose is not None else None
 
 
 def _lap(timings: dict[str, float], stage: str, start: float) -> float:

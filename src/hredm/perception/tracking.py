@@ -28,6 +28,8 @@ class Track:
     hits: int = 1
     motion: tuple[float, float] = (0.0, 0.0)
     """Head motion in pixels since the previous frame (median optical flow of the points inside the face)."""
+    detected: bool = True
+    """The detector saw this face in this frame (its box and landmarks are fresh, not moved by optical flow)."""
     points: np.ndarray = field(default_factory=lambda: np.empty((0, 1, 2), np.float32), repr=False)
 
     @property
@@ -41,15 +43,24 @@ class FaceTracker:
 
     Args:
         detector: Finds faces (the Haar cascade by default).
-        detect_every: Run the detector on every n-th frame; optical flow follows the faces in between.
+        detect_every: Look for the known faces on every n-th frame; optical flow follows them in between.
+        scan_every: With a detector that can look again near known faces (``redetect``, as RetinaFace), scan the
+            whole frame for new faces only on every n-th frame (and whenever no face is tracked); the other
+            ``detect_every`` frames look near the tracks only. Detectors without ``redetect`` scan every
+            ``detect_every`` frames.
         max_missed: Frames a track survives without a detection (occlusion) before it is dropped.
         iou_threshold: Overlap a detection needs to continue a track.
     """
 
     def __init__(
-        self, detector: FaceDetector, detect_every: int = 3, max_missed: int = 15, iou_threshold: float = 0.3
+        self,
+        detector: FaceDetector,
+        detect_every: int = 3,
+        max_missed: int = 15,
+        iou_threshold: float = 0.3,
+        scan_every: int = 15,
     ) -> None:
-        self.detector, self.detect_every = detector, max(1, detect_every)
+        self.detector, self.detect_every, self.scan_every = detector, max(1, detect_every), max(1, scan_every)
         self.max_missed, self.iou_threshold = max_missed, iou_threshold
         self.tracks: list[Track] = []
         self._next_id = 1
@@ -57,15 +68,24 @@ class FaceTracker:
         self._frames = 0
 
     def reset(self) -> None:
-        """Forget every track (for unrelated images)."""
-        self.tracks, self._previous, self._frames = [], None, 0
+        """Forget every track (for unrelated images); ids start again at 1."""
+        self.tracks, self._previous, self._frames, self._next_id = [], None, 0, 1
 
     def update(self, gray: np.ndarray) -> list[Track]:
         """Advance by one grayscale frame; returns the live tracks (visible or briefly missed)."""
-        if self._previous is not None and self._previous.shape == gray.shape:
+        if self._previous is not None and self._previous.shape != gray.shape:
+            self.reset()  # another stream: its faces are not these
+        for track in self.tracks:
+            track.detected = False
+        if self._previous is not None:
             self._follow(self._previous, gray)
-        if self._frames % self.detect_every == 0 or not self.tracks:
+        redetect = getattr(self.detector, "redetect", None)
+        if not self.tracks or (
+            self._frames % self.scan_every == 0 if redetect else self._frames % self.detect_every == 0
+        ):
             self._associate(self.detector.detect(gray), gray)
+        elif redetect is not None and self._frames % self.detect_every == 0:
+            self._associate(redetect(gray, [t.box for t in self.tracks]), gray)
         self._previous, self._frames = gray, self._frames + 1
         self.tracks = [t for t in self.tracks if t.missed <= self.max_missed]
         return list(self.tracks)
@@ -100,7 +120,7 @@ class FaceTracker:
             if overlap < self.iou_threshold or ti in matched_tracks or di not in unmatched:
                 continue
             track = self.tracks[ti]
-            track.box, track.missed, track.hits = detections[di], 0, track.hits + 1
+            track.box, track.missed, track.hits, track.detected = detections[di], 0, track.hits + 1, True
             track.points = _seed_points(gray, track.box) if len(track.points) < 8 else track.points
             matched_tracks.add(ti)
             unmatched.remove(di)

@@ -11,7 +11,7 @@ import numpy as np
 from PIL import Image
 
 from hredm.emotions import EMOTIONS, Emotion
-from hredm.errors import DataFileError
+from hredm.onnx_session import open_session
 from hredm.recognition.export import parse_metadata
 from hredm.recognition.preprocess import Preprocessing, normalize, to_gray_square
 
@@ -40,6 +40,10 @@ class EmotionRecognizer:
     Args:
         model_path: An ONNX model exported by ``hredm emotion export``; the shipped model by default.
         threads: onnxruntime intra-op threads.
+        spin: Let onnxruntime's threads spin-wait between runs. Off by default: the perception pipeline runs the
+            detector and the recogniser in turn, and each one's spinning threads took the cores from the other
+            (`benchmarks/perception_speed.py`: 43 frames/s with spinning, 83 without); alone, spinning saves about
+            1 ms of a 7.6 ms batch-1 run.
         flip_average: Also classify the mirrored crop and average (test-time flip; twice the compute).
         blur_sigma: Override the model's low-pass (see ``preprocess.py``); ``None`` keeps the model's own.
         tone: Override the model's tone step: a name of ``TONES``, ``"none"`` for no step; ``None`` keeps the
@@ -56,20 +60,10 @@ class EmotionRecognizer:
         flip_average: bool = False,
         blur_sigma: float | None = None,
         tone: str | None = None,
+        spin: bool = False,
     ) -> None:
-        import onnxruntime as ort
-
         path = Path(model_path) if model_path is not None else shipped_model_path()
-        if not path.is_file():
-            raise DataFileError(path, "emotion model not found")
-        options = ort.SessionOptions()
-        options.intra_op_num_threads = threads
-        options.inter_op_num_threads = 1
-        options.log_severity_level = 3
-        try:
-            self.session = ort.InferenceSession(str(path), options, providers=["CPUExecutionProvider"])
-        except Exception as exc:  # onnxruntime raises its own exception types for a corrupt model
-            raise DataFileError(path, f"not a readable ONNX model ({type(exc).__name__})") from None
+        self.session = open_session(path, "emotion model", threads, spin)
         self.metadata = parse_metadata(path, self.session.get_modelmeta().custom_metadata_map)
         self.preprocessing = Preprocessing.from_dict(self.metadata["preprocessing"])
         if blur_sigma is not None:

@@ -43,7 +43,10 @@ class TrainConfig:
     64); ``None`` trains at full size throughout. ``ema_decay``: an exponential moving average of the weights is
     kept and evaluated beside them (0: none); ``best.pt`` holds whichever of the two scored best at full size.
     ``compile``: the training forward pass goes through ``torch.compile`` (on 2 CPU cores about 25 % more images
-    per second at batch 128, after a minute of compiling).
+    per second at batch 128, after a minute of compiling). ``full_res_learning_rate``: the last
+    ``full_res_epochs`` get a cosine of their own from this peak (no warm-up), and the first cosine ends where they
+    begin; ``None``: one cosine over the whole run. ``init``: start from an exported model's weights (its path;
+    see ``warm_start.py``) instead of a random initialisation.
     """
 
     model: str = "se_resnet50"
@@ -60,6 +63,8 @@ class TrainConfig:
     full_res_epochs: int = 3
     ema_decay: float = 0.998
     compile: bool = False
+    full_res_learning_rate: float | None = None
+    init: str | None = None
     seed: int = 0
     threads: int | None = None
     augment: AugmentConfig = field(default_factory=AugmentConfig)
@@ -82,6 +87,23 @@ class TrainConfig:
             raise ConfigError(f"full-resolution epochs must be at least 0, got {self.full_res_epochs}")
         if not 0 <= self.ema_decay < 1:
             raise ConfigError(f"EMA decay must be in [0, 1), got {self.ema_decay}")
+        if self.full_res_learning_rate is not None and not 0 < self.full_res_learning_rate < 1:
+            raise ConfigError(f"full-resolution learning rate must be in (0, 1), got {self.full_res_learning_rate}")
+
+    @property
+    def _second_phase(self) -> int:
+        """The epoch where the full-resolution cosine starts (``epochs``: none)."""
+        if self.full_res_learning_rate is None or not 0 < self.full_res_epochs < self.epochs:
+            return self.epochs
+        return self.epochs - self.full_res_epochs
+
+    def learning_rate_at(self, step: int, steps_per_epoch: int) -> float:
+        """The learning rate of training step ``step`` (0-based, counted over the whole run)."""
+        second = self._second_phase * steps_per_epoch
+        if step >= second and self.full_res_learning_rate is not None:
+            total = self.full_res_epochs * steps_per_epoch
+            return learning_rate_at(step - second, total, 0, self.full_res_learning_rate)
+        return learning_rate_at(step, second, int(self.warmup_epochs * steps_per_epoch), self.learning_rate)
 
     def size_at(self, epoch: int) -> int:
         """The input side of epoch ``epoch`` (0-based)."""
@@ -283,14 +305,7 @@ def train(
     if state is not None:
         model.load_state_dict(state["model"])
         optimizer.load_state_dict(state["optimizer"])
-    ema: SEResNet | None = None
-    if config.ema_decay > 0:
-        ema = copy.deepcopy(model)
-        if state is not None and state.get("ema") is not None:
-            ema.load_state_dict(state["ema"])
     steps_per_epoch = len(train_set) // config.batch_size
-    total_steps = steps_per_epoch * config.epochs
-    warmup_steps = int(config.warmup_epochs * steps_per_epoch)
     # The preprocessing's tone step and low-pass are applied to the training images only on request: see
     # preprocess.py and the docstring of TrainConfig.
     prep = config.preprocessing
@@ -298,6 +313,13 @@ def train(
     images = torch.from_numpy(
         prepare(low_pass(train_set.images, prep.blur_sigma if config.blur_train else 0), train_prep)
     )
+    if state is None and config.init is not None:
+        _warm_start(model, config, images)
+    ema: SEResNet | None = None
+    if config.ema_decay > 0:
+        ema = copy.deepcopy(model)
+        if state is not None and state.get("ema") is not None:
+            ema.load_state_dict(state["ema"])
     labels = torch.from_numpy(train_set.labels)
     forward: Callable[[torch.Tensor], torch.Tensor] = torch.compile(model) if config.compile else model
     for epoch in range(len(history), config.epochs):
@@ -311,7 +333,7 @@ def train(
             index = order[step * config.batch_size : (step + 1) * config.batch_size]
             batch = augment(images[index].float().div_(255)[:, None], config.augment, generator, size)
             target = labels[index]
-            lr = learning_rate_at(epoch * steps_per_epoch + step, total_steps, warmup_steps, config.learning_rate)
+            lr = config.learning_rate_at(epoch * steps_per_epoch + step, steps_per_epoch)
             for group in optimizer.param_groups:
                 group["lr"] = lr
             with torch.autocast("cpu", dtype=torch.bfloat16, enabled=config.bf16):
@@ -381,6 +403,23 @@ def train(
         if on_epoch is not None:
             on_epoch(metrics)
     return history
+
+
+def _warm_start(model: SEResNet, config: TrainConfig, images: torch.Tensor) -> None:
+    """``config.init``'s weights into ``model``, after checking that it is this architecture and preprocessing."""
+    from hredm.recognition.export import read_metadata
+    from hredm.recognition.warm_start import load_exported_weights
+
+    assert config.init is not None
+    metadata = read_metadata(config.init)
+    if metadata.get("architecture") != config.model:
+        raise DataFileError(config.init, f"is a {metadata.get('architecture')} model, not {config.model}")
+    stored = Preprocessing.from_dict(metadata.get("preprocessing", {}))
+    if stored != config.preprocessing:
+        raise DataFileError(config.init, f"preprocesses as {stored}, this run as {config.preprocessing}")
+    # The statistics pass sees un-augmented training faces at the model's size (a few thousand are plenty).
+    sample = images[torch.randperm(len(images), generator=torch.Generator().manual_seed(config.seed))[:4096]]
+    load_exported_weights(model, config.init, to_input(sample.float().div_(255)[:, None], config.preprocessing))
 
 
 def _or(value: float, default: float = -1.0) -> float:

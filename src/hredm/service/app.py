@@ -32,6 +32,7 @@ from hredm.execution.bus import BusConfig, BusNavigator, open_session
 from hredm.execution.house import load_house
 from hredm.interaction.engine import LoopConfig
 from hredm.interaction.memory import SCHEMA_VERSION, Memory
+from hredm.perception.pipeline import PerceptionConfig
 from hredm.service.deps import Services
 from hredm.service.routers import api
 from hredm.service.routers.sessions import socket_router
@@ -70,8 +71,16 @@ def create_app(settings: Settings | None = None) -> FastAPI:
 
             prior = PopulationPrior.load(settings.prior) if settings.prior is not None else None
             config = LoopConfig(consent_timeout=settings.consent_timeout, observe_timeout=1.0, after_timeout=120.0)
+            perception = PerceptionConfig(detector=settings.detector)
             sessions = SessionManager(
-                memory, house, config, settings.speedup, settings.max_sessions, prior, navigator=navigator
+                memory,
+                house,
+                config,
+                settings.speedup,
+                settings.max_sessions,
+                prior,
+                navigator=navigator,
+                perception=perception,
             )
             stack.callback(sessions.stop_all)  # first out: every last interaction is written before the file closes
             app.state.services = Services(settings, memory, house, sessions, Tickets(settings.ticket_ttl), prior)

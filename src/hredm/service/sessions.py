@@ -34,7 +34,7 @@ from hredm.interaction.engine import InteractionEngine, LoopConfig, Reading
 from hredm.interaction.memory import Memory
 from hredm.interaction.robots import BusRobot, HouseRobot
 from hredm.perception.gestures import Gesture
-from hredm.perception.pipeline import PerceptionPipeline
+from hredm.perception.pipeline import PerceptionConfig, PerceptionPipeline
 from hredm.perception.sources import Frame, decode_image
 from hredm.recognition.recognizer import EmotionRecognizer
 
@@ -112,6 +112,7 @@ class Session:
         navigator: BusNavigator | None = None,
         on_end: Callable[[Session], None] | None = None,
         perception_slots: threading.Semaphore | None = None,
+        perception: PerceptionConfig | None = None,
     ) -> None:
         self.user_id, self.catalog, self.mode, self.memory = user_id, catalog, mode, memory
         self._slots = perception_slots or threading.Semaphore(1)
@@ -131,7 +132,7 @@ class Session:
         )
         self.id = self.engine.session_id
         events.session_id = self.id
-        self.pipeline = PerceptionPipeline(recognizer) if mode == "camera" else None
+        self.pipeline = PerceptionPipeline(recognizer, config=perception) if mode == "camera" else None
         self.failure: str | None = None
         self.frames_processed = 0
         self.frames_dropped = 0  # frames replaced by a newer one before they were perceived (the sockets count)
@@ -266,6 +267,7 @@ class SessionManager:
         prior: The population prior of new ``bayes`` users.
         navigator: Builds the bus navigator of a session when a robot is on the bus; ``None``: the house robot.
         recognizer: Builds the emotion recogniser on the first camera session.
+        perception: Settings of camera sessions' perception (the face detector among them).
     """
 
     def __init__(
@@ -278,8 +280,10 @@ class SessionManager:
         prior: PopulationPrior | None = None,
         navigator: Callable[[], BusNavigator] | None = None,
         recognizer: Callable[[], EmotionRecognizer] | None = None,
+        perception: PerceptionConfig | None = None,
     ) -> None:
         self.memory, self.house, self.config, self.speedup = memory, house, config, speedup
+        self.perception = perception
         self.max_sessions, self.prior = max_sessions, prior
         self._navigator, self._make_recognizer = navigator, recognizer or EmotionRecognizer
         self._recognizer: EmotionRecognizer | None = None
@@ -341,6 +345,7 @@ class SessionManager:
                     navigator,
                     on_end=self._ended,
                     perception_slots=self._perception_slots,
+                    perception=self.perception,
                 )
 
             try:

@@ -8,7 +8,7 @@ import ipaddress
 import os
 import secrets
 from pathlib import Path
-from typing import Annotated
+from typing import Annotated, Literal
 
 from pydantic import Field, SecretStr, field_validator
 from pydantic_settings import BaseSettings, SettingsConfigDict
@@ -46,6 +46,7 @@ class Settings(BaseSettings):
     ticket_ttl: Seconds a WebSocket ticket stays valid.
     auth_failure_limit: Failed authentications per client and minute before they are answered 429.
     auth_failure_delay: Seconds added to the answer of each further recent failure of a client (at most 2 s).
+    detector: The face detector of camera sessions: ``retinaface`` (learned, with landmarks) or ``haar``.
     """
 
     model_config = SettingsConfigDict(env_prefix="HREDM_")
@@ -75,6 +76,7 @@ class Settings(BaseSettings):
     ticket_ttl: Annotated[float, Field(gt=0, le=600)] = 30.0
     auth_failure_limit: Annotated[int, Field(ge=1)] = 10
     auth_failure_delay: Annotated[float, Field(ge=0, le=1)] = 0.1
+    detector: Literal["retinaface", "haar"] = "retinaface"
 
     @field_validator("api_token")
     @classmethod
