@@ -6,6 +6,10 @@ perception pipeline (detect, crop, recognise). Reported: how often the face is f
 whole frames (a frame whose face is not found counts as wrong) and on the found ones, next to the recogniser's
 accuracy on the original crops of the same faces.
 
+A face counts as found when a box overlaps the placed crop (IoU > 0.3) or lies mostly inside it (at least 0.6 of
+the box's area): some of FER2013's crops are zoomed out, and their face, found, is a small box inside the crop.
+The share found by overlap alone (the first criterion) is printed too.
+
 Run: .venv/bin/python benchmarks/perception_whole_frames.py [--data ../shared/data/fer2013/val] [--limit 1000]
      [--detector retinaface|haar] [--no-align]
 """
@@ -44,6 +48,14 @@ def compose(face: np.ndarray, rng: np.random.Generator) -> tuple[np.ndarray, Box
     return np.repeat(frame[:, :, None], 3, axis=2), Box(x, y, side, side)
 
 
+def is_the_placed_face(box: Box, placed: Box) -> tuple[bool, bool]:
+    """(found by either criterion, found by overlap alone): see the module's docstring."""
+    ix = max(0.0, min(box.x + box.w, placed.x + placed.w) - max(box.x, placed.x))
+    iy = max(0.0, min(box.y + box.h, placed.y + placed.h) - max(box.y, placed.y))
+    overlap = box.iou(placed) > 0.3
+    return overlap or ix * iy >= 0.6 * box.area, overlap
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--data", type=Path, default=Path("../shared/data/fer2013/val"))
@@ -59,12 +71,13 @@ def main() -> None:
     config = PerceptionConfig(detector=args.detector, align=not args.no_align)
     pipeline = PerceptionPipeline(EmotionRecognizer(args.model), config=config)
     crop_predictions = pipeline.recognizer.predict([data.images[i] for i in order]).argmax(1)
-    found, whole_correct, found_correct, found_crop_correct = 0, 0, 0, 0
+    found, found_by_overlap, whole_correct, found_correct, found_crop_correct = 0, 0, 0, 0, 0
     for n, index in enumerate(order):
         image, placed = compose(data.images[index], rng)
         pipeline.reset()
         result = pipeline.process(Frame(image, 0.0, n, "proxy"))
-        hit = [f for f in result.faces if f.box is not None and f.box.iou(placed) > 0.3]
+        hit = [f for f in result.faces if f.box is not None and is_the_placed_face(f.box, placed)[0]]
+        found_by_overlap += any(f.box is not None and is_the_placed_face(f.box, placed)[1] for f in result.faces)
         if hit:
             found += 1
             best = max(hit[0].probabilities, key=lambda k: hit[0].probabilities[k])
@@ -77,7 +90,8 @@ def main() -> None:
     crops = "square crops" if args.no_align else "aligned crops where there are landmarks"
     print(f"{total} FER2013 validation faces from {args.data}, placed into 640x480 frames (seed {args.seed})")
     print(f"  detector {args.detector}, {crops}, model {pipeline.recognizer.path.name}")
-    print(f"  face found (IoU > 0.3 with where it was placed): {found / total:.4f}")
+    print(f"  face found (a box over the placed crop or mostly inside it): {found / total:.4f}")
+    print(f"  face found (IoU > 0.3 with the placed crop alone):          {found_by_overlap / total:.4f}")
     print(f"  five-class accuracy, whole frames (missed = wrong): {whole_correct / total:.4f}")
     print(f"  five-class accuracy, frames where the face was found: {found_correct / max(found, 1):.4f}")
     print(f"  five-class accuracy, the found faces as crops:       {found_crop_correct / max(found, 1):.4f}")

@@ -83,9 +83,11 @@ class RetinaFaceDetector:
 
     Args:
         model_path: The ONNX model (the shipped one by default).
-        detect_width: The frame is downscaled to this width first (narrower frames are used as they are). At 320
-            a 640×480 frame costs a quarter of the time, but tight faces of 80-220 px are found in 0.74 of the
-            proxy's frames against 0.96 at 640 (docs/perception.md).
+        detect_width: The frame is resampled to this width for a whole-frame scan: down for wider frames, up by
+            at most ``max_upscale`` for narrower ones. On the proxy's 640×480 frames with tight faces of 80-220 px
+            (docs/perception.md), 960 (a 1.5× upscale) finds the face in 0.993 of them, 640 in 0.977 and 320 in
+            0.74, at 2.25 and 0.25 times the cost of 640.
+        max_upscale: The most a narrow frame is enlarged for a scan (1: never).
         score_threshold: Lowest face score kept (0.5: no false face in 100 empty frames of the proxy, and 0.97 of
             its faces found; 0.8 found 0.96, 0.3 0.98 and a doubtful face on the console's screenshot).
         nms_threshold: Overlap above which the weaker of two boxes is dropped.
@@ -109,7 +111,8 @@ class RetinaFaceDetector:
     def __init__(
         self,
         model_path: str | Path | None = None,
-        detect_width: int = 640,
+        detect_width: int = 960,
+        max_upscale: float = 1.5,
         score_threshold: float = 0.5,
         nms_threshold: float = 0.4,
         refine: bool = True,
@@ -118,12 +121,14 @@ class RetinaFaceDetector:
     ) -> None:
         if detect_width < 32:
             raise ConfigError(f"detect width must be at least 32 pixels, got {detect_width}")
+        if not 1 <= max_upscale <= 4:
+            raise ConfigError(f"the most a frame is enlarged must be in [1, 4], got {max_upscale}")
         if not 0 < score_threshold < 1 or not 0 < nms_threshold < 1:
             raise ConfigError(f"thresholds must be in (0, 1), got {score_threshold} and {nms_threshold}")
         path = Path(model_path) if model_path is not None else shipped_detector_path()
         self.session = open_session(path, "face detector model", threads, spin)
         self.detect_width, self.score_threshold, self.nms_threshold = detect_width, score_threshold, nms_threshold
-        self.refine = refine
+        self.refine, self.max_upscale = refine, max_upscale
         self._mean = np.array(MEAN, np.float32)[None, :, None, None]
 
     def detect(self, gray: np.ndarray) -> list[Box]:
@@ -131,8 +136,9 @@ class RetinaFaceDetector:
         import cv2
 
         _check_frame(gray)
-        scale = min(1.0, self.detect_width / gray.shape[1])
-        small = cv2.resize(gray, None, fx=scale, fy=scale, interpolation=cv2.INTER_AREA) if scale < 1 else gray
+        scale = min(self.max_upscale, self.detect_width / gray.shape[1])
+        interpolation = cv2.INTER_AREA if scale < 1 else cv2.INTER_LINEAR
+        small = cv2.resize(gray, None, fx=scale, fy=scale, interpolation=interpolation) if scale != 1 else gray
         faces = self._run(small, scale)
         if not self.refine:
             return faces
