@@ -7,8 +7,10 @@ whole frames (a frame whose face is not found counts as wrong) and on the found 
 accuracy on the original crops of the same faces.
 
 A face counts as found when a box overlaps the placed crop (IoU > 0.3) or lies mostly inside it (at least 0.6 of
-the box's area): some of FER2013's crops are zoomed out, and their face, found, is a small box inside the crop.
-The share found by overlap alone (the first criterion) is printed too.
+the box's area) and is at least 0.35 of its side: some of FER2013's crops are zoomed out, and their face, found,
+is a smaller box inside the crop (a fragment of a face, an eye, is smaller still). The backgrounds hold no face,
+so a box there is the crop's. The share found by overlap alone (the first criterion) is printed too; the
+recognition is read from the hit that overlaps the crop best.
 
 Run: .venv/bin/python benchmarks/perception_whole_frames.py [--data ../shared/data/fer2013/val] [--limit 1000]
      [--detector retinaface|haar] [--no-align]
@@ -53,7 +55,8 @@ def is_the_placed_face(box: Box, placed: Box) -> tuple[bool, bool]:
     ix = max(0.0, min(box.x + box.w, placed.x + placed.w) - max(box.x, placed.x))
     iy = max(0.0, min(box.y + box.h, placed.y + placed.h) - max(box.y, placed.y))
     overlap = box.iou(placed) > 0.3
-    return overlap or ix * iy >= 0.6 * box.area, overlap
+    inside = box.area > 0 and ix * iy >= 0.6 * box.area and min(box.w, box.h) >= 0.35 * placed.w
+    return overlap or inside, overlap
 
 
 def main() -> None:
@@ -80,7 +83,8 @@ def main() -> None:
         found_by_overlap += any(f.box is not None and is_the_placed_face(f.box, placed)[1] for f in result.faces)
         if hit:
             found += 1
-            best = max(hit[0].probabilities, key=lambda k: hit[0].probabilities[k])
+            face = max(hit, key=lambda f: f.box.iou(placed) if f.box is not None else 0.0)
+            best = max(face.probabilities, key=lambda k: face.probabilities[k])
             correct = best == CLASS_NAMES[data.labels[index]]
             whole_correct += correct
             found_correct += correct
@@ -90,7 +94,7 @@ def main() -> None:
     crops = "square crops" if args.no_align else "aligned crops where there are landmarks"
     print(f"{total} FER2013 validation faces from {args.data}, placed into 640x480 frames (seed {args.seed})")
     print(f"  detector {args.detector}, {crops}, model {pipeline.recognizer.path.name}")
-    print(f"  face found (a box over the placed crop or mostly inside it): {found / total:.4f}")
+    print(f"  face found (a box over the placed crop, or inside it):      {found / total:.4f}")
     print(f"  face found (IoU > 0.3 with the placed crop alone):          {found_by_overlap / total:.4f}")
     print(f"  five-class accuracy, whole frames (missed = wrong): {whole_correct / total:.4f}")
     print(f"  five-class accuracy, frames where the face was found: {found_correct / max(found, 1):.4f}")

@@ -44,10 +44,10 @@ def test_a_frame_without_a_face_gives_nothing(detector):
 
 
 def test_a_small_face_in_a_wide_frame_is_found_by_the_scan_at_960_pixels_not_at_640(detector):
-    # A face 29 px wide in a 1,400-px frame (like the console's screenshot) is 13 px at 640 wide, too small for the
+    # A face 30 px wide in a 1,280-px frame (like the console's screenshot) is 15 px at 640 wide, too small for the
     # network; at 960 it is found, and nothing else in the frame is a face.
-    photo = cv2.resize(to_gray(data.astronaut()), None, fx=0.33, fy=0.33)
-    canvas = np.full((1100, 1400), 90, np.uint8)
+    photo = cv2.resize(to_gray(data.astronaut()), None, fx=0.36, fy=0.36)
+    canvas = np.full((960, 1280), 90, np.uint8)
     canvas[200 : 200 + photo.shape[0], 150 : 150 + photo.shape[1]] = photo
     (face,) = detector.detect(canvas)
     assert 150 + 50 < face.x < 150 + 70 and 24 < face.w < 36
@@ -144,6 +144,10 @@ def test_detector_choice_and_its_errors(tmp_path, still):
         RetinaFaceDetector(score_threshold=1.5)
     with pytest.raises(ConfigError, match=r"the most a frame is enlarged must be in \[1, 4\], got 0.5"):
         RetinaFaceDetector(max_upscale=0.5)
+    with pytest.raises(ConfigError, match="needs an 8-bit frame, got float64"):
+        RetinaFaceDetector().detect(np.zeros((48, 64)))
+    with pytest.raises(ConfigError, match="at most 16 times as long as they are wide"):
+        RetinaFaceDetector().detect(np.zeros((8, 20000), np.uint8))
     with pytest.raises(ConfigError, match="needs a grayscale frame"):
         RetinaFaceDetector().detect(np.zeros((4, 4), np.uint8))
 

@@ -5,7 +5,7 @@ import onnxruntime as ort
 import pytest
 import torch
 
-from hredm.errors import DataFileError
+from hredm.errors import ConfigError, DataFileError
 from hredm.recognition.network import build_model
 from hredm.recognition.train import TrainConfig, load_checkpoint, to_input, train
 from hredm.recognition.warm_start import load_exported_weights
@@ -61,3 +61,39 @@ def test_the_full_size_epochs_can_have_a_cosine_of_their_own():
     assert rates[80] == pytest.approx(4e-4) and rates[-1] < 2e-5  # then a second one, from its own peak
     single = TrainConfig(epochs=10, full_res_epochs=2, learning_rate=1e-3)
     assert single.learning_rate_at(80, 10) > 5e-5  # without it, one cosine over the whole run
+
+
+def test_a_second_cosine_is_refused_where_it_cannot_apply():
+    with pytest.raises(ConfigError, match="between 1 and epochs - 1 full-size epochs, got 0 of 10"):
+        TrainConfig(epochs=10, full_res_epochs=0, full_res_learning_rate=4e-4)
+    with pytest.raises(ConfigError, match="needs a low-resolution size"):
+        TrainConfig(epochs=10, full_res_epochs=2, low_res_size=None, full_res_learning_rate=4e-4)
+    with pytest.raises(ConfigError, match="the warm-up must end before the full-size epochs begin"):
+        TrainConfig(epochs=3, full_res_epochs=2, warmup_epochs=2, full_res_learning_rate=4e-4)
+
+
+def test_a_run_in_its_full_size_epochs_is_not_lengthened(tmp_path, pattern_dataset):
+    config = tiny_config(epochs=2, batch_size=32, low_res_size=16, full_res_epochs=1)
+    train(config, pattern_dataset, pattern_dataset, tmp_path)
+    before = (tmp_path / "last.pt").read_bytes()
+    with pytest.raises(ConfigError, match="has begun its full-size epochs; lengthening it to 4"):
+        train(tiny_config(epochs=4), pattern_dataset, pattern_dataset, tmp_path, resume=True)
+    assert (tmp_path / "last.pt").read_bytes() == before
+
+
+def test_an_export_whose_graph_computes_something_else_is_refused(tmp_path, tiny_onnx, pattern_dataset):
+    import onnx
+
+    x = inputs(pattern_dataset, tiny_config().preprocessing)
+    proto = onnx.load(str(tiny_onnx))
+    next(n for n in proto.graph.node if n.op_type == "Relu").op_type = "Sigmoid"  # same weights, another function
+    changed = tmp_path / "changed.onnx"
+    onnx.save(proto, str(changed))
+    with pytest.raises(DataFileError, match="compute another function"):
+        load_exported_weights(build_model("se_resnet_small"), changed, x)
+    proto = onnx.load(str(tiny_onnx))
+    proto.graph.node[0].op_type = "BatchNormalization"
+    foreign = tmp_path / "foreign.onnx"
+    onnx.save(proto, str(foreign))
+    with pytest.raises(DataFileError, match="has a BatchNormalization node"):
+        load_exported_weights(build_model("se_resnet_small"), foreign, x)

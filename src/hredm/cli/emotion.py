@@ -56,7 +56,7 @@ def train(
     _require_training_extra()
     from hredm.recognition.augment import AugmentConfig
     from hredm.recognition.data import load_splits
-    from hredm.recognition.train import EpochMetrics, TrainConfig, check_run_folder
+    from hredm.recognition.train import LAST, EpochMetrics, TrainConfig, check_init, check_run_folder
     from hredm.recognition.train import train as run_training
 
     config = TrainConfig(
@@ -76,10 +76,11 @@ def train(
         augment=AugmentConfig(erase=erase),
     )
     check_run_folder(out, resume=resume, force=force)  # before the slow data load
-    if init is not None:
-        from hredm.recognition.export import read_metadata
-
-        read_metadata(init)  # an unreadable model is said now, not after the data load
+    if resume and (out / LAST).is_file():
+        if init is not None or full_res_lr is not None:
+            typer.echo("note: resuming: the run's own recipe holds; --init and --full-res-lr are not used", err=True)
+    else:
+        check_init(config)  # a model that cannot start this run is said now, not after the data load
     train_set, val_set = load_splits(data, config.preprocessing.size)
     for name, split in (("train", train_set), ("val", val_set)):
         skipped = ", ".join(f"{n} {reason}" for reason, n in sorted(split.skipped.items())) or "nothing"

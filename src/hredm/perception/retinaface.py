@@ -52,6 +52,10 @@ def anchors(height: int, width: int) -> np.ndarray:
 def _check_frame(gray: np.ndarray) -> None:
     if gray.ndim != 2 or gray.shape[0] < 8 or gray.shape[1] < 8:
         raise ConfigError(f"the face detector needs a grayscale frame of at least 8x8 pixels, got {gray.shape}")
+    if gray.dtype != np.uint8:
+        raise ConfigError(f"the face detector needs an 8-bit frame, got {gray.dtype}")
+    if max(gray.shape) > 16 * min(gray.shape):
+        raise ConfigError(f"the face detector takes frames at most 16 times as long as they are wide, got {gray.shape}")
 
 
 def _usable(box: Box) -> bool:
@@ -85,8 +89,9 @@ class RetinaFaceDetector:
         model_path: The ONNX model (the shipped one by default).
         detect_width: The frame is resampled to this width for a whole-frame scan: down for wider frames, up by
             at most ``max_upscale`` for narrower ones. On the proxy's 640×480 frames with tight faces of 80-220 px
-            (docs/perception.md), 960 (a 1.5× upscale) finds the face in 0.993 of them, 640 in 0.977 and 320 in
-            0.74, at 2.25 and 0.25 times the cost of 640.
+            (docs/perception.md), 960 (a 1.5× upscale) finds the face in 0.992 of them and 640 in 0.977 (by overlap
+            with the placed crop alone: 0.983 and 0.971; 320: 0.74), at 2.25 times the cost. The scan's area is
+            bounded too, by that of a 4:3 frame ``detect_width`` wide.
         max_upscale: The most a narrow frame is enlarged for a scan (1: never).
         score_threshold: Lowest face score kept (0.5: no false face in 100 empty frames of the proxy, and 0.97 of
             its faces found; 0.8 found 0.96, 0.3 0.98 and a doubtful face on the console's screenshot).
@@ -136,7 +141,9 @@ class RetinaFaceDetector:
         import cv2
 
         _check_frame(gray)
-        scale = min(self.max_upscale, self.detect_width / gray.shape[1])
+        # The width sets the scale, and the area of a landscape frame that wide bounds it (a tall frame costs no more).
+        height, width = gray.shape
+        scale = min(self.max_upscale, self.detect_width / width, self.detect_width * math.sqrt(0.75 / (height * width)))
         interpolation = cv2.INTER_AREA if scale < 1 else cv2.INTER_LINEAR
         small = cv2.resize(gray, None, fx=scale, fy=scale, interpolation=interpolation) if scale != 1 else gray
         faces = self._run(small, scale)

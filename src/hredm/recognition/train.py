@@ -87,8 +87,16 @@ class TrainConfig:
             raise ConfigError(f"full-resolution epochs must be at least 0, got {self.full_res_epochs}")
         if not 0 <= self.ema_decay < 1:
             raise ConfigError(f"EMA decay must be in [0, 1), got {self.ema_decay}")
-        if self.full_res_learning_rate is not None and not 0 < self.full_res_learning_rate < 1:
-            raise ConfigError(f"full-resolution learning rate must be in (0, 1), got {self.full_res_learning_rate}")
+        if self.full_res_learning_rate is not None:
+            if not 0 < self.full_res_learning_rate < 1:
+                raise ConfigError(f"full-resolution learning rate must be in (0, 1), got {self.full_res_learning_rate}")
+            if self.low_res_size is None or not 0 < self.full_res_epochs < self.epochs:
+                raise ConfigError(
+                    "a learning rate for the full-size epochs needs a low-resolution size and between 1 and "
+                    f"epochs - 1 full-size epochs, got {self.full_res_epochs} of {self.epochs}"
+                )
+            if self.warmup_epochs > self.epochs - self.full_res_epochs:
+                raise ConfigError("the warm-up must end before the full-size epochs begin")
 
     @property
     def _second_phase(self) -> int:
@@ -285,8 +293,19 @@ def train(
         saved = TrainConfig.from_dict(state["config"])
         config = replace(saved, epochs=max(config.epochs, saved.epochs), threads=config.threads)
         history = [EpochMetrics(**row) for row in state["history"]]
+        full_size_begun = any(h.size == saved.preprocessing.size for h in history)
+        if (
+            full_size_begun
+            and len(history) < config.epochs
+            and config.size_at(len(history)) != config.preprocessing.size
+        ):
+            raise ConfigError(
+                f"the run in {out} has begun its full-size epochs; lengthening it to {config.epochs} would send it "
+                "back to the smaller size: start a new run from its export (--init) instead"
+            )
     else:
         check_run_folder(out, resume=False, force=force)  # nothing to resume here
+        check_init(config)  # before the run folder is made
         state = None
     out.mkdir(parents=True, exist_ok=True)
     if config.threads:
@@ -405,18 +424,29 @@ def train(
     return history
 
 
-def _warm_start(model: SEResNet, config: TrainConfig, images: torch.Tensor) -> None:
-    """``config.init``'s weights into ``model``, after checking that it is this architecture and preprocessing."""
-    from hredm.recognition.export import read_metadata
-    from hredm.recognition.warm_start import load_exported_weights
+def check_init(config: TrainConfig) -> None:
+    """``config.init`` is an exported model of this run's architecture and preprocessing (or there is none).
 
-    assert config.init is not None
+    Raises:
+        DataFileError: If it is not readable, or another architecture's, or preprocesses otherwise.
+    """
+    from hredm.recognition.export import read_metadata
+
+    if config.init is None:
+        return
     metadata = read_metadata(config.init)
     if metadata.get("architecture") != config.model:
         raise DataFileError(config.init, f"is a {metadata.get('architecture')} model, not {config.model}")
     stored = Preprocessing.from_dict(metadata.get("preprocessing", {}))
     if stored != config.preprocessing:
         raise DataFileError(config.init, f"preprocesses as {stored}, this run as {config.preprocessing}")
+
+
+def _warm_start(model: SEResNet, config: TrainConfig, images: torch.Tensor) -> None:
+    """``config.init``'s weights into ``model`` (checked by :func:`check_init` first)."""
+    from hredm.recognition.warm_start import load_exported_weights
+
+    assert config.init is not None
     # The statistics pass sees un-augmented training faces at the model's size (a few thousand are plenty).
     sample = images[torch.randperm(len(images), generator=torch.Generator().manual_seed(config.seed))[:4096]]
     load_exported_weights(model, config.init, to_input(sample.float().div_(255)[:, None], config.preprocessing))
@@ -439,4 +469,4 @@ def write_history(out: Path, history: list[EpochMetrics]) -> None:
     plot_training_curve(history, out / CURVE)
 
 
-__all__ = ["BEST", "LAST", "TrainConfig", "load_checkpoint", "model_from_checkpoint", "train"]
+__all__ = ["BEST", "LAST", "TrainConfig", "check_init", "load_checkpoint", "model_from_checkpoint", "train"]

@@ -8,8 +8,9 @@ norm the statistics it will see:
 
 - the convolution keeps the folded weight ``W`` (no bias), its output ``z = W * x``;
 - one pass over training images measures each channel's mean ``m`` and variance ``v`` of ``z``;
-- the batch norm gets running mean ``m``, running variance ``v − ε``, scale ``√v`` and shift ``m + b`` (``b``: the
-  folded bias), so ``√v·(z − m)/√v + m + b = z + b`` exactly in evaluation, and nearly so on a training batch.
+- the batch norm gets running mean ``m``, running variance ``v``, scale ``√(v + ε)`` and shift ``m + b`` (``b``: the
+  folded bias), so ``√(v + ε)·(z − m)/√(v + ε) + m + b = z + b`` exactly in evaluation, and on a training batch
+  with those statistics.
 
 The temperature and softmax at the end of the exported graph are not weights and are left out: training
 continues on logits.
@@ -26,6 +27,11 @@ from torch import nn
 
 from hredm.errors import DataFileError
 from hredm.recognition.network import SEResNet
+
+# The operators of an hredm export of an SE-ResNet (batch norms folded into the convolutions).
+EXPORTED_OPS = frozenset(
+    {"Conv", "Gemm", "Relu", "ReduceMean", "Sigmoid", "Unsqueeze", "Mul", "Add", "Reshape", "Flatten", "Div", "Softmax"}
+)
 
 
 def _initializers(path: Path) -> tuple[dict[str, np.ndarray], list[tuple[str, list[str]]]]:
@@ -85,13 +91,23 @@ def load_exported_weights(model: SEResNet, path: str | Path, inputs: torch.Tenso
         state[key] = tensor
         assigned.add(key)
 
+    def stored(name: str) -> np.ndarray:
+        if name not in arrays:
+            raise DataFileError(path, f"weight {name!r} is not stored in the file: not an hredm export")
+        return arrays[name]
+
     for op, inputs_of in nodes:
+        if op not in EXPORTED_OPS:
+            raise DataFileError(path, f"has a {op} node, which an hredm export of this network has not")
         if op == "Conv":
+            if len(inputs_of) < 2:
+                raise DataFileError(path, "has a convolution without weights")
             conv = _module_name(inputs_of[1])
             bn = _batch_norm_after(model, conv, path)
             convolutions[bn] = conv
-            put(f"{conv}.weight", arrays[inputs_of[1]])
-            bias = arrays[inputs_of[2]] if len(inputs_of) > 2 else np.zeros(state[f"{bn}.bias"].shape)
+            put(f"{conv}.weight", stored(inputs_of[1]))
+            has_bias = len(inputs_of) > 2 and inputs_of[2]
+            bias = stored(inputs_of[2]) if has_bias else np.zeros(state[f"{bn}.bias"].shape)
             folded_bias[bn] = torch.tensor(np.asarray(bias, dtype=np.float32))
             # An identity batch norm plus the folded bias: the exported function exactly, for the statistics pass.
             eps = float(cast(nn.BatchNorm2d, model.get_submodule(bn)).eps)
@@ -100,12 +116,30 @@ def load_exported_weights(model: SEResNet, path: str | Path, inputs: torch.Tenso
             put(f"{bn}.bias", folded_bias[bn].numpy())
         elif op == "Gemm":
             for name in inputs_of[1:]:
-                put(name.removeprefix("network."), arrays[name])
+                put(name.removeprefix("network."), stored(name))
     missing = [k for k in state if k not in assigned and not k.endswith("num_batches_tracked")]
     if missing:
         raise DataFileError(path, f"lacks {len(missing)} of this architecture's weights (e.g. {missing[0]})")
     model.load_state_dict(state)
     _measure_batch_norms(model, convolutions, folded_bias, inputs, batch)
+    _check_against_runtime(model, path, inputs[:256])
+
+
+def _check_against_runtime(model: SEResNet, path: Path, inputs: torch.Tensor, tolerance: float = 1e-3) -> None:
+    """The loaded network must compute what onnxruntime computes on the file (any weight read wrong, or a node
+    this loader does not know, shows here)."""
+    from hredm.onnx_session import open_session
+    from hredm.recognition.export import read_metadata
+
+    calibration = read_metadata(path).get("calibration") or {}
+    temperature = float(calibration.get("temperature", 1.0))
+    session = open_session(path, "emotion model", threads=2)
+    expected = session.run(None, {session.get_inputs()[0].name: inputs.float().contiguous().numpy()})[0]
+    with torch.no_grad():
+        got = torch.softmax(model.eval()(inputs.float()) / temperature, 1).numpy()
+    worst = float(np.abs(got - expected).max())
+    if not worst <= tolerance:
+        raise DataFileError(path, f"its weights, loaded, compute another function (probabilities off by {worst:.3g})")
 
 
 def _measure_batch_norms(
@@ -139,10 +173,9 @@ def _measure_batch_norms(
         assert isinstance(bn, nn.BatchNorm2d)
         mean = total / count
         var = (squares / count - mean * mean).clamp_min(0)
-        running_var = (var - bn.eps).clamp_min(0)
         bn.running_mean.copy_(mean)  # type: ignore[union-attr]
-        bn.running_var.copy_(running_var)  # type: ignore[union-attr]
-        bn.weight.copy_((running_var + bn.eps).sqrt())
+        bn.running_var.copy_(var)  # type: ignore[union-attr]
+        bn.weight.copy_((var + bn.eps).sqrt())
         bn.bias.copy_(mean + folded_bias[name].double())
 
 
