@@ -4,7 +4,8 @@ Detect (RetinaFace on a 320-pixel-wide copy, or Haar on a 400-pixel one, every 3
 crop, recognise (the shipped ONNX model), smooth and read gestures, on a clip made from a real face photo
 (scikit-image's astronaut) turning its head: nodding, still, shaking.
 
-Run: .venv/bin/python benchmarks/perception_speed.py [--frames 300] [--detector retinaface|haar] [--recognise-every 1]
+Run: .venv/bin/python benchmarks/perception_speed.py [--frames 300] [--detector retinaface|haar]
+     [--detect-width 960] [--recognise-every 1]
 """
 
 from __future__ import annotations
@@ -19,6 +20,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 from tests.perception.videos import FPS, head_frames
 
 from hredm.perception.pipeline import PerceptionConfig, PerceptionPipeline
+from hredm.perception.retinaface import RetinaFaceDetector
 from hredm.perception.sources import Frame
 from hredm.recognition.recognizer import EmotionRecognizer
 
@@ -28,20 +30,23 @@ def main() -> None:
     parser.add_argument("--frames", type=int, default=300)
     parser.add_argument("--model", type=Path, help="ONNX emotion model (default: the shipped one)")
     parser.add_argument("--detector", default="retinaface", help="retinaface or haar")
+    parser.add_argument("--detect-width", type=int, default=960, help="RetinaFace's whole-frame scan width")
     parser.add_argument("--recognise-every", type=int, default=1)
     args = parser.parse_args()
     cycle = list(head_frames("nod")) + list(head_frames("still")) + list(head_frames("shake"))
     clip = [cycle[i % len(cycle)] for i in range(args.frames)]
     config = PerceptionConfig(detector=args.detector, recognise_every=args.recognise_every)
-    pipeline = PerceptionPipeline(EmotionRecognizer(args.model), config=config)
+    detector = RetinaFaceDetector(detect_width=args.detect_width) if args.detector == "retinaface" else None
+    pipeline = PerceptionPipeline(EmotionRecognizer(args.model), config=config, detector=detector)
     for i, image in enumerate(clip[:10]):  # warm-up
         pipeline.process(Frame(image, i / FPS, i, "warm-up"))
-    pipeline = PerceptionPipeline(pipeline.recognizer, config=config)
+    pipeline = PerceptionPipeline(pipeline.recognizer, config=config, detector=detector)
     start = time.perf_counter()
     for i, image in enumerate(clip):
         pipeline.process(Frame(image, i / FPS, i, "clip"))
     elapsed = time.perf_counter() - start
-    print(f"detector {args.detector}, recognition every {args.recognise_every} frame(s)")
+    width = f" (scans {args.detect_width} px wide)" if args.detector == "retinaface" else ""
+    print(f"detector {args.detector}{width}, recognition every {args.recognise_every} frame(s)")
     print(f"{len(clip)} frames of 640x480 in {elapsed:.2f} s: {len(clip) / elapsed:.1f} frames/s")
     for stage, seconds in pipeline.totals.items():
         print(f"  {stage:16} {seconds / len(clip) * 1000:6.2f} ms/frame  ({seconds / elapsed:5.1%})")

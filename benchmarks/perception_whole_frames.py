@@ -13,7 +13,7 @@ so a box there is the crop's. The share found by overlap alone (the first criter
 recognition is read from the hit that overlaps the crop best.
 
 Run: .venv/bin/python benchmarks/perception_whole_frames.py [--data ../shared/data/fer2013/val] [--limit 1000]
-     [--detector retinaface|haar] [--no-align]
+     [--detector retinaface|haar] [--detect-width 960] [--no-align]
 """
 
 from __future__ import annotations
@@ -25,6 +25,7 @@ import numpy as np
 
 from hredm.perception.faces import Box
 from hredm.perception.pipeline import PerceptionConfig, PerceptionPipeline
+from hredm.perception.retinaface import RetinaFaceDetector
 from hredm.perception.sources import Frame
 from hredm.recognition.data import CLASS_NAMES, load_image_folder
 from hredm.recognition.recognizer import EmotionRecognizer
@@ -65,6 +66,7 @@ def main() -> None:
     parser.add_argument("--limit", type=int, default=1000, help="faces used (a seeded sample), 0 for all")
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument("--detector", default="retinaface", help="retinaface or haar")
+    parser.add_argument("--detect-width", type=int, default=960, help="RetinaFace's whole-frame scan width")
     parser.add_argument("--no-align", action="store_true", help="square crops around the box, even with landmarks")
     parser.add_argument("--model", type=Path, help="ONNX emotion model (default: the shipped one)")
     args = parser.parse_args()
@@ -72,7 +74,8 @@ def main() -> None:
     rng = np.random.default_rng(args.seed)
     order = rng.permutation(len(data))[: args.limit or None]
     config = PerceptionConfig(detector=args.detector, align=not args.no_align)
-    pipeline = PerceptionPipeline(EmotionRecognizer(args.model), config=config)
+    detector = RetinaFaceDetector(detect_width=args.detect_width) if args.detector == "retinaface" else None
+    pipeline = PerceptionPipeline(EmotionRecognizer(args.model), config=config, detector=detector)
     crop_predictions = pipeline.recognizer.predict([data.images[i] for i in order]).argmax(1)
     found, found_by_overlap, whole_correct, found_correct, found_crop_correct = 0, 0, 0, 0, 0
     for n, index in enumerate(order):
@@ -93,7 +96,8 @@ def main() -> None:
     crop_accuracy = float(np.mean(crop_predictions == data.labels[order]))
     crops = "square crops" if args.no_align else "aligned crops where there are landmarks"
     print(f"{total} FER2013 validation faces from {args.data}, placed into 640x480 frames (seed {args.seed})")
-    print(f"  detector {args.detector}, {crops}, model {pipeline.recognizer.path.name}")
+    width = f" (scans {args.detect_width} px wide)" if args.detector == "retinaface" else ""
+    print(f"  detector {args.detector}{width}, {crops}, model {pipeline.recognizer.path.name}")
     print(f"  face found (a box over the placed crop, or inside it):      {found / total:.4f}")
     print(f"  face found (IoU > 0.3 with the placed crop alone):          {found_by_overlap / total:.4f}")
     print(f"  five-class accuracy, whole frames (missed = wrong): {whole_correct / total:.4f}")
