@@ -77,11 +77,14 @@ def main() -> None:
     detector = RetinaFaceDetector(detect_width=args.detect_width) if args.detector == "retinaface" else None
     pipeline = PerceptionPipeline(EmotionRecognizer(args.model), config=config, detector=detector)
     crop_predictions = pipeline.recognizer.predict([data.images[i] for i in order]).argmax(1)
-    found, found_by_overlap, whole_correct, found_correct, found_crop_correct = 0, 0, 0, 0, 0
+    found, found_by_overlap, whole_correct, found_correct, found_crop_correct, cut_correct = 0, 0, 0, 0, 0, 0
     for n, index in enumerate(order):
         image, placed = compose(data.images[index], rng)
         pipeline.reset()
         result = pipeline.process(Frame(image, 0.0, n, "proxy"))
+        # The placed crop cut back out of the frame: what the proxy's resampling and relighting alone cost.
+        cut = image[int(placed.y) : int(placed.y + placed.h), int(placed.x) : int(placed.x + placed.w)]
+        cut_correct += int(pipeline.recognizer.predict([cut]).argmax()) == data.labels[index]
         hit = [f for f in result.faces if f.box is not None and is_the_placed_face(f.box, placed)[0]]
         found_by_overlap += any(f.box is not None and is_the_placed_face(f.box, placed)[1] for f in result.faces)
         if hit:
@@ -104,6 +107,7 @@ def main() -> None:
     print(f"  five-class accuracy, frames where the face was found: {found_correct / max(found, 1):.4f}")
     print(f"  five-class accuracy, the found faces as crops:       {found_crop_correct / max(found, 1):.4f}")
     print(f"  five-class accuracy, all faces as crops:             {crop_accuracy:.4f}")
+    print(f"  five-class accuracy, all placed crops cut out of the frames: {cut_correct / total:.4f}")
 
 
 if __name__ == "__main__":

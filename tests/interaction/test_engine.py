@@ -12,6 +12,7 @@ from hredm.decision.users import get_user
 from hredm.emotions import Emotion
 from hredm.errors import ConflictError
 from hredm.execution.house import load_house
+from hredm.execution.skills import ExecutionOutcome, TaskResult
 from hredm.execution.speech import LogSpeaker
 from hredm.interaction.channels import ConsoleUser, SimulatedUser
 from hredm.interaction.engine import Consent, InteractionEngine, LoopConfig, Reading
@@ -247,3 +248,24 @@ def test_an_answer_right_after_the_proposal_is_shown_is_not_lost():
     assert channel.answer(True, "click")
     assert channel.ask(behavior, timeout=1.0) == (Consent.ACCEPTED, "click")
     assert not channel.answer(True, "click")  # nothing is being asked any more
+
+
+class FailingRobot:
+    def execute(self, behavior, stop):
+        return ExecutionOutcome(behavior.id, None, TaskResult.FAILED, "the arm is blocked")
+
+
+def test_after_a_failed_behavior_a_reading_from_before_it_is_not_taken_for_the_reaction(memory):
+    channel = ConsoleUser()
+    robot = FailingRobot()
+    engine, _ = engine_for(memory, channel, robot=robot, consent_timeout=5, observe_timeout=5, after_timeout=0.3)
+    results = []
+    worker = threading.Thread(target=lambda: results.append(engine.step()))
+    worker.start()
+    channel.set_emotion(Emotion.SADNESS)
+    while channel.asking is None:
+        time.sleep(0.01)
+    channel.set_emotion(Emotion.HAPPINESS)  # a camera reading while the proposal is open, before the robot acts
+    channel.answer(True, "click", channel.proposal)
+    worker.join(5)
+    assert results[0].outcome == "failed" and results[0].emotion_after is None  # not the stale "happiness"

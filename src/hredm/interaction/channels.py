@@ -132,6 +132,10 @@ class ConsoleUser:
 
     def executed(self, behavior: Behavior) -> None:
         # The person's next emotion is observed, not predicted: a reading from before the behavior is stale.
+        self.forget_readings()
+
+    def forget_readings(self) -> None:
+        """The robot acted (or tried to): a reading from before is stale; only a newer one is observed."""
         with self._cond:
             self._fresh = False
 

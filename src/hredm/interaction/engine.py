@@ -236,7 +236,12 @@ class InteractionEngine:
             return self._declined_record(state, before, action, behavior, via)
         self._declined.clear()
         outcome = self.robot.execute(behavior, self.stopped)
-        if outcome.succeeded:  # before the outcome is shown: what the user says after seeing it is not stale
+        # Before the outcome is shown, so that what the user says after seeing it is not taken for stale: a live
+        # channel drops the readings from before the robot acted (whatever the outcome), and the user reacts.
+        forget = getattr(self.channel, "forget_readings", None)
+        if forget is not None:
+            forget()
+        if outcome.succeeded:
             self.channel.executed(behavior)
         self._emit("outcome", **outcome.to_dict())
         executed = outcome.result.value in ("succeeded", "failed")
