@@ -134,6 +134,17 @@ def test_a_happy_user_gets_no_proposal(memory):
     assert [e["type"] for e in events].count("goal") == 1  # said once while the user stays happy
 
 
+def step_until_asked(engine, channel, emotion):
+    """One step of ``engine`` in a thread, shown ``emotion``, until it asks; its results list and the thread."""
+    results = []
+    worker = threading.Thread(target=lambda: results.append(engine.step()))
+    worker.start()
+    channel.set_emotion(emotion)
+    while channel.asking is None:
+        time.sleep(0.01)
+    return results, worker
+
+
 def test_pause_holds_the_loop_until_resumed(memory):
     channel = ConsoleUser()
     engine, _ = engine_for(memory, channel, consent_timeout=5, observe_timeout=5)
@@ -165,12 +176,7 @@ def test_stop_cancels_the_robot_mid_task(memory):
         consent_timeout=5,
         observe_timeout=5,
     )
-    results = []
-    worker = threading.Thread(target=lambda: results.append(engine.step()))
-    worker.start()
-    channel.set_emotion(Emotion.SADNESS)
-    while channel.asking is None:
-        time.sleep(0.01)
+    results, worker = step_until_asked(engine, channel, Emotion.SADNESS)
     channel.answer(True, "nod")
     time.sleep(0.4)
     engine.stop()
@@ -259,12 +265,7 @@ def test_after_a_failed_behavior_a_reading_from_before_it_is_not_taken_for_the_r
     channel = ConsoleUser()
     robot = FailingRobot()
     engine, _ = engine_for(memory, channel, robot=robot, consent_timeout=5, observe_timeout=5, after_timeout=0.3)
-    results = []
-    worker = threading.Thread(target=lambda: results.append(engine.step()))
-    worker.start()
-    channel.set_emotion(Emotion.SADNESS)
-    while channel.asking is None:
-        time.sleep(0.01)
+    results, worker = step_until_asked(engine, channel, Emotion.SADNESS)
     channel.set_emotion(Emotion.HAPPINESS)  # a camera reading while the proposal is open, before the robot acts
     channel.answer(True, "click", channel.proposal)
     worker.join(5)
