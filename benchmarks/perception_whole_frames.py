@@ -53,10 +53,8 @@ def compose(face: np.ndarray, rng: np.random.Generator) -> tuple[np.ndarray, Box
 
 def is_the_placed_face(box: Box, placed: Box) -> tuple[bool, bool]:
     """(found by either criterion, found by overlap alone): see the module's docstring."""
-    ix = max(0.0, min(box.x + box.w, placed.x + placed.w) - max(box.x, placed.x))
-    iy = max(0.0, min(box.y + box.h, placed.y + placed.h) - max(box.y, placed.y))
     overlap = box.iou(placed) > 0.3
-    inside = box.area > 0 and ix * iy >= 0.6 * box.area and min(box.w, box.h) >= 0.35 * placed.w
+    inside = box.area > 0 and box.intersection(placed) >= 0.6 * box.area and min(box.w, box.h) >= 0.35 * placed.w
     return overlap or inside, overlap
 
 

@@ -41,11 +41,15 @@ class Box:
     def area(self) -> float:
         return self.w * self.h
 
-    def iou(self, other: Box) -> float:
-        """Intersection over union."""
+    def intersection(self, other: Box) -> float:
+        """The area the two boxes share."""
         ix = max(0.0, min(self.x + self.w, other.x + other.w) - max(self.x, other.x))
         iy = max(0.0, min(self.y + self.h, other.y + other.h) - max(self.y, other.y))
-        inter = ix * iy
+        return ix * iy
+
+    def iou(self, other: Box) -> float:
+        """Intersection over union."""
+        inter = self.intersection(other)
         union = self.area + other.area - inter
         return inter / union if union > 0 else 0.0
 

@@ -34,16 +34,21 @@ EXPORTED_OPS = frozenset(
 )
 
 
-def _initializers(path: Path) -> tuple[dict[str, np.ndarray], list[tuple[str, list[str]]]]:
+def _read(path: Path) -> tuple[dict[str, np.ndarray], list[tuple[str, list[str]]], float]:
+    """The file's weights, its nodes (operator and inputs) and the temperature its metadata records."""
     import onnx
     from onnx import numpy_helper
 
     try:
-        graph = onnx.load(str(path)).graph
+        proto = onnx.load(str(path))
     except Exception as exc:  # onnx raises DecodeError, OSError, ...: all mean "not a model we can read"
         raise DataFileError(path, f"not an ONNX model ({exc})") from None
-    arrays = {i.name: numpy_helper.to_array(i) for i in graph.initializer}
-    return arrays, [(n.op_type, list(n.input)) for n in graph.node]
+    from hredm.recognition.export import parse_metadata
+
+    calibration = parse_metadata(path, {p.key: p.value for p in proto.metadata_props}).get("calibration") or {}
+    arrays = {i.name: numpy_helper.to_array(i) for i in proto.graph.initializer}
+    nodes = [(n.op_type, list(n.input)) for n in proto.graph.node]
+    return arrays, nodes, float(calibration.get("temperature", 1.0))
 
 
 def _module_name(weight: str) -> str:
@@ -75,7 +80,7 @@ def load_exported_weights(model: SEResNet, path: str | Path, inputs: torch.Tenso
         DataFileError: The file is not an ONNX model, or not one of this architecture.
     """
     path = Path(path)
-    arrays, nodes = _initializers(path)
+    arrays, nodes, temperature = _read(path)
     state = {k: v.clone() for k, v in model.state_dict().items()}
     folded_bias: dict[str, torch.Tensor] = {}  # per batch norm
     convolutions: dict[str, str] = {}  # the convolution before each batch norm
@@ -122,17 +127,16 @@ def load_exported_weights(model: SEResNet, path: str | Path, inputs: torch.Tenso
         raise DataFileError(path, f"lacks {len(missing)} of this architecture's weights (e.g. {missing[0]})")
     model.load_state_dict(state)
     _measure_batch_norms(model, convolutions, folded_bias, inputs, batch)
-    _check_against_runtime(model, path, inputs[:256])
+    _check_against_runtime(model, path, temperature, inputs[:256])
 
 
-def _check_against_runtime(model: SEResNet, path: Path, inputs: torch.Tensor, tolerance: float = 1e-3) -> None:
+def _check_against_runtime(
+    model: SEResNet, path: Path, temperature: float, inputs: torch.Tensor, tolerance: float = 1e-3
+) -> None:
     """The loaded network must compute what onnxruntime computes on the file (any weight read wrong, or a node
     this loader does not know, shows here)."""
     from hredm.onnx_session import open_session
-    from hredm.recognition.export import read_metadata
 
-    calibration = read_metadata(path).get("calibration") or {}
-    temperature = float(calibration.get("temperature", 1.0))
     session = open_session(path, "emotion model", threads=2)
     expected = session.run(None, {session.get_inputs()[0].name: inputs.float().contiguous().numpy()})[0]
     with torch.no_grad():
