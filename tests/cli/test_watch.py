@@ -62,3 +62,5 @@ def test_bad_sources(cli, tiny_onnx, tmp_path):
     detector = cli("watch", "--source", "0", "--model", tiny_onnx, "--detector", "yolo")
     assert detector.exit_code == 1
     assert detector.stderr.strip() == "error: unknown face detector 'yolo'; expected one of retinaface, haar"
+    narrow = cli("watch", "--source", "0", "--model", tiny_onnx, "--detect-width", "8")  # refused before the camera
+    assert narrow.exit_code == 1 and narrow.stderr.strip() == "error: detect width must be at least 32 pixels, got 8"

@@ -132,6 +132,11 @@ def test_detector_choice_and_its_errors(tmp_path, still):
     assert isinstance(make_detector(), RetinaFaceDetector)
     with pytest.raises(ConfigError, match="unknown face detector 'yolo'; expected one of retinaface, haar"):
         make_detector("yolo")
+    assert make_detector().detect_width == 960 and make_detector("haar").detect_width == 400  # their own
+    assert make_detector("retinaface", 640).detect_width == 640 and make_detector("haar", 320).detect_width == 320
+    for name in DETECTORS:
+        with pytest.raises(ConfigError, match="detect width must be at least 32 pixels, got 16"):
+            make_detector(name, 16)
     with pytest.raises(DataFileError, match="face detector model not found"):
         RetinaFaceDetector(tmp_path / "missing.onnx")
     broken = tmp_path / "broken.onnx"

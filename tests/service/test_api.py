@@ -339,9 +339,13 @@ def test_the_face_detector_of_camera_sessions_is_a_setting(tmp_path, monkeypatch
     with pytest.raises(ValidationError, match="'retinaface' or 'haar'"):
         Settings(detector="yolo")
     assert Settings().detector == "retinaface"
+    with pytest.raises(ValidationError, match="greater than or equal to 32"):
+        Settings(detect_width=16)
+    assert Settings().detect_width is None  # the detector's own
     monkeypatch.setenv("HREDM_DETECTOR", "haar")
+    monkeypatch.setenv("HREDM_DETECT_WIDTH", "320")
     settings = Settings(db=tmp_path / "m.db", api_token=TOKEN)
-    assert settings.detector == "haar"
+    assert settings.detector == "haar" and settings.detect_width == 320
     app = create_app(settings)
     with TestClient(app) as c:
         user = c.post("/api/users", json={"display_name": "Ann"}, headers=AUTH).json()
@@ -353,3 +357,4 @@ def test_the_face_detector_of_camera_sessions_is_a_setting(tmp_path, monkeypatch
             assert len(faces["faces"]) == 1
         (live,) = app.state.services.sessions.live()
         assert isinstance(live.pipeline.tracker.detector, HaarFaceDetector)
+        assert live.pipeline.tracker.detector.detect_width == 320

@@ -316,6 +316,9 @@ def test_serve_takes_its_settings_from_the_environment_unless_given(tmp_path, mo
     result, captured = run_serve(monkeypatch, ["--db", str(tmp_path / "cli.db")], env)
     assert captured["app"].state.settings.db == tmp_path / "cli.db"  # an option given wins
     assert captured["access_log"] is False and captured["host"] == "127.0.0.1"
+    result, captured = run_serve(monkeypatch, ["--detect-width", "8"], env)
+    assert result.exit_code == 1 and not captured
+    assert "invalid settings: detect_width: Input should be greater than or equal to 32" in result.output
 
 
 def test_serve_refuses_a_short_token_and_a_remote_bind_without_tls(tmp_path, monkeypatch):

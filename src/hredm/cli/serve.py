@@ -32,6 +32,9 @@ def serve(
     detector: str | None = typer.Option(
         None, "--detector", help="Face detector of camera sessions: retinaface or haar [retinaface, or HREDM_DETECTOR]."
     ),
+    detect_width: int | None = typer.Option(
+        None, "--detect-width", help="Width of the frame the detector scans [its own, or HREDM_DETECT_WIDTH]."
+    ),
 ) -> None:
     """Run the HREDM service: REST API, a WebSocket per session, and the console at http://HOST:PORT/.
 
@@ -57,6 +60,7 @@ def serve(
         "ssl_keyfile": ssl_keyfile,
         "allow_insecure_remote": allow_insecure_remote or None,
         "detector": detector,
+        "detect_width": detect_width,
     }
     try:
         settings = Settings(**{k: v for k, v in given.items() if v is not None})

@@ -21,6 +21,9 @@ def watch(
     detector: str = typer.Option(
         "retinaface", "--detector", help="Face detector: retinaface (learned, with landmarks) or haar."
     ),
+    detect_width: int | None = typer.Option(
+        None, "--detect-width", help="Width of the frame the detector scans [retinaface 960, haar 400]."
+    ),
 ) -> None:
     """Detect, track and recognise faces, and read nods (yes) and shakes (no) of the target user.
 
@@ -35,7 +38,7 @@ def watch(
 
     if out is not None and out.suffix.lower() not in (".mp4", ".avi", ".png", ".jpg"):
         raise ConfigError(f"--out must end in .mp4, .avi, .png or .jpg, got {out}")
-    face_detector = make_detector(detector)  # before the source opens: a wrong name opens no camera
+    face_detector = make_detector(detector, detect_width)  # before the source opens: a wrong name opens no camera
     stream = open_source(source)
     pipeline = PerceptionPipeline(EmotionRecognizer(model), face_detector)
     writer = AnnotatedOutput(out, getattr(stream, "fps", 30.0), stream.independent) if out is not None else None

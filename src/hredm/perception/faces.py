@@ -123,6 +123,8 @@ class HaarFaceDetector:
             raise ConfigError("OpenCV's CascadeClassifier is missing: pip install opencv-contrib-python-headless")
         if not stages:
             raise ConfigError("a face detector needs at least one cascade stage")
+        if detect_width < 32:
+            raise ConfigError(f"detect width must be at least 32 pixels, got {detect_width}")
         loaded: dict[str, object] = {}
         for stage in stages:
             if stage.name in loaded:
@@ -250,16 +252,19 @@ def aligned_crop(gray: np.ndarray, landmarks: tuple[Point, ...], framing: Aligne
     return cv2.warpAffine(gray, matrix, (size, size), flags=cv2.INTER_LINEAR, borderMode=cv2.BORDER_REPLICATE)
 
 
-def make_detector(name: str = "retinaface") -> FaceDetector:
+def make_detector(name: str = "retinaface", detect_width: int | None = None) -> FaceDetector:
     """A detector by name: ``retinaface`` (learned, with landmarks; the default) or ``haar`` (OpenCV's cascades).
 
+    ``detect_width``: the width of the frame each scans (``None``: its own default, 960 and 400 pixels).
+
     Raises:
-        ConfigError: If the name is not one of :data:`DETECTORS`.
+        ConfigError: If the name is not one of :data:`DETECTORS`, or the width is below 32 pixels (by the detector).
     """
+    if name not in DETECTORS:
+        raise ConfigError(f"unknown face detector {name!r}; expected one of {', '.join(DETECTORS)}")
+    width = {} if detect_width is None else {"detect_width": detect_width}
     if name == "retinaface":
         from hredm.perception.retinaface import RetinaFaceDetector
 
-        return RetinaFaceDetector()
-    if name == "haar":
-        return HaarFaceDetector()
-    raise ConfigError(f"unknown face detector {name!r}; expected one of {', '.join(DETECTORS)}")
+        return RetinaFaceDetector(**width)
+    return HaarFaceDetector(**width)

@@ -26,6 +26,8 @@ class PerceptionConfig:
     Attributes:
         detector: ``retinaface`` (learned, with landmarks: aligned crops and head-pose gestures) or ``haar``
             (OpenCV's cascades: square crops and optical-flow gestures); used when no detector object is given.
+        detect_width: Width in pixels of the copy of the frame the detector scans (``None``: the detector's own,
+            960 for RetinaFace, 400 for Haar). Narrower is faster and misses more small faces (docs/perception.md).
         detect_every: Detector on every n-th frame, optical flow in between.
         scan_every: The whole frame scanned for new faces on every n-th frame (detectors that can look again near
             known faces; see :class:`~hredm.perception.tracking.FaceTracker`).
@@ -45,6 +47,7 @@ class PerceptionConfig:
     """
 
     detector: str = "retinaface"
+    detect_width: int | None = None
     detect_every: int = 3
     scan_every: int = 15
     max_missed: int = 15
@@ -98,7 +101,7 @@ class PerceptionPipeline:
     ) -> None:
         self.config = config or PerceptionConfig()
         self.recognizer = recognizer or EmotionRecognizer()
-        detector = detector or make_detector(self.config.detector)
+        detector = detector or make_detector(self.config.detector, self.config.detect_width)
         self.tracker = FaceTracker(
             detector, self.config.detect_every, self.config.max_missed, scan_every=self.config.scan_every
         )

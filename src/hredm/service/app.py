@@ -71,7 +71,7 @@ def create_app(settings: Settings | None = None) -> FastAPI:
 
             prior = PopulationPrior.load(settings.prior) if settings.prior is not None else None
             config = LoopConfig(consent_timeout=settings.consent_timeout, observe_timeout=1.0, after_timeout=120.0)
-            perception = PerceptionConfig(detector=settings.detector)
+            perception = PerceptionConfig(detector=settings.detector, detect_width=settings.detect_width)
             sessions = SessionManager(
                 memory,
                 house,

@@ -47,6 +47,7 @@ class Settings(BaseSettings):
     auth_failure_limit: Failed authentications per client and minute before they are answered 429.
     auth_failure_delay: Seconds added to the answer of each further recent failure of a client (at most 2 s).
     detector: The face detector of camera sessions: ``retinaface`` (learned, with landmarks) or ``haar``.
+    detect_width: Width of the frame the detector scans (``None``: the detector's own, 960 or 400 pixels).
     """
 
     model_config = SettingsConfigDict(env_prefix="HREDM_")
@@ -77,6 +78,7 @@ class Settings(BaseSettings):
     auth_failure_limit: Annotated[int, Field(ge=1)] = 10
     auth_failure_delay: Annotated[float, Field(ge=0, le=1)] = 0.1
     detector: Literal["retinaface", "haar"] = "retinaface"
+    detect_width: Annotated[int, Field(ge=32, le=4096)] | None = None
 
     @field_validator("api_token")
     @classmethod
