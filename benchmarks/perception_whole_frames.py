@@ -13,7 +13,7 @@ so a box there is the crop's. The share found by overlap alone (the first criter
 recognition is read from the hit that overlaps the crop best.
 
 Run: .venv/bin/python benchmarks/perception_whole_frames.py [--data ../shared/data/fer2013/val] [--limit 1000]
-     [--detector retinaface|haar] [--detect-width 960] [--no-align]
+     [--detector retinaface|haar] [--detect-width 960] [--no-align] [--max-tilt 10]
 """
 
 from __future__ import annotations
@@ -23,7 +23,7 @@ from pathlib import Path
 
 import numpy as np
 
-from hredm.perception.faces import Box
+from hredm.perception.faces import AlignedFraming, Box
 from hredm.perception.pipeline import PerceptionConfig, PerceptionPipeline
 from hredm.perception.retinaface import RetinaFaceDetector
 from hredm.perception.sources import Frame
@@ -33,8 +33,9 @@ from hredm.recognition.recognizer import EmotionRecognizer
 WIDTH, HEIGHT = 640, 480
 
 
-def compose(face: np.ndarray, rng: np.random.Generator) -> tuple[np.ndarray, Box]:
-    """A 640×480 RGB frame with ``face`` (gray) somewhere in it, and where it is."""
+def compose(face: np.ndarray, rng: np.random.Generator) -> tuple[np.ndarray, Box, np.ndarray]:
+    """A 640×480 RGB frame with ``face`` (gray) somewhere in it, where it is, and the rescaled face before the
+    relighting."""
     import cv2
 
     side = int(rng.integers(80, 221))
@@ -48,7 +49,7 @@ def compose(face: np.ndarray, rng: np.random.Generator) -> tuple[np.ndarray, Box
     frame[y : y + side, x : x + side] = scaled
     ramp = 1 + rng.uniform(-0.25, 0.25) * (xx / WIDTH - 0.5) * 2
     frame = np.clip(frame * rng.uniform(0.7, 1.25) * ramp, 0, 255).astype(np.uint8)
-    return np.repeat(frame[:, :, None], 3, axis=2), Box(x, y, side, side)
+    return np.repeat(frame[:, :, None], 3, axis=2), Box(x, y, side, side), scaled.clip(0, 255).astype(np.uint8)
 
 
 def is_the_placed_face(box: Box, placed: Box) -> tuple[bool, bool]:
@@ -66,23 +67,27 @@ def main() -> None:
     parser.add_argument("--detector", default="retinaface", help="retinaface or haar")
     parser.add_argument("--detect-width", type=int, default=960, help="RetinaFace's whole-frame scan width")
     parser.add_argument("--no-align", action="store_true", help="square crops around the box, even with landmarks")
+    parser.add_argument("--max-tilt", type=float, default=AlignedFraming().max_tilt, help="tilt kept in aligned crops")
     parser.add_argument("--model", type=Path, help="ONNX emotion model (default: the shipped one)")
     args = parser.parse_args()
     data = load_image_folder(args.data, 48, dedupe=False)
     rng = np.random.default_rng(args.seed)
     order = rng.permutation(len(data))[: args.limit or None]
-    config = PerceptionConfig(detector=args.detector, align=not args.no_align)
+    framing = AlignedFraming(max_tilt=args.max_tilt)
+    config = PerceptionConfig(detector=args.detector, align=not args.no_align, framing=framing)
     detector = RetinaFaceDetector(detect_width=args.detect_width) if args.detector == "retinaface" else None
     pipeline = PerceptionPipeline(EmotionRecognizer(args.model), config=config, detector=detector)
     crop_predictions = pipeline.recognizer.predict([data.images[i] for i in order]).argmax(1)
     found, found_by_overlap, whole_correct, found_correct, found_crop_correct, cut_correct = 0, 0, 0, 0, 0, 0
+    rescaled_correct = 0
     for n, index in enumerate(order):
-        image, placed = compose(data.images[index], rng)
+        image, placed, rescaled = compose(data.images[index], rng)
         pipeline.reset()
         result = pipeline.process(Frame(image, 0.0, n, "proxy"))
         # The placed crop cut back out of the frame: what the proxy's resampling and relighting alone cost.
         cut = image[int(placed.y) : int(placed.y + placed.h), int(placed.x) : int(placed.x + placed.w)]
         cut_correct += int(pipeline.recognizer.predict([cut]).argmax()) == data.labels[index]
+        rescaled_correct += int(pipeline.recognizer.predict([rescaled]).argmax()) == data.labels[index]
         hit = [f for f in result.faces if f.box is not None and is_the_placed_face(f.box, placed)[0]]
         found_by_overlap += any(f.box is not None and is_the_placed_face(f.box, placed)[1] for f in result.faces)
         if hit:
@@ -95,7 +100,7 @@ def main() -> None:
             found_crop_correct += crop_predictions[n] == data.labels[index]
     total = len(order)
     crop_accuracy = float(np.mean(crop_predictions == data.labels[order]))
-    crops = "square crops" if args.no_align else "aligned crops where there are landmarks"
+    crops = "square crops" if args.no_align else f"aligned crops with landmarks (tilt kept: {args.max_tilt:g}°)"
     print(f"{total} FER2013 validation faces from {args.data}, placed into 640x480 frames (seed {args.seed})")
     width = f" (scans {args.detect_width} px wide)" if args.detector == "retinaface" else ""
     print(f"  detector {args.detector}{width}, {crops}, model {pipeline.recognizer.path.name}")
@@ -106,6 +111,7 @@ def main() -> None:
     print(f"  five-class accuracy, the found faces as crops:       {found_crop_correct / max(found, 1):.4f}")
     print(f"  five-class accuracy, all faces as crops:             {crop_accuracy:.4f}")
     print(f"  five-class accuracy, all placed crops cut out of the frames: {cut_correct / total:.4f}")
+    print(f"  five-class accuracy, all crops rescaled, before relighting:  {rescaled_correct / total:.4f}")
 
 
 if __name__ == "__main__":

@@ -6,7 +6,15 @@ import pytest
 from skimage import data
 
 from hredm.errors import ConfigError, DataFileError
-from hredm.perception.faces import DETECTORS, Box, HaarFaceDetector, aligned_crop, make_detector, to_gray
+from hredm.perception.faces import (
+    DETECTORS,
+    AlignedFraming,
+    Box,
+    HaarFaceDetector,
+    aligned_crop,
+    make_detector,
+    to_gray,
+)
 from hredm.perception.pose import head_pose
 from hredm.perception.retinaface import RetinaFaceDetector, anchors
 from tests.perception.videos import FACE_CENTRE, astronaut_frames, head_frames
@@ -80,18 +88,50 @@ def test_landmarks_follow_a_tilted_head(detector, still, degrees):
 
 @pytest.mark.parametrize("degrees", [-30, 25])
 def test_the_aligned_crop_of_a_tilted_face_is_the_upright_face(detector, still, degrees):
+    level = AlignedFraming(max_tilt=0)
     (upright,) = detector.detect(still)
     (face,) = detector.detect(rotate(still, degrees)[0])
-    a = cv2.resize(aligned_crop(still, upright.landmarks), (64, 64)).astype(np.float32)
-    b = cv2.resize(aligned_crop(rotate(still, degrees)[0], face.landmarks), (64, 64)).astype(np.float32)
+    a = cv2.resize(aligned_crop(still, upright.landmarks, level), (64, 64)).astype(np.float32)
+    b = cv2.resize(aligned_crop(rotate(still, degrees)[0], face.landmarks, level), (64, 64)).astype(np.float32)
     assert np.corrcoef(a.ravel(), b.ravel())[0, 1] > 0.85
     plain = cv2.resize(rotate(still, degrees)[0][54:168, 248:362], (64, 64)).astype(np.float32)
     assert np.corrcoef(a.ravel(), plain.ravel())[0, 1] < 0.8  # without alignment it is a different picture
 
 
-def test_the_aligned_crop_frames_the_face_like_fer2013(detector, still):
-    from hredm.perception.faces import AlignedFraming
+@pytest.mark.parametrize("degrees", [-30, 25])
+def test_the_default_crop_turns_a_tilted_face_to_ten_degrees_like_fer2013s_own_tilts(detector, still, degrees):
+    ten = np.sign(degrees) * 10
+    (face,) = detector.detect(rotate(still, degrees)[0])
+    (slight,) = detector.detect(rotate(still, ten)[0])
+    a = cv2.resize(aligned_crop(rotate(still, degrees)[0], face.landmarks), (64, 64)).astype(np.float32)
+    kept = aligned_crop(rotate(still, ten)[0], slight.landmarks, AlignedFraming(max_tilt=90))  # not rotated
+    b = cv2.resize(kept, (64, 64)).astype(np.float32)
+    assert np.corrcoef(a.ravel(), b.ravel())[0, 1] > 0.85
 
+
+def test_a_tilt_within_max_tilt_is_kept_and_only_the_excess_is_rotated_away():
+    gray = np.random.default_rng(0).integers(0, 255, (240, 320), dtype=np.uint8)
+
+    def landmarks(degrees):
+        t = np.radians(degrees)
+        eye = np.array([np.cos(t), np.sin(t)]) * 20
+        down = np.array([-np.sin(t), np.cos(t)]) * 22
+        centre = np.array([160.0, 110.0])
+        points = (centre - eye, centre + eye, centre + down / 2, centre + down - eye / 2, centre + down + eye / 2)
+        return tuple((float(x), float(y)) for x, y in points)
+
+    never = AlignedFraming(max_tilt=90)
+    assert AlignedFraming().max_tilt == 10
+    for wrong in (-1, 91, float("nan")):
+        with pytest.raises(ConfigError, match=r"the kept tilt must be in \[0, 90\] degrees"):
+            AlignedFraming(max_tilt=wrong)
+    assert np.array_equal(aligned_crop(gray, landmarks(6)), aligned_crop(gray, landmarks(6), never))
+    assert np.array_equal(aligned_crop(gray, landmarks(-6)), aligned_crop(gray, landmarks(-6), never))
+    beyond, kept = aligned_crop(gray, landmarks(25)), aligned_crop(gray, landmarks(25), never)
+    assert beyond.shape == kept.shape and np.abs(beyond.astype(int) - kept).mean() > 20  # same framing, turned
+
+
+def test_the_aligned_crop_frames_the_face_like_fer2013(detector, still):
     (face,) = detector.detect(still)
     crop = aligned_crop(still, face.landmarks)
     framing = AlignedFraming()

@@ -216,16 +216,29 @@ class AlignedFraming:
         eyes_to_mouth: Distance from the eyes' midpoint to the mouth's.
         eye_x: Horizontal position of the eyes' midpoint.
         eye_y: Vertical position of the eyes' midpoint (from the top).
+        max_tilt: The eye line keeps a tilt of up to this many degrees; only what is beyond is rotated away (0:
+            eyes always level).
     """
 
     eye_distance: float = 0.360
     eyes_to_mouth: float = 0.378
     eye_x: float = 0.503
     eye_y: float = 0.389
+    max_tilt: float = 10.0
+
+    def __post_init__(self) -> None:
+        if not 0 <= self.max_tilt <= 90:  # also refuses NaN
+            raise ConfigError(f"the kept tilt must be in [0, 90] degrees, got {self.max_tilt}")
 
 
 def aligned_crop(gray: np.ndarray, landmarks: tuple[Point, ...], framing: AlignedFraming | None = None) -> np.ndarray:
-    """A square crop with the eyes level, framed like FER2013, at the frame's own resolution.
+    """A square crop with the eyes level (within ``framing.max_tilt``), framed like FER2013, at the frame's own
+    resolution.
+
+    FER2013's crops were never levelled: its faces tilt by some degrees, and training rotates them by up to 10° more.
+    So a tilt up to ``max_tilt`` is kept and only what is beyond it rotated away: on the whole-frame proxy (all 3,036
+    validation faces) 0.720 of the found faces read right with 10°, 0.708 with the eyes always level, 0.715 with
+    no rotation at all (docs/perception.md).
 
     The side follows from the eye distance or, when that is the larger estimate, from the eyes-to-mouth distance (a
     head turned sideways narrows the first, one tilted back shortens the second). Outside the frame the border
@@ -246,7 +259,9 @@ def aligned_crop(gray: np.ndarray, landmarks: tuple[Point, ...], framing: Aligne
     side = max(eyes / framing.eye_distance, mouth / framing.eyes_to_mouth, 8.0)
     if side > 2 * max(gray.shape[:2]):
         raise ConfigError(f"landmarks {eyes:.0f} px apart make a crop larger than twice the frame {gray.shape[:2]}")
-    matrix = cv2.getRotationMatrix2D((cx, cy), float(np.degrees(np.arctan2(ry - ly, rx - lx))), 1.0)
+    tilt = float(np.degrees(np.arctan2(ry - ly, rx - lx)))
+    rotation = tilt - float(np.clip(tilt, -framing.max_tilt, framing.max_tilt))
+    matrix = cv2.getRotationMatrix2D((cx, cy), rotation, 1.0)
     matrix[:, 2] += np.array([framing.eye_x * side - cx, framing.eye_y * side - cy])
     size = round(side)
     return cv2.warpAffine(gray, matrix, (size, size), flags=cv2.INTER_LINEAR, borderMode=cv2.BORDER_REPLICATE)
