@@ -33,9 +33,8 @@ from datetime import UTC, datetime
 from pathlib import Path
 from typing import Any
 
-import numpy as np
-
 from hredm.catalogs import Catalog
+from hredm.decision.models import DecisionModel, encode_model, learner_kind, stored_table
 from hredm.decision.qtable import QTable
 from hredm.errors import CapacityError, ConfigError, ConflictError, DataFileError, NotFoundError, StorageError
 
@@ -247,7 +246,7 @@ class Memory:
         name = display_name.strip()
         if not name or len(name) > 80:
             raise ConfigError(f"display name must have 1 to 80 characters, got {len(name)}")
-        _check_learner(learner)
+        learner_kind(learner)
         user = User(f"u-{secrets.token_hex(5)}", name, consent, store_frames, now(), learner)
         with self._transaction():
             if max_users is not None and self._db.execute("SELECT COUNT(*) FROM users").fetchone()[0] >= max_users:
@@ -279,7 +278,7 @@ class Memory:
         """Change a user's settings; a new learner starts afresh at their next session (their old models stay)."""
         self.user(user_id)
         if learner is not None:
-            _check_learner(learner)
+            learner_kind(learner)
         with self._transaction():
             if learner is not None:
                 self._db.execute("UPDATE users SET learner = ? WHERE id = ?", (learner, user_id))
@@ -309,37 +308,25 @@ class Memory:
 
     def model(self, user_id: str, catalog: Catalog) -> tuple[QTable, int] | None:
         """The user's latest model for ``catalog`` as a Q-table (the learner's value view) and its version."""
-        from hredm.decision.models import load_model, values_table
-        from hredm.decision.qlearning import get_preset
-
         stored = self.stored_model(user_id, catalog)
         if stored is None:
             return None
-        source = f"{self.path or ':memory:'} (model of {user_id})"
-        if stored.kind == "paper_q":
-            table = QTable.from_json(stored.document, source)
-            table.check_catalog(catalog, source)
-            return table, stored.version
-        model = load_model(stored.document, catalog, get_preset("online"), np.random.default_rng(0), source)
-        return values_table(model), stored.version
+        return stored_table(stored.document, catalog, f"{self.path or ':memory:'} (model of {user_id})"), stored.version
 
-    def save_model(self, user_id: str, model: Any) -> int:
-        """Store a new version of the user's model (a :class:`QTable` or a decision model); its version number."""
+    def save_model(self, user_id: str, model: DecisionModel | QTable) -> int:
+        """Store a new version of the user's model (a decision model, or a Q-table); its version number."""
         with self._transaction():
             return self._save_model(user_id, model)
 
-    def _save_model(self, user_id: str, model: Any) -> int:
-        if isinstance(model, QTable):
-            kind, catalog, document = "paper_q", model.catalog, model.to_json()
-        else:
-            kind, catalog, document = model.kind, model.catalog.name, model.to_document()
+    def _save_model(self, user_id: str, model: DecisionModel | QTable) -> int:
+        encoded = encode_model(model)
         row = self._db.execute(
-            "SELECT COALESCE(MAX(version), 0) FROM models WHERE user_id = ? AND catalog = ?", (user_id, catalog)
+            "SELECT COALESCE(MAX(version), 0) FROM models WHERE user_id = ? AND catalog = ?", (user_id, encoded.catalog)
         ).fetchone()
         version = int(row[0]) + 1
         self._db.execute(
             "INSERT INTO models (user_id, version, kind, catalog, qtable, created) VALUES (?, ?, ?, ?, ?, ?)",
-            (user_id, version, kind, catalog, document, now()),
+            (user_id, version, encoded.kind, encoded.catalog, encoded.document, now()),
         )
         return version
 
@@ -388,9 +375,9 @@ class Memory:
         with self._transaction():
             self._db.execute("UPDATE sessions SET ended = ? WHERE id = ? AND ended IS NULL", (now(), session_id))
 
-    def record(self, interaction: Interaction, model: Any = None) -> Interaction:
-        """Commit an interaction and, when given, the model version it produced (a :class:`QTable` or a decision
-        model), in one transaction."""
+    def record(self, interaction: Interaction, model: DecisionModel | QTable | None = None) -> Interaction:
+        """Commit an interaction and, when given, the model version it produced (a decision model, or a Q-table),
+        in one transaction."""
         with self._transaction():
             version = self._save_model(interaction.user_id, model) if model is not None else None
             stamped = Interaction(
@@ -520,13 +507,6 @@ def _user(row: sqlite3.Row) -> User:
     return User(
         row["id"], row["display_name"], bool(row["consent"]), bool(row["store_frames"]), row["created"], row["learner"]
     )
-
-
-def _check_learner(learner: str) -> None:
-    from hredm.decision.models import KINDS
-
-    if learner not in KINDS:
-        raise ConfigError(f"unknown learner {learner!r}; expected one of {', '.join(KINDS)}")
 
 
 def _interaction(row: sqlite3.Row) -> Interaction:

@@ -277,9 +277,8 @@ def make_detector(name: str = "retinaface", detect_width: int | None = None) -> 
     """
     if name not in DETECTORS:
         raise ConfigError(f"unknown face detector {name!r}; expected one of {', '.join(DETECTORS)}")
-    width = {} if detect_width is None else {"detect_width": detect_width}
     if name == "retinaface":
         from hredm.perception.retinaface import RetinaFaceDetector
 
-        return RetinaFaceDetector(**width)
-    return HaarFaceDetector(**width)
+        return RetinaFaceDetector() if detect_width is None else RetinaFaceDetector(detect_width=detect_width)
+    return HaarFaceDetector() if detect_width is None else HaarFaceDetector(detect_width)

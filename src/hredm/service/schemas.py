@@ -11,6 +11,7 @@ from typing import Annotated, Any, Literal
 
 from fastapi import Path
 from pydantic import (
+    AfterValidator,
     BaseModel,
     BeforeValidator,
     ConfigDict,
@@ -22,10 +23,23 @@ from pydantic import (
     field_validator,
 )
 
+from hredm.decision.models import LEARNERS
 from hredm.emotions import Emotion, emotion_names
 from hredm.errors import ConfigError
 
-Learner = Literal["paper_q", "bayes"]
+
+def _known_learner(name: str) -> str:
+    if name not in LEARNERS:
+        raise ValueError(f"unknown learner {name!r}; expected one of {', '.join(LEARNERS)}")
+    return name
+
+
+def _learner_schema(schema: dict[str, Any]) -> None:
+    schema["enum"] = list(LEARNERS)
+
+
+Learner = Annotated[str, AfterValidator(_known_learner), Field(json_schema_extra=_learner_schema)]
+"""A registered learner's name (:data:`~hredm.decision.models.LEARNERS`)."""
 EMOTION_NAMES: list[JsonValue] = list(emotion_names())
 
 
