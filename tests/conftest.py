@@ -57,3 +57,28 @@ def tiny_onnx(tmp_path_factory, tiny_run) -> Path:
     from hredm.recognition.export import export_onnx
 
     return export_onnx(tiny_run / "best.pt", tmp_path_factory.mktemp("onnx") / "tiny.onnx")
+
+
+@pytest.fixture(scope="session")
+def postgres_cluster():
+    """A real PostgreSQL server in a temporary folder on a loopback port, for the whole run (skips, with the
+    reason, where it cannot run: no server binaries, or psycopg missing)."""
+    from hredm.interaction.pgcluster import TemporaryCluster, unavailable_reason
+
+    reason = unavailable_reason()
+    try:
+        import psycopg  # noqa: F401
+    except ImportError:
+        reason = reason or "psycopg is not installed"
+    if reason is not None:
+        pytest.skip(f"no PostgreSQL here: {reason}")
+    with TemporaryCluster() as cluster:
+        yield cluster
+
+
+@pytest.fixture(params=["sqlite", "postgresql"])
+def memory_target(request, tmp_path):
+    """Where a test's memory lives: a new SQLite file, or a new database on the temporary PostgreSQL server."""
+    if request.param == "sqlite":
+        return tmp_path / "memory.db"
+    return request.getfixturevalue("postgres_cluster").new_database()

@@ -10,8 +10,9 @@ from hredm.interaction.memory import SCHEMA_VERSION, Interaction, Memory, NotFou
 
 
 @pytest.fixture
-def memory(tmp_path):
-    store = Memory(tmp_path / "memory.db")
+def memory(memory_target):
+    """The same tests on both backends: an SQLite file and a real PostgreSQL server."""
+    store = Memory(memory_target)
     yield store
     store.close()
 
@@ -22,7 +23,8 @@ def interaction(user_id, session_id=None, behavior="eating", time=""):
     )
 
 
-def test_a_new_file_gets_the_current_schema(memory, tmp_path):
+def test_a_new_file_gets_the_current_schema(tmp_path):
+    memory = Memory(tmp_path / "memory.db")
     assert memory.schema_version == SCHEMA_VERSION
     raw = sqlite3.connect(tmp_path / "memory.db")
     tables = {r[0] for r in raw.execute("SELECT name FROM sqlite_master WHERE type = 'table'")}
@@ -116,7 +118,7 @@ def test_bad_names_and_tables(memory):
 
 
 def test_a_version_1_file_is_migrated_and_keeps_its_data(tmp_path):
-    from hredm.interaction.memory import MIGRATIONS
+    from hredm.interaction.backends import SQLITE_MIGRATIONS as MIGRATIONS
 
     path = tmp_path / "old.db"
     raw = sqlite3.connect(path)
@@ -125,7 +127,7 @@ def test_a_version_1_file_is_migrated_and_keeps_its_data(tmp_path):
     raw.commit()
     raw.close()
     memory = Memory(path)
-    assert memory.schema_version == SCHEMA_VERSION == 3
+    assert memory.schema_version == SCHEMA_VERSION == 4
     user = memory.user("u-0000000001")
     assert user.display_name == "Ann" and user.learner == "paper_q"
     assert memory.update_user(user.id, learner="bayes").learner == "bayes"
@@ -134,7 +136,7 @@ def test_a_version_1_file_is_migrated_and_keeps_its_data(tmp_path):
 
 
 def test_a_version_2_file_gets_never_reused_session_ids_and_one_open_session_per_user(tmp_path):
-    from hredm.interaction.memory import MIGRATIONS
+    from hredm.interaction.backends import SQLITE_MIGRATIONS as MIGRATIONS
 
     path = tmp_path / "v2.db"
     raw = sqlite3.connect(path)
@@ -152,7 +154,7 @@ def test_a_version_2_file_gets_never_reused_session_ids_and_one_open_session_per
     raw.commit()
     raw.close()
     memory = Memory(path)
-    assert memory.schema_version == 3
+    assert memory.schema_version == SCHEMA_VERSION
     assert memory.open_sessions() == [(2, "u-0000000001")]  # the older one was ended
     assert memory.count("interactions") == 1  # rebuilding the table cascaded nothing
     memory.end_open_sessions()
@@ -161,3 +163,45 @@ def test_a_version_2_file_gets_never_reused_session_ids_and_one_open_session_per
     memory.delete_user("u-0000000001")
     bo = memory.create_user("Bo")
     assert memory.start_session(bo.id, "simulation") > new  # ids of deleted sessions are never given again
+
+
+def test_a_session_is_held_under_a_lease_that_only_its_owner_renews(memory_target):
+    import time
+
+    one = Memory(memory_target, owner="replica-1", session_lease=0.5)
+    two = Memory(memory_target, owner="replica-2", session_lease=0.5)
+    try:
+        ann = one.create_user("Ann")
+        held = one.start_session(ann.id, "simulation")
+        with pytest.raises(ConflictError, match="already has an open session \\(on another service process\\)"):
+            two.start_session(ann.id, "simulation")
+        time.sleep(0.3)
+        assert one.renew_sessions([held]) == {held} and two.renew_sessions([held]) == set()
+        time.sleep(0.3)  # renewed by its owner: still held after the first lease would have run out
+        with pytest.raises(ConflictError):
+            two.start_session(ann.id, "simulation")
+        assert two.end_open_sessions(expired_only=True) == 0
+        time.sleep(0.6)  # its owner is gone: the lease runs out, the next replica takes the user over
+        taken = two.start_session(ann.id, "simulation")
+        assert two.open_sessions() == [(taken, ann.id)]
+        assert one.renew_sessions([held]) == set()  # the first replica learns it lost the session
+    finally:
+        one.close()
+        two.close()
+
+
+def test_an_owner_ends_its_own_dead_sessions_and_a_tool_without_one_never_ends_any(memory_target):
+    service = Memory(memory_target, owner="replica-1", session_lease=60)
+    tool = Memory(memory_target)
+    try:
+        ann = service.create_user("Ann")
+        dead = service.start_session(ann.id, "simulation")  # its loop died without recording the end
+        with pytest.raises(ConflictError, match="already has an open session; stop it first"):
+            tool.start_session(ann.id, "simulation")
+        again = service.start_session(ann.id, "simulation")  # ours, and not live here: ended, then started anew
+        assert again != dead and service.open_sessions() == [(again, ann.id)]
+        with pytest.raises(ConfigError, match="the session lease must be positive"):
+            Memory(memory_target, owner="x", session_lease=0)
+    finally:
+        service.close()
+        tool.close()

@@ -156,9 +156,9 @@ def test_a_memory_whose_begin_fails_releases_its_lock(tmp_path):
 
         with pytest.raises(StorageError, match="locked by another process"):
             memory.create_user("Ann")
-        acquired = memory._lock.acquire(timeout=1)
+        acquired = memory.backend._lock.acquire(timeout=1)
         assert acquired
-        memory._lock.release()
+        memory.backend._lock.release()
     finally:
         locker.release()
     assert memory.create_user("Ann").display_name == "Ann"
@@ -561,7 +561,7 @@ def test_a_read_only_database_is_a_clear_503_and_reads_go_on(client):
     # A tmpfs cannot be remounted read-only while SQLite holds the file open, so the fault is injected in SQLite
     # itself: with query_only every write fails exactly as on a read-only file (SQLITE_READONLY).
     client.post("/api/users", json={"display_name": "Ann"}, headers=AUTH)
-    writer = client.app.state.services.memory._db
+    writer = client.app.state.services.memory.backend._db
     writer.execute("PRAGMA query_only = ON")
     try:
         refused = client.post("/api/users", json={"display_name": "Bo"}, headers=AUTH)

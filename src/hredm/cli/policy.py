@@ -231,7 +231,7 @@ def benchmark(
 @app.command("prior")
 @reports_errors
 def prior(
-    db: Path = typer.Option(..., "--db", help="A service database (hredm serve --db)."),
+    db: str = typer.Option(..., "--db", help="A service database (hredm serve --db): a file or a postgresql:// URL."),
     out: Path = typer.Option(..., "--out", help="The prior JSON to write (for hredm serve's HREDM_PRIOR)."),
     behaviors: str = typer.Option("simulation", "--behaviors", help="The catalog whose interactions are used."),
     force: bool = typer.Option(False, "--force", help="Replace an existing prior file."),
@@ -239,9 +239,10 @@ def prior(
     """Fit the population prior of the personalised learner from a service database's interaction log."""
     from hredm.decision.personal import counts_from_log, fit_prior
     from hredm.errors import DataFileError, OutputExistsError
+    from hredm.interaction.backends import is_postgres_url
     from hredm.interaction.memory import Memory
 
-    if not db.is_file():
+    if not is_postgres_url(db) and not Path(db).is_file():
         raise DataFileError(db, "database not found")
     if out.exists() and not force:
         raise OutputExistsError(f"{out} exists; pass --force to replace it")
@@ -252,7 +253,8 @@ def prior(
     finally:
         memory.close()
     if counts.shape[0] == 0:
-        raise DataFileError(db, f"no interactions with behaviors of catalog {catalog.name!r} to fit a prior on")
+        where = memory.backend.name if is_postgres_url(db) else db  # a URL's password stays out of the message
+        raise DataFileError(where, f"no interactions with behaviors of catalog {catalog.name!r} to fit a prior on")
     fitted = fit_prior(catalog, counts)
     fitted.save(out)
     typer.echo(f"fitted on {fitted.interactions} interactions of {fitted.users} users; wrote {out}")

@@ -15,7 +15,9 @@ from hredm.errors import ConfigError
 def serve(
     host: str | None = typer.Option(None, "--host", help="Address to bind [default: 127.0.0.1, or HREDM_HOST]."),
     port: int | None = typer.Option(None, "--port", help="TCP port [default: 8765, or HREDM_PORT]."),
-    db: Path | None = typer.Option(None, "--db", help="The SQLite memory file [default: hredm.db, or HREDM_DB]."),
+    db: str | None = typer.Option(
+        None, "--db", help="The memory: an SQLite file or a postgresql:// URL [default: hredm.db, or HREDM_DB]."
+    ),
     catalog: str | None = typer.Option(None, "--behaviors", help="Behavior catalog of new sessions [simulation]."),
     prior: Path | None = typer.Option(
         None, "--prior", help="Population prior (hredm policy prior) for new users of the personalised learner."

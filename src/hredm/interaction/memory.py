@@ -1,20 +1,26 @@
-"""Per-user memory in one SQLite file: users, their decision models, sessions and interactions.
+"""Per-user memory: users, their decision models, sessions and interactions, in an SQLite file (the embedded
+default) or on a PostgreSQL server shared by several service processes (``backends.py``).
 
-Schema (``PRAGMA user_version`` holds its version; :data:`MIGRATIONS` brings an older file up to date)::
+Schema (SQLite's ``PRAGMA user_version`` or PostgreSQL's ``hredm_schema`` table holds its version; the backends'
+migrations bring an older database up to date)::
 
     users(id, display_name, consent, store_frames, created, learner)     learner: paper_q or bayes (since version 2)
     models(id, user_id, version, kind, catalog, qtable, created)        one row per version of a user's model; the
                                                                          document is a Q-table JSON (paper_q) or a
                                                                          learner state (bayes)
-    sessions(id, user_id, mode, started, ended)
+    sessions(id, user_id, mode, started, ended, owner, lease_until)    owner and lease: since version 4
     interactions(id, user_id, session_id, time, emotion_before, confidence_before, behavior, accepted,
                  consent_via, executed, outcome, emotion_after, reward, model_version)
     frames(id, user_id, time, jpeg)                                      only for users who asked to keep frames
 
-Each interaction and the model version it produced are committed in one transaction (WAL journal, full sync),
-so a crash or a kill loses at most the interaction in flight and never corrupts the file. Deleting a user deletes
+Each interaction and the model version it produced are committed in one transaction (SQLite: WAL journal, full
+sync), so a crash or a kill loses at most the interaction in flight and never corrupts the database; on
+PostgreSQL the user's row is locked for it, so two replicas writing one user's model queue up. Deleting a user deletes
 all of their rows (foreign keys with ``ON DELETE CASCADE``). A user has at most one open session (``ended IS
-NULL``), enforced by a unique partial index (since version 3).
+NULL``), enforced by a unique partial index (since version 3): on a shared server, fleet-wide. A memory with an
+``owner`` (a service process) holds its sessions under a lease it renews (:meth:`Memory.renew_sessions`); a new
+session of a user ends their open one only if its lease ran out or it is the owner's own (a loop of this process
+that died), and is refused otherwise: it is live on another replica.
 
 Every database error (locked by another process, read-only, disk full, I/O) becomes one :class:`StorageError`
 after the transaction that met it was rolled back; the memory's lock is never held past a failed ``BEGIN`` or
@@ -25,63 +31,20 @@ from __future__ import annotations
 
 import contextlib
 import secrets
-import sqlite3
-import threading
-from collections.abc import Iterator
+from collections.abc import Mapping
 from dataclasses import asdict, dataclass
-from datetime import UTC, datetime
+from datetime import UTC, datetime, timedelta
 from pathlib import Path
 from typing import Any
 
 from hredm.catalogs import Catalog
 from hredm.decision.models import DecisionModel, encode_model, learner_kind, stored_table
 from hredm.decision.qtable import QTable
-from hredm.errors import CapacityError, ConfigError, ConflictError, DataFileError, NotFoundError, StorageError
+from hredm.errors import CapacityError, ConfigError, ConflictError, NotFoundError
+from hredm.interaction.backends import SCHEMA_VERSION as SCHEMA_VERSION
+from hredm.interaction.backends import Backend, Transaction, open_backend
 
-SCHEMA_VERSION = 3
 FRAMES_PER_USER = 500  # stored frames kept per user (the oldest go first)
-MIGRATIONS: dict[int, str] = {
-    1: """
-    CREATE TABLE users (
-        id TEXT PRIMARY KEY, display_name TEXT NOT NULL, consent INTEGER NOT NULL DEFAULT 1,
-        store_frames INTEGER NOT NULL DEFAULT 0, created TEXT NOT NULL);
-    CREATE TABLE models (
-        id INTEGER PRIMARY KEY, user_id TEXT NOT NULL REFERENCES users(id) ON DELETE CASCADE,
-        version INTEGER NOT NULL, kind TEXT NOT NULL, catalog TEXT NOT NULL, qtable TEXT NOT NULL,
-        created TEXT NOT NULL, UNIQUE (user_id, catalog, version));
-    CREATE TABLE sessions (
-        id INTEGER PRIMARY KEY, user_id TEXT NOT NULL REFERENCES users(id) ON DELETE CASCADE,
-        mode TEXT NOT NULL, started TEXT NOT NULL, ended TEXT);
-    CREATE TABLE interactions (
-        id INTEGER PRIMARY KEY, user_id TEXT NOT NULL REFERENCES users(id) ON DELETE CASCADE,
-        session_id INTEGER REFERENCES sessions(id) ON DELETE CASCADE, time TEXT NOT NULL,
-        emotion_before TEXT NOT NULL, confidence_before REAL NOT NULL, behavior TEXT NOT NULL,
-        accepted INTEGER NOT NULL, consent_via TEXT NOT NULL, executed INTEGER NOT NULL, outcome TEXT NOT NULL,
-        emotion_after TEXT, reward REAL, model_version INTEGER);
-    CREATE INDEX interactions_by_user_time ON interactions (user_id, time);
-    CREATE TABLE frames (
-        id INTEGER PRIMARY KEY, user_id TEXT NOT NULL REFERENCES users(id) ON DELETE CASCADE,
-        time TEXT NOT NULL, jpeg BLOB NOT NULL);
-    """,
-    2: """
-    ALTER TABLE users ADD COLUMN learner TEXT NOT NULL DEFAULT 'paper_q';
-    """,
-    # Session ids are never reused (AUTOINCREMENT: a ticket or a stale console of a deleted user's session must
-    # never reach a later one), and a user has at most one open session. SQLite cannot add AUTOINCREMENT to a
-    # table, so the table is rebuilt (with foreign keys off, see NO_FOREIGN_KEYS).
-    3: """
-    CREATE TABLE sessions_v3 (
-        id INTEGER PRIMARY KEY AUTOINCREMENT, user_id TEXT NOT NULL REFERENCES users(id) ON DELETE CASCADE,
-        mode TEXT NOT NULL, started TEXT NOT NULL, ended TEXT);
-    INSERT INTO sessions_v3 (id, user_id, mode, started, ended) SELECT id, user_id, mode, started, ended FROM sessions;
-    DROP TABLE sessions;
-    ALTER TABLE sessions_v3 RENAME TO sessions;
-    UPDATE sessions SET ended = started WHERE ended IS NULL AND id NOT IN (
-        SELECT MAX(id) FROM sessions WHERE ended IS NULL GROUP BY user_id);
-    CREATE UNIQUE INDEX one_open_session_per_user ON sessions (user_id) WHERE ended IS NULL;
-    """,
-}
-NO_FOREIGN_KEYS = {3}  # migrations that rebuild a table another one refers to
 
 
 @dataclass(frozen=True)
@@ -131,101 +94,44 @@ def now() -> str:
 
 
 class Memory:
-    """The SQLite memory. Safe to share between threads (one connection, serialised by a lock).
+    """The memory. Safe to share between threads (each backend serialises its connections).
 
     Args:
-        path: The database file (created with its folder if missing); ``":memory:"`` for a throw-away one.
-        busy_timeout: Seconds to wait for another process's lock on the file before a :class:`StorageError`.
+        target: An SQLite file (created with its folder if missing), ``":memory:"`` for a throw-away one, or a
+            ``postgresql://`` URL.
+        busy_timeout: Seconds to wait for another process's lock before a :class:`StorageError`.
+        owner: The service process this memory serves (any unique string), or ``None`` (one-off tools: a user's
+            open session is then always a conflict).
+        session_lease: Seconds a session of ``owner`` stays held without a renewal.
 
     Raises:
-        DataFileError: If the file is not an SQLite database, or one of a newer schema than this hredm knows.
-        StorageError: If the file cannot be opened or migrated now (locked, read-only, full).
+        DataFileError: If the file is not an SQLite database, or the database is of a newer schema than this
+            hredm knows.
+        StorageError: If the database cannot be opened or migrated now (locked, read-only, full, unreachable).
     """
 
-    def __init__(self, path: str | Path, busy_timeout: float = 5.0) -> None:
-        self.path = Path(path) if str(path) != ":memory:" else None
-        if self.path is not None:
-            if self.path.exists() and not self.path.is_file():
-                raise DataFileError(self.path, "the database path is not a file")
-            self.path.parent.mkdir(parents=True, exist_ok=True)
-        self._lock = threading.RLock()
-        self.busy_timeout = busy_timeout
-        try:
-            self._db = sqlite3.connect(str(path), timeout=busy_timeout, check_same_thread=False, isolation_level=None)
-            self._db.row_factory = sqlite3.Row
-            self._db.execute("PRAGMA foreign_keys = ON")
-            if self.path is not None:
-                self._db.execute("PRAGMA journal_mode = WAL")
-                self._db.execute("PRAGMA synchronous = FULL")
-            self._migrate()
-            # Reads go through a second connection: in WAL mode they never wait for a writer, this process's or
-            # another's, so a locked file stalls writes only.
-            self._reader = self._db
-            self._read_lock = self._lock
-            if self.path is not None:
-                self._reader = sqlite3.connect(
-                    str(path), timeout=busy_timeout, check_same_thread=False, isolation_level=None
-                )
-                self._reader.row_factory = sqlite3.Row
-                self._read_lock = threading.RLock()
-        except sqlite3.OperationalError as exc:
-            with contextlib.suppress(Exception):
-                self._db.close()
-            raise StorageError(f"cannot open the database {self._name}: {_describe(exc)}") from exc
-        except sqlite3.DatabaseError as exc:
-            with contextlib.suppress(Exception):
-                self._db.close()
-            raise DataFileError(path, f"not a usable hredm database: {exc}") from exc
+    def __init__(
+        self, target: str | Path, busy_timeout: float = 5.0, *, owner: str | None = None, session_lease: float = 30.0
+    ) -> None:
+        if not session_lease > 0:
+            raise ConfigError(f"the session lease must be positive, got {session_lease}")
+        self.backend: Backend = open_backend(target, busy_timeout)
+        self.path = self.backend.path
+        self.owner, self.session_lease = owner, session_lease
 
-    def _migrate(self) -> None:
-        version = int(self._db.execute("PRAGMA user_version").fetchone()[0])
-        if version > SCHEMA_VERSION:
-            raise DataFileError(
-                self.path or ":memory:", f"schema version {version} is newer than this hredm's {SCHEMA_VERSION}"
-            )
-        for target in range(version + 1, SCHEMA_VERSION + 1):
-            # One script per version, schema change and version bump in one transaction. A rebuild runs with
-            # foreign keys off (a DROP would cascade) and checks them before it commits.
-            off = target in NO_FOREIGN_KEYS
-            with self._lock:
-                if off:
-                    self._db.execute("PRAGMA foreign_keys = OFF")
-                try:
-                    check = "PRAGMA foreign_key_check;" if off else ""
-                    self._db.executescript(
-                        f"BEGIN; {MIGRATIONS[target]} {check} PRAGMA user_version = {target}; COMMIT;"
-                    )
-                finally:
-                    if off:
-                        self._db.execute("PRAGMA foreign_keys = ON")
+    def _transaction(self) -> contextlib.AbstractContextManager[Transaction]:
+        return self.backend.transaction()
 
-    @property
-    def _name(self) -> str:
-        return self.path.name if self.path is not None else ":memory:"
-
-    def _transaction(self) -> _Transaction:
-        return _Transaction(self._db, self._lock, self.busy_timeout)
-
-    def _rows(self, sql: str, args: tuple[Any, ...] = ()) -> list[sqlite3.Row]:
-        """A read of committed data (the reader connection, never inside a writer's open transaction); errors as
-        StorageError."""
-        with self._read_lock, _storage_errors():
-            return self._reader.execute(sql, args).fetchall()
+    def _rows(self, sql: str, args: tuple[Any, ...] = ()) -> list[Mapping[str, Any]]:
+        return self.backend.rows(sql, args)
 
     @property
     def schema_version(self) -> int:
-        return int(self._rows("PRAGMA user_version")[0][0])
+        return self.backend.schema_version
 
     def close(self, timeout: float = 10.0) -> None:
-        """Close the file; waits at most ``timeout`` for a transaction in flight (it is rolled back if cut)."""
-        got = self._lock.acquire(timeout=timeout)
-        try:
-            self._db.close()
-            if self._reader is not self._db:
-                self._reader.close()
-        finally:
-            if got:
-                self._lock.release()
+        """Close the database; waits at most ``timeout`` for a transaction in flight (it is rolled back if cut)."""
+        self.backend.close(timeout)
 
     # -- users -----------------------------------------------------------------------------------------------
 
@@ -248,10 +154,10 @@ class Memory:
             raise ConfigError(f"display name must have 1 to 80 characters, got {len(name)}")
         learner_kind(learner)
         user = User(f"u-{secrets.token_hex(5)}", name, consent, store_frames, now(), learner)
-        with self._transaction():
-            if max_users is not None and self._db.execute("SELECT COUNT(*) FROM users").fetchone()[0] >= max_users:
+        with self._transaction() as tx:
+            if max_users is not None and tx.execute("SELECT COUNT(*) AS n FROM users").fetchone()["n"] >= max_users:
                 raise CapacityError(f"{max_users} users are stored, the most this service keeps")
-            self._db.execute(
+            tx.execute(
                 "INSERT INTO users (id, display_name, consent, store_frames, created, learner)"
                 " VALUES (?, ?, ?, ?, ?, ?)",
                 (user.id, user.display_name, user.consent, user.store_frames, user.created, user.learner),
@@ -279,22 +185,22 @@ class Memory:
         self.user(user_id)
         if learner is not None:
             learner_kind(learner)
-        with self._transaction():
+        with self._transaction() as tx:
             if learner is not None:
-                self._db.execute("UPDATE users SET learner = ? WHERE id = ?", (learner, user_id))
+                tx.execute("UPDATE users SET learner = ? WHERE id = ?", (learner, user_id))
             if consent is not None:
-                self._db.execute("UPDATE users SET consent = ? WHERE id = ?", (consent, user_id))
+                tx.execute("UPDATE users SET consent = ? WHERE id = ?", (consent, user_id))
             if store_frames is not None:
-                self._db.execute("UPDATE users SET store_frames = ? WHERE id = ?", (store_frames, user_id))
+                tx.execute("UPDATE users SET store_frames = ? WHERE id = ?", (store_frames, user_id))
                 if not store_frames:
-                    self._db.execute("DELETE FROM frames WHERE user_id = ?", (user_id,))
+                    tx.execute("DELETE FROM frames WHERE user_id = ?", (user_id,))
         return self.user(user_id)
 
     def delete_user(self, user_id: str) -> None:
         """Delete the user and everything about them."""
         self.user(user_id)
-        with self._transaction():
-            self._db.execute("DELETE FROM users WHERE id = ?", (user_id,))
+        with self._transaction() as tx:
+            tx.execute("DELETE FROM users WHERE id = ?", (user_id,))
 
     # -- decision models -------------------------------------------------------------------------------------
 
@@ -315,16 +221,18 @@ class Memory:
 
     def save_model(self, user_id: str, model: DecisionModel | QTable) -> int:
         """Store a new version of the user's model (a decision model, or a Q-table); its version number."""
-        with self._transaction():
-            return self._save_model(user_id, model)
+        with self._transaction() as tx:
+            return self._save_model(tx, user_id, model)
 
-    def _save_model(self, user_id: str, model: DecisionModel | QTable) -> int:
+    def _save_model(self, tx: Transaction, user_id: str, model: DecisionModel | QTable) -> int:
         encoded = encode_model(model)
-        row = self._db.execute(
-            "SELECT COALESCE(MAX(version), 0) FROM models WHERE user_id = ? AND catalog = ?", (user_id, encoded.catalog)
+        self.backend.lock_user(tx, user_id)  # a second writer of this user's model waits, then counts on from ours
+        row = tx.execute(
+            "SELECT COALESCE(MAX(version), 0) AS v FROM models WHERE user_id = ? AND catalog = ?",
+            (user_id, encoded.catalog),
         ).fetchone()
-        version = int(row[0]) + 1
-        self._db.execute(
+        version = int(row["v"]) + 1
+        tx.execute(
             "INSERT INTO models (user_id, version, kind, catalog, qtable, created) VALUES (?, ?, ?, ?, ?, ?)",
             (user_id, version, encoded.kind, encoded.catalog, encoded.document, now()),
         )
@@ -333,8 +241,8 @@ class Memory:
     def reset_model(self, user_id: str, catalog: Catalog) -> None:
         """Forget the user's model for ``catalog`` (every version); the next session starts afresh."""
         self.user(user_id)
-        with self._transaction():
-            self._db.execute("DELETE FROM models WHERE user_id = ? AND catalog = ?", (user_id, catalog.name))
+        with self._transaction() as tx:
+            tx.execute("DELETE FROM models WHERE user_id = ? AND catalog = ?", (user_id, catalog.name))
 
     # -- sessions and interactions ---------------------------------------------------------------------------
 
@@ -343,17 +251,47 @@ class Memory:
 
         Raises:
             NotFoundError: If there is no such user.
-            ConflictError: If the user already has an open session (one per user, also in the database).
+            ConflictError: If the user already has an open session (one per user, also in the database; with an
+                ``owner``, one whose lease runs and that another process holds).
         """
         self.user(user_id)
         try:
-            with self._transaction():
-                cursor = self._db.execute(
-                    "INSERT INTO sessions (user_id, mode, started) VALUES (?, ?, ?)", (user_id, mode, now())
+            with self._transaction() as tx:
+                started = now()
+                if self.owner is not None:  # what a gone process or a dead loop of ours left open is ended
+                    tx.execute(
+                        "UPDATE sessions SET ended = ? WHERE user_id = ? AND ended IS NULL"
+                        " AND (owner = ? OR lease_until IS NULL OR lease_until < ?)",
+                        (started, user_id, self.owner, started),
+                    )
+                cursor = tx.execute(
+                    "INSERT INTO sessions (user_id, mode, started, owner, lease_until) VALUES (?, ?, ?, ?, ?)"
+                    " RETURNING id",
+                    (user_id, mode, started, self.owner, self._lease_end() if self.owner is not None else None),
                 )
-                return int(cursor.lastrowid or 0)
+                return int(cursor.fetchone()["id"])
         except ConflictError:
-            raise ConflictError(f"user {user_id} already has an open session; stop it first") from None
+            where = " (on another service process)" if self.owner is not None else ""
+            raise ConflictError(f"user {user_id} already has an open session{where}; stop it first") from None
+
+    def _lease_end(self) -> str:
+        return (datetime.now(UTC) + timedelta(seconds=self.session_lease)).isoformat(timespec="milliseconds")
+
+    def renew_sessions(self, session_ids: list[int]) -> set[int]:
+        """Extend the lease of the owner's sessions; the ids still held (one missing was ended elsewhere: its
+        lease ran out and another process took the user over)."""
+        if self.owner is None or not session_ids:
+            return set()
+        marks = ", ".join("?" * len(session_ids))
+        with self._transaction() as tx:
+            tx.execute(
+                f"UPDATE sessions SET lease_until = ? WHERE ended IS NULL AND owner = ? AND id IN ({marks})",
+                (self._lease_end(), self.owner, *session_ids),
+            )
+        rows = self._rows(
+            f"SELECT id FROM sessions WHERE ended IS NULL AND owner = ? AND id IN ({marks})", (self.owner, *session_ids)
+        )
+        return {int(r["id"]) for r in rows}
 
     def open_sessions(self) -> list[tuple[int, str]]:
         """``(session id, user id)`` of every session not ended."""
@@ -362,34 +300,43 @@ class Memory:
 
     def end_user_sessions(self, user_id: str) -> None:
         """End the user's open session, if any."""
-        with self._transaction():
-            self._db.execute("UPDATE sessions SET ended = ? WHERE user_id = ? AND ended IS NULL", (now(), user_id))
+        with self._transaction() as tx:
+            tx.execute("UPDATE sessions SET ended = ? WHERE user_id = ? AND ended IS NULL", (now(), user_id))
 
-    def end_open_sessions(self) -> int:
-        """End every open session (those a process that is gone left open); how many there were."""
-        with self._transaction():
-            cursor = self._db.execute("UPDATE sessions SET ended = ? WHERE ended IS NULL", (now(),))
+    def end_open_sessions(self, expired_only: bool = False) -> int:
+        """End every open session (those a process that is gone left open), or with ``expired_only`` those whose
+        lease ran out (on a database other processes use); how many there were."""
+        with self._transaction() as tx:
+            ended = now()
+            if expired_only:
+                cursor = tx.execute(
+                    "UPDATE sessions SET ended = ? WHERE ended IS NULL AND (lease_until IS NULL OR lease_until < ?)",
+                    (ended, ended),
+                )
+            else:
+                cursor = tx.execute("UPDATE sessions SET ended = ? WHERE ended IS NULL", (ended,))
             return cursor.rowcount
 
     def end_session(self, session_id: int) -> None:
-        with self._transaction():
-            self._db.execute("UPDATE sessions SET ended = ? WHERE id = ? AND ended IS NULL", (now(), session_id))
+        with self._transaction() as tx:
+            tx.execute("UPDATE sessions SET ended = ? WHERE id = ? AND ended IS NULL", (now(), session_id))
 
     def record(self, interaction: Interaction, model: DecisionModel | QTable | None = None) -> Interaction:
         """Commit an interaction and, when given, the model version it produced (a decision model, or a Q-table),
         in one transaction."""
-        with self._transaction():
-            version = self._save_model(interaction.user_id, model) if model is not None else None
+        with self._transaction() as tx:
+            version = self._save_model(tx, interaction.user_id, model) if model is not None else None
             stamped = Interaction(
                 **{**interaction.to_dict(), "time": interaction.time or now(), "model_version": version, "id": None}
             )
             values = stamped.to_dict()
             del values["id"]
-            cursor = self._db.execute(
-                f"INSERT INTO interactions ({', '.join(values)}) VALUES ({', '.join('?' * len(values))})",
+            cursor = tx.execute(
+                f"INSERT INTO interactions ({', '.join(values)}) VALUES ({', '.join('?' * len(values))}) RETURNING id",
                 tuple(values.values()),
             )
-        return Interaction(**{**stamped.to_dict(), "id": cursor.lastrowid})
+            new_id = int(cursor.fetchone()["id"])
+        return Interaction(**{**stamped.to_dict(), "id": new_id})
 
     def interactions(
         self, user_id: str | None = None, since: str | None = None, until: str | None = None, limit: int = 1000
@@ -408,9 +355,9 @@ class Memory:
         """Keep a face frame, only if the user enabled it for themselves; whether it was kept."""
         if not self.user(user_id).store_frames:
             return False
-        with self._transaction():
-            self._db.execute("INSERT INTO frames (user_id, time, jpeg) VALUES (?, ?, ?)", (user_id, now(), jpeg))
-            self._db.execute(
+        with self._transaction() as tx:
+            tx.execute("INSERT INTO frames (user_id, time, jpeg) VALUES (?, ?, ?)", (user_id, now(), jpeg))
+            tx.execute(
                 "DELETE FROM frames WHERE user_id = ? AND id NOT IN "
                 "(SELECT id FROM frames WHERE user_id = ? ORDER BY id DESC LIMIT ?)",
                 (user_id, user_id, FRAMES_PER_USER),
@@ -421,95 +368,18 @@ class Memory:
         if table not in ("users", "models", "sessions", "interactions", "frames"):
             raise ConfigError(f"unknown table {table!r}")
         if user_id is None:
-            return int(self._rows(f"SELECT COUNT(*) FROM {table}")[0][0])
+            return int(self._rows(f"SELECT COUNT(*) AS n FROM {table}")[0]["n"])
         column = "id" if table == "users" else "user_id"
-        return int(self._rows(f"SELECT COUNT(*) FROM {table} WHERE {column} = ?", (user_id,))[0][0])
+        return int(self._rows(f"SELECT COUNT(*) AS n FROM {table} WHERE {column} = ?", (user_id,))[0]["n"])
 
 
-def _describe(exc: sqlite3.Error) -> str:
-    text = str(exc)
-    if "locked" in text or "busy" in text:
-        return f"the database is locked by another process ({text})"
-    if "readonly" in text or "read-only" in text:
-        return f"the database is read-only ({text})"
-    if "full" in text:
-        return f"the disk is full ({text})"
-    return text
-
-
-@contextlib.contextmanager
-def _storage_errors() -> Iterator[None]:
-    """sqlite3's errors as hredm's: a constraint as :class:`ConflictError`, anything else as :class:`StorageError`."""
-    try:
-        yield
-    except sqlite3.IntegrityError as exc:
-        raise ConflictError(f"the change conflicts with the stored data ({exc})") from exc
-    except sqlite3.Error as exc:
-        raise StorageError(f"{_describe(exc)}; nothing was written") from exc
-
-
-class _Transaction:
-    """``BEGIN IMMEDIATE`` … ``COMMIT`` (``ROLLBACK`` on an error), holding the memory's lock.
-
-    The lock is released on every path: a ``BEGIN`` that fails (another process holds the file), a body that
-    raises, a ``COMMIT`` that fails (disk full, read-only). sqlite3's errors leave as :class:`StorageError` (or
-    :class:`ConflictError` for a broken constraint), after the rollback.
-    """
-
-    def __init__(self, db: sqlite3.Connection, lock: threading.RLock, timeout: float) -> None:
-        self.db, self.lock, self.timeout = db, lock, timeout
-        self.owner = False
-
-    def __enter__(self) -> None:
-        # Waiting for this process's lock is bounded like waiting for the file's: when another process holds the
-        # file, queued writes fail together after about one timeout instead of one timeout each in turn.
-        if not self.lock.acquire(timeout=self.timeout + 1.0):
-            raise StorageError("the database is busy (another write is waiting for it); nothing was written")
-        try:
-            self.owner = not self.db.in_transaction
-            if self.owner:
-                with _storage_errors():
-                    self.db.execute("BEGIN IMMEDIATE")
-        except BaseException:
-            self.owner = False
-            self.lock.release()
-            raise
-
-    def __exit__(self, kind: type[BaseException] | None, value: BaseException | None, _: object) -> None:
-        try:
-            if not self.owner:
-                if isinstance(value, sqlite3.Error):  # an inner block: the outer one rolls back
-                    with _storage_errors():
-                        raise value
-                return
-            if kind is None:
-                try:
-                    with _storage_errors():
-                        self.db.execute("COMMIT")
-                except BaseException:
-                    self._rollback()
-                    raise
-                return
-            self._rollback()
-            if isinstance(value, sqlite3.Error):
-                with _storage_errors():
-                    raise value
-        finally:
-            self.lock.release()
-
-    def _rollback(self) -> None:
-        with contextlib.suppress(sqlite3.Error):
-            if self.db.in_transaction:
-                self.db.execute("ROLLBACK")
-
-
-def _user(row: sqlite3.Row) -> User:
+def _user(row: Mapping[str, Any]) -> User:
     return User(
         row["id"], row["display_name"], bool(row["consent"]), bool(row["store_frames"]), row["created"], row["learner"]
     )
 
 
-def _interaction(row: sqlite3.Row) -> Interaction:
+def _interaction(row: Mapping[str, Any]) -> Interaction:
     data = dict(row)
     data["accepted"], data["executed"] = bool(data["accepted"]), bool(data["executed"])
     return Interaction(**data)

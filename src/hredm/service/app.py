@@ -12,6 +12,9 @@ from __future__ import annotations
 
 import contextlib
 import logging
+import os
+import secrets
+import socket
 from collections.abc import AsyncIterator
 from importlib import resources
 from pathlib import Path
@@ -55,9 +58,16 @@ def create_app(settings: Settings | None = None) -> FastAPI:
     @contextlib.asynccontextmanager
     async def lifespan(app: FastAPI) -> AsyncIterator[None]:
         with contextlib.ExitStack() as stack:
-            memory = Memory(settings.db, busy_timeout=settings.db_busy_timeout)
+            memory = Memory(
+                settings.db,
+                busy_timeout=settings.db_busy_timeout,
+                owner=f"{socket.gethostname()}:{os.getpid()}:{secrets.token_hex(4)}",
+                session_lease=settings.session_lease,
+            )
             stack.callback(memory.close)
-            left_open = memory.end_open_sessions()  # a process that is gone cannot be serving them
+            # A process that is gone cannot be serving its sessions. An SQLite file is one service's: every open
+            # session is such a leftover. A server is shared by replicas: only sessions whose lease ran out are.
+            left_open = memory.end_open_sessions(expired_only=memory.backend.shared)
             if left_open:
                 log.warning("ended %d session(s) left open by an earlier run", left_open)
             house = load_house()

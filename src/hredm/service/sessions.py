@@ -25,7 +25,7 @@ from typing import Any, Protocol
 from hredm.catalogs import Catalog
 from hredm.decision.personal import PopulationPrior
 from hredm.emotions import Emotion
-from hredm.errors import CapacityError, ConflictError, HredmError, NotFoundError, SourceError
+from hredm.errors import CapacityError, HredmError, NotFoundError, SourceError
 from hredm.execution.bus import BusNavigator, BusSpeaker
 from hredm.execution.house import House
 from hredm.execution.speech import LogSpeaker, Speaker
@@ -293,6 +293,8 @@ class SessionManager:
         self._perception_slots = threading.Semaphore(max(1, os.cpu_count() or 1))
         self._lock = threading.RLock()  # one start or stop at a time
         self._table = threading.Lock()  # the dict only, never held while waiting (a session's end takes it)
+        self._renewer: threading.Thread | None = None
+        self._closing = threading.Event()
 
     def start(self, user_id: str, mode: str, catalog: Catalog) -> Session:
         """A new running session for the user (their previous one is stopped first).
@@ -348,17 +350,37 @@ class SessionManager:
                     perception=self.perception,
                 )
 
-            try:
-                session = build()
-            except ConflictError:
-                # The database holds an open session of this user that no live session here owns: a loop that died
-                # while the database was unavailable could not record its end. End it now, then start.
-                self.memory.end_user_sessions(user_id)
-                session = build()
+            # An open session of this user in the database that no live session here owns (a loop that died while
+            # the database was unavailable) is ended by the memory, which knows it is ours; one that another
+            # replica holds under a running lease is a conflict.
+            session = build()
+            self._renew_in_background()
             with self._table:
                 self._sessions[session.id] = session
             session.start()
             return session
+
+    def _renew_in_background(self) -> None:
+        if self.memory.owner is not None and self._renewer is None:
+            self._renewer = threading.Thread(target=self._renew_leases, name="session-leases", daemon=True)
+            self._renewer.start()
+
+    def _renew_leases(self) -> None:
+        """Every third of the lease: renew the live sessions' leases; stop a session whose lease was lost (ended
+        by another replica after this one could not renew it): it must not drive a robot beside its successor."""
+        while not self._closing.wait(self.memory.session_lease / 3):
+            sessions = self.live()
+            if not sessions:
+                continue
+            try:
+                held = self.memory.renew_sessions([s.id for s in sessions])
+            except HredmError as exc:
+                log.warning("could not renew the leases of %d session(s): %s", len(sessions), exc)
+                continue
+            for session in sessions:
+                if session.id not in held and not session.ended:
+                    log.warning("session %d lost its lease to another service process; stopping it", session.id)
+                    session.stop()
 
     def _ended(self, session: Session) -> None:
         with self._table:
@@ -423,6 +445,7 @@ class SessionManager:
 
     def stop_all(self, wait: float = 10.0) -> None:
         """Stop every session: all are told at once, then waited for together (at most ``wait`` in all)."""
+        self._closing.set()
         with self._lock:
             with self._table:
                 sessions = list(self._sessions.values())

@@ -10,17 +10,28 @@ import secrets
 from pathlib import Path
 from typing import Annotated, Literal
 
-from pydantic import Field, SecretStr, field_validator
+from pydantic import BeforeValidator, Field, SecretStr, field_validator
 from pydantic_settings import BaseSettings, SettingsConfigDict
 
+from hredm.errors import ConfigError
+from hredm.interaction.backends import is_postgres_url
+
 MIN_TOKEN_LENGTH = 16
+
+
+def _db_target(value: object) -> object:
+    """A ``postgresql://`` URL stays a string; anything else is a file path."""
+    if isinstance(value, str) and not is_postgres_url(value):
+        return Path(value)
+    return value
 
 
 class Settings(BaseSettings):
     """Attributes:
     host: Address to bind (loopback unless told otherwise).
     port: TCP port.
-    db: The SQLite memory file.
+    db: The memory: an SQLite file, or a ``postgresql://`` URL of a server that several replicas share (they
+        need one ``api_token`` then).
     api_token: The bearer token (``HREDM_API_TOKEN``); without it one is made on first start (see
         :func:`resolve_token`).
     catalog: The behavior catalog of new sessions.
@@ -34,6 +45,8 @@ class Settings(BaseSettings):
     robot_prefix: The robot's key prefix on the bus.
     robot_timeout: Seconds to wait for the robot to answer a goal.
     db_busy_timeout: Seconds a write waits for another process's lock on the database before it fails (503).
+    session_lease: Seconds a session stays this process's in the database without a renewal (renewed every
+        third of it); a replica that dies frees its users after at most this long.
     max_sessions: Live sessions at most (each has a thread).
     max_users: Users at most.
     max_frame_pixels: Largest camera frame in pixels, checked before it is decoded.
@@ -54,7 +67,7 @@ class Settings(BaseSettings):
 
     host: str = "127.0.0.1"
     port: Annotated[int, Field(ge=1, le=65535)] = 8765
-    db: Path = Path("hredm.db")
+    db: Annotated[Path | str, BeforeValidator(_db_target)] = Path("hredm.db")
     api_token: SecretStr | None = None
     catalog: str = "simulation"
     speedup: Annotated[float, Field(gt=0)] = 4.0
@@ -66,6 +79,7 @@ class Settings(BaseSettings):
     robot_prefix: str = ""
     robot_timeout: Annotated[float, Field(gt=0)] = 5.0
     db_busy_timeout: Annotated[float, Field(ge=0, le=600)] = 5.0
+    session_lease: Annotated[float, Field(gt=0, le=3600)] = 30.0
     max_sessions: Annotated[int, Field(ge=1, le=1000)] = 32
     max_users: Annotated[int, Field(ge=1)] = 10_000
     max_frame_pixels: Annotated[int, Field(ge=1)] = 4096 * 4096
@@ -118,6 +132,10 @@ def resolve_token(settings: Settings) -> tuple[str, str | None]:
     """
     if settings.api_token is not None:
         return _digest(settings.api_token.get_secret_value()), None
+    if not isinstance(settings.db, Path):
+        raise ConfigError(
+            "a PostgreSQL memory is shared by service replicas, so they need one token: set HREDM_API_TOKEN"
+        )
     path = _token_file(settings.db)
     if path.is_file():
         return path.read_text().strip(), None
