@@ -5,7 +5,7 @@ from __future__ import annotations
 import typer
 
 from hredm import __version__
-from hredm.cli import demo, emotion, policy, robot, serve, sim, study, watch
+from hredm.cli import bus, demo, emotion, policy, robot, serve, sim, study, watch
 
 app = typer.Typer(
     name="hredm",
@@ -18,6 +18,7 @@ app.add_typer(policy.app, name="policy")
 app.add_typer(emotion.app, name="emotion")
 app.add_typer(sim.app, name="sim")
 app.add_typer(robot.app, name="robot")
+app.add_typer(bus.app, name="bus")
 app.command("demo")(demo.demo)
 app.command("watch")(watch.watch)
 app.command("serve")(serve.serve)

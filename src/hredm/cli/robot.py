@@ -10,7 +10,16 @@ from pathlib import Path
 import typer
 
 from hredm.cli._errors import reports_errors
-from hredm.execution.bus import DEFAULT_ENDPOINT, BusConfig, BusError, BusNavigator, RobotServer, open_session
+from hredm.errors import ConfigError
+from hredm.execution.bus import (
+    DEFAULT_ENDPOINT,
+    BusConfig,
+    BusError,
+    BusNavigator,
+    RobotServer,
+    open_session,
+    robot_prefix,
+)
 from hredm.execution.house import load_house
 from hredm.execution.speech import default_speaker
 from hredm.execution.tasks import TaskResult
@@ -21,25 +30,42 @@ app = typer.Typer(help="The robot on the Zenoh bus (ROS 2 messages).", no_args_i
 @app.command("serve")
 @reports_errors
 def serve(
-    listen: list[str] = typer.Option([DEFAULT_ENDPOINT], "--listen", help="Endpoint(s) to listen on."),
+    listen: list[str] = typer.Option(
+        [], "--listen", help=f"Endpoint(s) to listen on [{DEFAULT_ENDPOINT} unless --connect is given]."
+    ),
     connect: list[str] = typer.Option([], "--connect", help="Endpoint(s) to connect to (a Zenoh router)."),
+    name: str | None = typer.Option(
+        None, "--name", help="The robot's name on a router network: keys under hredm/robots/NAME/ (not with --prefix)."
+    ),
     prefix: str = typer.Option("", "--prefix", help="Key prefix, to namespace several robots."),
     map_file: Path | None = typer.Option(None, "--map", help="Your own map_server YAML (default: the shipped house)."),
     places_file: Path | None = typer.Option(None, "--places", help="Your own places file (with --map)."),
     speedup: float = typer.Option(10.0, "--speedup", help="Simulated seconds per real second."),
 ) -> None:
-    """Run the simulated robot behind the bus until stopped (Ctrl-C or SIGTERM)."""
+    """Run the simulated robot behind the bus until stopped (Ctrl-C or SIGTERM).
+
+    Example (through a router): hredm robot serve --connect tcp/127.0.0.1:7447 --name robot1
+    """
+    if name is not None and prefix:
+        raise ConfigError("--name sets the key prefix (hredm/robots/NAME); give --name or --prefix, not both")
+    if name is not None:
+        prefix = robot_prefix(name)
     house = load_house(map_file, places_file)
-    config = BusConfig(listen=tuple(listen), connect=tuple(connect), prefix=prefix)
+    if not listen and not connect:
+        listen = [DEFAULT_ENDPOINT]
+    config = BusConfig(
+        listen=tuple(listen), connect=tuple(connect), prefix=prefix, mode="client" if connect and not listen else "peer"
+    )
     stop = threading.Event()
     for sig in (signal.SIGINT, signal.SIGTERM):
         signal.signal(sig, lambda *_: stop.set())
     with open_session(config) as session:
         server = RobotServer(session, config, house, default_speaker(), speedup=speedup)
-        typer.echo(
-            f"robot serving on {', '.join(listen) or 'no endpoint'} (prefix {prefix!r}); stop with Ctrl-C", err=True
-        )
-        server.serve(stop)
+        typer.echo(f"robot serving on {', '.join(listen or connect)} (prefix {prefix!r}); stop with Ctrl-C", err=True)
+        try:
+            server.serve(stop)
+        finally:
+            server.close()
     typer.echo("robot stopped", err=True)
 
 
@@ -49,11 +75,16 @@ def goto(
     place: str = typer.Argument(..., help="A place of the house (home, kitchen, dining_table, ...)."),
     connect: list[str] = typer.Option([DEFAULT_ENDPOINT], "--connect", help="Endpoint(s) of the robot or a router."),
     prefix: str = typer.Option("", "--prefix", help="Key prefix of the robot."),
+    name: str | None = typer.Option(None, "--name", help="The robot's name on a router network (not with --prefix)."),
     places_file: Path | None = typer.Option(None, "--places", help="The places file the robot uses."),
     map_file: Path | None = typer.Option(None, "--map", help="The map the places belong to."),
     timeout: float = typer.Option(5.0, "--timeout", help="Seconds to wait for the robot to answer."),
 ) -> None:
     """Send one goal over the bus and print the robot's progress and outcome."""
+    if name is not None and prefix:
+        raise ConfigError("--name sets the key prefix (hredm/robots/NAME); give --name or --prefix, not both")
+    if name is not None:
+        prefix = robot_prefix(name)
     house = load_house(map_file, places_file)
     goal = house.place(place).pose
     config = BusConfig(connect=tuple(connect), prefix=prefix)

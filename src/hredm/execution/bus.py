@@ -14,17 +14,22 @@ key                                message                              directio
 =================================  ===================================  ====================================
 
 By default a session is a peer on loopback: multicast scouting off, listening (if at all) on 127.0.0.1 only.
-Endpoints are configurable to join a router network.
+Endpoints are configurable to join a router network: ``hredm bus router`` runs a Zenoh router, and robots and
+services connect to it as clients. A named robot lives under ``hredm/robots/<name>/`` (its keys as above, so the
+ROS 2 bridge maps the prefix to a namespace) and holds the liveliness token ``hredm/robots/<name>/alive`` while
+it runs; :class:`RobotDirectory` lists the live ones and tells the moment a token disappears.
 """
 
 from __future__ import annotations
 
+import collections
 import contextlib
 import logging
 import queue
+import re
 import threading
 import time
-from collections.abc import Iterator
+from collections.abc import Callable, Iterator
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -39,6 +44,21 @@ log = logging.getLogger("hredm.bus")
 DEFAULT_ENDPOINT = "tcp/127.0.0.1:7447"
 GOAL, CANCEL, STATUS, SPEECH = "goal_pose", "hredm/robot/cancel", "hredm/robot/status", "hredm/speech"
 _DONE = {"succeeded": TaskResult.SUCCEEDED, "failed": TaskResult.FAILED, "canceled": TaskResult.CANCELED}
+ROBOTS, ALIVE = "hredm/robots", "alive"
+ROBOT_NAME = re.compile(r"[A-Za-z0-9_-]{1,40}")
+SEEN_GOALS = 256  # goal stamps a robot remembers (to ignore a client's repeats), the oldest forgotten first
+KNOWN_FACES = 64  # faces whose last expression a robot keeps
+
+
+def robot_prefix(name: str) -> str:
+    """The key prefix of the robot ``name`` on a router network (``hredm/robots/<name>``).
+
+    Raises:
+        ConfigError: If the name is not 1-40 letters, digits, ``_`` or ``-`` (it becomes part of keys).
+    """
+    if not ROBOT_NAME.fullmatch(name):
+        raise ConfigError(f"robot name {name!r}: expected 1-40 letters, digits, _ or -")
+    return f"{ROBOTS}/{name}"
 
 
 @dataclass(frozen=True)
@@ -46,7 +66,7 @@ class BusConfig:
     """Attributes:
     listen: Endpoints this session listens on (``tcp/127.0.0.1:7447``).
     connect: Endpoints it connects to (a robot, or a Zenoh router).
-    mode: ``peer`` or ``client`` (a client talks only through a router).
+    mode: ``peer``, ``client`` (talks only through a router) or ``router``.
     prefix: Put before every key (``robot1`` gives ``robot1/goal_pose``).
     multicast: Multicast scouting (off: only the configured endpoints are used).
     """
@@ -79,8 +99,8 @@ def open_session(config: BusConfig) -> Iterator[Any]:
 
     import zenoh
 
-    if config.mode not in ("peer", "client"):
-        raise ConfigError(f"bus mode {config.mode!r}: expected peer or client")
+    if config.mode not in ("peer", "client", "router"):
+        raise ConfigError(f"bus mode {config.mode!r}: expected peer, client or router")
     zconfig = zenoh.Config()
     zconfig.insert_json5("mode", json.dumps(config.mode))
     zconfig.insert_json5("scouting/multicast/enabled", json.dumps(config.multicast))
@@ -123,10 +143,10 @@ class RobotServer:
         start = house.places["home"].pose if "home" in house.places else next(iter(house.places.values())).pose
         self.robot = SimulatedRobot(house.map, start)
         self.speedup, self.report_every = speedup, report_every
-        self.expressions: dict[str, tuple[str, float]] = {}
+        self.expressions: collections.OrderedDict[str, tuple[str, float]] = collections.OrderedDict()
         self._inbox: queue.Queue[tuple[str, bytes]] = queue.Queue()
         self._task: messages.Stamp | None = None
-        self._seen: set[messages.Stamp] = set()
+        self._seen: collections.OrderedDict[messages.Stamp, None] = collections.OrderedDict()
         self._status = session.declare_publisher(config.key(STATUS))
         self._subscribers = [
             session.declare_subscriber(config.key(name), self._receiver(name)) for name in (GOAL, CANCEL, SPEECH)
@@ -134,6 +154,13 @@ class RobotServer:
         self._subscribers.append(
             session.declare_subscriber(config.key("humans/faces/*/expression"), self._receiver("expression"))
         )
+        self._token = session.liveliness().declare_token(config.key(ALIVE))  # "this robot runs", while it does
+
+    def close(self) -> None:
+        """Withdraw the robot from the bus: its token (it is offline at once), subscribers and publisher."""
+        for entity in (self._token, *self._subscribers, self._status):
+            with contextlib.suppress(Exception):
+                entity.undeclare()
 
     def _receiver(self, name: str) -> Any:
         def receive(sample: Any) -> None:
@@ -165,7 +192,9 @@ class RobotServer:
                 pose, stamp, _ = messages.read_pose_stamped(data)
                 if stamp in self._seen:  # a client repeats a goal until it hears from us
                     return
-                self._seen.add(stamp)
+                self._seen[stamp] = None
+                while len(self._seen) > SEEN_GOALS:
+                    self._seen.popitem(last=False)
                 if self._task is not None:
                     self.robot.cancel()
                     self._report("canceled", "replaced by a new goal")
@@ -184,7 +213,11 @@ class RobotServer:
             elif name == SPEECH:
                 self.speaker.speak(messages.read_string(data))
             else:
-                self.expressions[name.rsplit("/", 2)[-2]] = messages.read_expression(data)
+                face = name.rsplit("/", 2)[-2]
+                self.expressions[face] = messages.read_expression(data)
+                self.expressions.move_to_end(face)
+                while len(self.expressions) > KNOWN_FACES:
+                    self.expressions.popitem(last=False)
         except ValueError as exc:
             log.warning("ignored a malformed message on %s: %s", name, exc)
 
@@ -219,6 +252,7 @@ class BusNavigator:
         self._task: messages.Stamp | None = None
         self._last: messages.TaskStatus | None = None
         self._heard = 0.0
+        self._offline: str | None = None
         self._goal = session.declare_publisher(config.key(GOAL))
         self._cancel = session.declare_publisher(config.key(CANCEL))
         self._speech = session.declare_publisher(config.key(SPEECH))
@@ -244,13 +278,18 @@ class BusNavigator:
         data = messages.pose_stamped(goal, stamp, self.frame_id)
         deadline = time.monotonic() + self.answer_timeout
         with self._lock:
+            if self._offline is not None:
+                self._task, self._last, self.last_error, self.lost = None, None, self._offline, True
+                return False
             self._task, self._last, self.last_error, self.lost = stamp, None, "", False
             # Repeat the goal until the robot answers: the first put can leave before the link is up.
-            while self._last is None and time.monotonic() < deadline:
+            while self._last is None and self._offline is None and time.monotonic() < deadline:
                 self._goal.put(data)
                 self._lock.wait(min(0.25, max(0.0, deadline - time.monotonic())))
             if self._last is None:
-                self.last_error = f"no robot answered on {self.config.key(GOAL)!r} within {self.answer_timeout:g} s"
+                self.last_error = self._offline or (
+                    f"no robot answered on {self.config.key(GOAL)!r} within {self.answer_timeout:g} s"
+                )
                 self._task, self.lost = None, True
                 return False
             if self._last.status == "failed":
@@ -295,6 +334,27 @@ class BusNavigator:
                 self.last_error = self._last.error
             return _DONE.get(self._last.status, TaskResult.UNKNOWN)
 
+    def offline(self, reason: str = "the robot went offline") -> None:
+        """The robot is gone (its liveliness token disappeared): a running task fails now, and no goal is sent
+        until :meth:`online`."""
+        with self._lock:
+            self._offline = reason
+            if self._task is not None and not (self._last and self._last.status in _DONE):
+                pose = self._last.pose if self._last is not None else (self.pose or Pose(0.0, 0.0, 0.0))
+                self.last_error, self.lost = reason, True
+                self._last = messages.TaskStatus(self._task, "failed", pose, error=reason)
+            self._lock.notify_all()
+
+    def online(self) -> None:
+        with self._lock:
+            self._offline = None
+
+    def close(self) -> None:
+        """Undeclare the publishers and the subscriber (at the end of the session that used them)."""
+        for entity in (self._subscriber, self._goal, self._cancel, self._speech):
+            with contextlib.suppress(Exception):
+                entity.undeclare()
+
     def say(self, text: str) -> None:
         """Send a spoken prompt to the robot (``hredm/speech``)."""
         self._speech.put(messages.string(text))
@@ -315,3 +375,63 @@ class BusSpeaker:
     def speak(self, text: str) -> None:
         self.spoken.append(text)
         self.navigator.say(text)
+
+
+class RobotDirectory:
+    """The robots alive on the bus (their ``hredm/robots/<name>/alive`` tokens), kept current by a liveliness
+    subscriber; ``on_change(name, online)`` is called the moment a token appears or disappears.
+
+    Args:
+        session: An open Zenoh session (a client of the router the robots use).
+        on_change: Called from Zenoh's thread; keep it short.
+    """
+
+    def __init__(self, session: Any, on_change: Callable[[str, bool], None] | None = None) -> None:
+        import zenoh
+
+        self._lock = threading.Lock()
+        self._online: dict[str, float] = {}
+        self._listeners: list[Callable[[str, bool], None]] = [on_change] if on_change else []
+        self._delete = zenoh.SampleKind.DELETE
+        self._subscriber = session.liveliness().declare_subscriber(f"{ROBOTS}/*/{ALIVE}", self._seen, history=True)
+
+    def _seen(self, sample: Any) -> None:
+        name = str(sample.key_expr).split("/")[-2]
+        online = sample.kind != self._delete
+        with self._lock:
+            if online:
+                self._online.setdefault(name, time.time())
+            else:
+                self._online.pop(name, None)
+            listeners = list(self._listeners)
+        log.info("robot %s is %s", name, "online" if online else "offline")
+        for listener in listeners:
+            try:
+                listener(name, online)
+            except Exception:  # one listener's error must not keep the others from hearing
+                log.exception("a robot-directory listener failed")
+
+    def listen(self, listener: Callable[[str, bool], None]) -> Callable[[], None]:
+        """Add a listener; the function returned removes it."""
+        with self._lock:
+            self._listeners.append(listener)
+
+        def remove() -> None:
+            with self._lock:
+                if listener in self._listeners:
+                    self._listeners.remove(listener)
+
+        return remove
+
+    def online(self) -> dict[str, float]:
+        """Live robots: name → when this directory first saw them (Unix time)."""
+        with self._lock:
+            return dict(self._online)
+
+    def is_online(self, name: str) -> bool:
+        with self._lock:
+            return name in self._online
+
+    def close(self) -> None:
+        with contextlib.suppress(Exception):
+            self._subscriber.undeclare()

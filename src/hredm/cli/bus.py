@@ -1,0 +1,37 @@
+"""``hredm bus``: the Zenoh router that robots and service replicas connect to as clients."""
+
+from __future__ import annotations
+
+import signal
+import threading
+
+import typer
+
+from hredm.cli._errors import reports_errors
+from hredm.execution.bus import DEFAULT_ENDPOINT, BusConfig, RobotDirectory, open_session
+
+app = typer.Typer(help="The robots' Zenoh network.", no_args_is_help=True)
+
+
+@app.command("router")
+@reports_errors
+def router(
+    listen: list[str] = typer.Option([DEFAULT_ENDPOINT], "--listen", help="Endpoint(s) to listen on."),
+    connect: list[str] = typer.Option([], "--connect", help="Other routers to join (a router network)."),
+) -> None:
+    """Run a Zenoh router until stopped (Ctrl-C or SIGTERM), printing robots as they come and go.
+
+    Example: hredm bus router --listen tcp/127.0.0.1:7447
+    """
+    config = BusConfig(listen=tuple(listen), connect=tuple(connect), mode="router")
+    stop = threading.Event()
+    for sig in (signal.SIGINT, signal.SIGTERM):
+        signal.signal(sig, lambda *_: stop.set())
+    with open_session(config) as session:
+        directory = RobotDirectory(
+            session, lambda name, online: typer.echo(f"robot {name} {'online' if online else 'offline'}", err=True)
+        )
+        typer.echo(f"router listening on {', '.join(listen)}; stop with Ctrl-C", err=True)
+        stop.wait()
+        directory.close()
+    typer.echo("router stopped", err=True)

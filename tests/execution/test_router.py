@@ -1,0 +1,179 @@
+"""Robots and clients through a real Zenoh router on loopback: names, liveliness, a robot killed mid-task."""
+
+import contextlib
+import os
+import signal
+import subprocess
+import sys
+import threading
+import time
+
+import pytest
+
+from hredm.errors import ConfigError
+from hredm.execution import messages
+from hredm.execution.bus import (
+    KNOWN_FACES,
+    SEEN_GOALS,
+    BusConfig,
+    BusNavigator,
+    RobotDirectory,
+    RobotServer,
+    open_session,
+    robot_prefix,
+)
+from hredm.execution.house import load_house
+from hredm.execution.speech import LogSpeaker
+from hredm.execution.tasks import TaskResult
+from tests.execution.helpers import free_port
+
+
+@pytest.fixture(scope="module")
+def house():
+    return load_house()
+
+
+def wait_for(condition, timeout=10.0):
+    deadline = time.monotonic() + timeout
+    while not condition():
+        assert time.monotonic() < deadline, "timed out"
+        time.sleep(0.02)
+
+
+@contextlib.contextmanager
+def router():
+    endpoint = f"tcp/127.0.0.1:{free_port()}"
+    with open_session(BusConfig(listen=(endpoint,), mode="router")):
+        yield endpoint
+
+
+@contextlib.contextmanager
+def named_robot(house, endpoint, name, speedup=40.0):
+    config = BusConfig(connect=(endpoint,), mode="client", prefix=robot_prefix(name))
+    stop, ready, holder = threading.Event(), threading.Event(), {}
+
+    def serve():
+        with open_session(config) as session:
+            server = holder["server"] = RobotServer(session, config, house, LogSpeaker(), speedup=speedup)
+            ready.set()
+            try:
+                server.serve(stop)
+            finally:
+                server.close()
+
+    thread = threading.Thread(target=serve, daemon=True)
+    thread.start()
+    assert ready.wait(10)
+    try:
+        yield holder["server"]
+    finally:
+        stop.set()
+        thread.join(10)
+
+
+def listening(port):
+    import socket
+
+    with socket.socket() as probe:
+        return probe.connect_ex(("127.0.0.1", port)) == 0
+
+
+def client(endpoint):
+    return open_session(BusConfig(connect=(endpoint,), mode="client"))
+
+
+def test_robots_through_a_router_are_listed_by_name_and_each_reached_alone(house):
+    with router() as endpoint, client(endpoint) as session:
+        directory = RobotDirectory(session)
+        with named_robot(house, endpoint, "r1") as one, named_robot(house, endpoint, "r2") as two:
+            wait_for(lambda: set(directory.online()) == {"r1", "r2"})
+            config = BusConfig(prefix=robot_prefix("r1"))
+            navigator = BusNavigator(session, config, answer_timeout=3)
+            start_two = two.robot.pose
+            assert navigator.submit(house.place("kitchen").pose)
+            while not navigator.is_complete():
+                navigator.wait(0.05)
+            assert navigator.result() is TaskResult.SUCCEEDED
+            assert one.robot.pose.distance(house.place("kitchen").pose) < 0.3
+            assert two.robot.pose == start_two  # the other robot never heard the goal
+            navigator.close()
+        wait_for(lambda: directory.online() == {})  # both withdrew their tokens as they stopped
+        directory.close()
+
+
+def test_a_robot_process_killed_mid_task_is_offline_at_once_and_nothing_more_is_sent(house, tmp_path):
+    port = free_port()
+    endpoint = f"tcp/127.0.0.1:{port}"
+    hredm = [sys.executable, "-m", "hredm"]
+    log = open(tmp_path / "processes.log", "w")  # noqa: SIM115 - closed at the end
+    router_process = subprocess.Popen([*hredm, "bus", "router", "--listen", endpoint], stdout=log, stderr=log)
+    robot_process = None
+    try:
+        wait_for(lambda: listening(port), timeout=30)
+        with client(endpoint) as session:
+            changes = []
+            directory = RobotDirectory(session, lambda name, online: changes.append((name, online)))
+            robot_process = subprocess.Popen(
+                [*hredm, "robot", "serve", "--connect", endpoint, "--name", "r1", "--speedup", "0.5"],
+                stdout=log,
+                stderr=log,
+            )
+            wait_for(lambda: directory.is_online("r1"), timeout=30)
+            navigator = BusNavigator(session, BusConfig(prefix=robot_prefix("r1")), answer_timeout=5)
+            directory.listen(lambda name, online: navigator.offline() if name == "r1" and not online else None)
+            assert navigator.submit(house.place("door").pose)  # far, and slow: still running when killed
+            assert not navigator.is_complete()
+            killed = time.monotonic()
+            os.kill(robot_process.pid, signal.SIGKILL)
+            wait_for(navigator.is_complete, timeout=5)
+            assert time.monotonic() - killed < 3  # the router sees the link drop; no 5-s answer timeout
+            assert navigator.result() is TaskResult.FAILED and "offline" in navigator.last_error
+            assert changes[-1] == ("r1", False) and not directory.is_online("r1")
+            assert not navigator.submit(house.place("kitchen").pose)  # refused at once while it is offline
+            assert "offline" in navigator.last_error
+            directory.close()
+    finally:
+        for process in (robot_process, router_process):
+            if process is not None and process.poll() is None:
+                process.send_signal(signal.SIGTERM)
+                process.wait(10)
+        log.close()
+
+
+def test_a_robots_memory_of_goals_and_faces_is_bounded(house):
+    endpoint = f"tcp/127.0.0.1:{free_port()}"
+    config = BusConfig(listen=(endpoint,))
+    with open_session(config) as session:
+        server = RobotServer(session, config, house, LogSpeaker())
+        for i in range(SEEN_GOALS + 50):
+            server._handle("goal_pose", messages.pose_stamped(house.place("kitchen").pose, messages.Stamp(i, 0)))
+        for i in range(KNOWN_FACES + 20):
+            data = messages.expression("happy", 0.9, messages.Stamp(i, 0), f"f{i}")
+            server._handle(f"humans/faces/f{i}/expression", data)
+        assert len(server._seen) == SEEN_GOALS and messages.Stamp(0, 0) not in server._seen
+        assert len(server.expressions) == KNOWN_FACES and f"f{KNOWN_FACES + 19}" in server.expressions
+        server.close()
+
+
+def test_a_closed_navigator_leaves_nothing_declared(house):
+    with router() as endpoint, named_robot(house, endpoint, "r1") as robot, client(endpoint) as session:
+        navigator = BusNavigator(session, BusConfig(prefix=robot_prefix("r1")), answer_timeout=3)
+        wait_for(lambda: robot._status.matching_status.matching)  # the navigator listens to the robot's status
+        navigator.close()
+        wait_for(lambda: not robot._status.matching_status.matching)
+
+
+def test_robot_names_are_checked():
+    assert robot_prefix("robot-1_a") == "hredm/robots/robot-1_a"
+    for bad in ("", "a/b", "a*", "x" * 41, "ünï"):
+        with pytest.raises(ConfigError, match="robot name"):
+            robot_prefix(bad)
+    with pytest.raises(ConfigError, match="expected peer, client or router"), open_session(BusConfig(mode="broker")):
+        pass
+
+
+def test_the_robot_cli_refuses_a_name_with_a_prefix(cli):
+    result = cli("robot", "serve", "--name", "r1", "--prefix", "x")
+    assert result.exit_code == 1 and "give --name or --prefix, not both" in result.stderr
+    result = cli("robot", "goto", "kitchen", "--name", "a/b")
+    assert result.exit_code == 1 and "robot name 'a/b'" in result.stderr
