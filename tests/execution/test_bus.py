@@ -165,8 +165,8 @@ def test_bad_bus_settings_are_clear_errors():
     ):
         pass
     with (
-        pytest.raises(ConfigError, match="bus mode 'router': expected peer or client"),
-        open_session(BusConfig(mode="router")),
+        pytest.raises(ConfigError, match="bus mode 'broker': expected peer, client or router"),
+        open_session(BusConfig(mode="broker")),
     ):
         pass
     endpoint = (f"tcp/127.0.0.1:{free_port()}",)
