@@ -127,7 +127,7 @@ def test_a_version_1_file_is_migrated_and_keeps_its_data(tmp_path):
     raw.commit()
     raw.close()
     memory = Memory(path)
-    assert memory.schema_version == SCHEMA_VERSION == 4
+    assert memory.schema_version == SCHEMA_VERSION == 5
     user = memory.user("u-0000000001")
     assert user.display_name == "Ann" and user.learner == "paper_q"
     assert memory.update_user(user.id, learner="bayes").learner == "bayes"
@@ -205,3 +205,21 @@ def test_an_owner_ends_its_own_dead_sessions_and_a_tool_without_one_never_ends_a
     finally:
         service.close()
         tool.close()
+
+
+def test_a_named_robot_is_driven_by_one_open_session(memory_target):
+    one = Memory(memory_target, owner="replica-1", session_lease=60)
+    two = Memory(memory_target, owner="replica-2", session_lease=60)
+    try:
+        ann, bob = one.create_user("Ann"), one.create_user("Bob")
+        held = one.start_session(ann.id, "simulation", robot="r1")
+        with pytest.raises(ConflictError, match=r"robot r1 is driven by another session \(\d+\); choose another"):
+            two.start_session(bob.id, "simulation", robot="r1")
+        assert two.open_sessions() == [(held, ann.id)]  # the refused start left nothing behind
+        other = two.start_session(bob.id, "simulation", robot="r2")
+        assert two.robot_sessions() == {"r1": held, "r2": other}
+        one.end_session(held)
+        assert two.start_session(ann.id, "simulation", robot="r1") and set(one.robot_sessions()) == {"r1", "r2"}
+    finally:
+        one.close()
+        two.close()

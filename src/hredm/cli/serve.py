@@ -26,6 +26,9 @@ def serve(
         None, "--robot", help="Zenoh endpoint of a robot (hredm robot serve); default: the house inside the service."
     ),
     robot_prefix: str | None = typer.Option(None, "--robot-prefix", help="The robot's key prefix on the bus."),
+    robot_router: str | None = typer.Option(
+        None, "--robot-router", help="A Zenoh router with named robots (hredm robot serve --name); one per session."
+    ),
     ssl_certfile: Path | None = typer.Option(None, "--ssl-certfile", help="TLS certificate: serve HTTPS and WSS."),
     ssl_keyfile: Path | None = typer.Option(None, "--ssl-keyfile", help="TLS private key (with --ssl-certfile)."),
     allow_insecure_remote: bool = typer.Option(
@@ -58,6 +61,7 @@ def serve(
         "prior": prior,
         "robot_connect": robot,
         "robot_prefix": robot_prefix,
+        "robot_router": robot_router,
         "ssl_certfile": ssl_certfile,
         "ssl_keyfile": ssl_keyfile,
         "allow_insecure_remote": allow_insecure_remote or None,
@@ -69,6 +73,8 @@ def serve(
     except ValidationError as exc:
         problems = "; ".join(f"{'.'.join(str(p) for p in e['loc'])}: {e['msg']}" for e in exc.errors())
         raise ConfigError(f"invalid settings: {problems}") from None
+    if settings.robot_connect and settings.robot_router:
+        raise ConfigError("--robot drives one robot, --robot-router a fleet of named ones: give one of them")
     if (settings.ssl_certfile is None) != (settings.ssl_keyfile is None):
         raise ConfigError("--ssl-certfile and --ssl-keyfile go together")
     if not settings.loopback and not settings.tls:

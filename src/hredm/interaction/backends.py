@@ -19,12 +19,17 @@ from typing import Any, Protocol
 
 from hredm.errors import ConflictError, DataFileError, StorageError
 
-SCHEMA_VERSION = 4
+SCHEMA_VERSION = 5
 # A session is held by one service process (``owner``) until ``lease_until`` (ISO time), which that process
 # renews while the session lives: a session whose lease ran out was left by a process that is gone.
 LEASE_COLUMNS = """
     ALTER TABLE sessions ADD COLUMN owner TEXT;
     ALTER TABLE sessions ADD COLUMN lease_until TEXT;
+    """
+# The named robot a session drives (``hredm/robots/<name>``), one open session per robot, fleet-wide.
+ROBOT_COLUMN = """
+    ALTER TABLE sessions ADD COLUMN robot TEXT;
+    CREATE UNIQUE INDEX one_open_session_per_robot ON sessions (robot) WHERE ended IS NULL AND robot IS NOT NULL;
     """
 SQLITE_MIGRATIONS: dict[int, str] = {
     1: """
@@ -67,6 +72,7 @@ SQLITE_MIGRATIONS: dict[int, str] = {
     CREATE UNIQUE INDEX one_open_session_per_user ON sessions (user_id) WHERE ended IS NULL;
     """,
     4: LEASE_COLUMNS,
+    5: ROBOT_COLUMN,
 }
 NO_FOREIGN_KEYS = {3}  # SQLite migrations that rebuild a table another one refers to
 
@@ -102,6 +108,7 @@ POSTGRES_MIGRATIONS: dict[int, str] = {
         time TEXT NOT NULL, jpeg BYTEA NOT NULL);
     """,
     4: LEASE_COLUMNS,
+    5: ROBOT_COLUMN,
 }
 MIGRATION_LOCK = 0x68_72_65_64_6D  # "hredm": the advisory lock replicas that start together migrate under
 

@@ -99,6 +99,8 @@ class InteractionEngine:
         session_mode: Recorded with the session (``simulation`` or ``camera``).
         prior: The population prior a new user of the ``bayes`` learner starts from.
         model: A decision model to use instead of the user's stored or new one.
+        robot_name: The named robot of a fleet this session drives (recorded with the session: one session per
+            robot).
     """
 
     def __init__(
@@ -116,6 +118,7 @@ class InteractionEngine:
         session_mode: str = "simulation",
         prior: PopulationPrior | None = None,
         model: DecisionModel | None = None,
+        robot_name: str | None = None,
     ) -> None:
         user = memory.user(user_id)
         if not user.consent:
@@ -133,7 +136,7 @@ class InteractionEngine:
             self.model = load_model(stored.document, catalog, self.learning, self.rng, f"model of {user_id}")
         else:  # a new user, or one who switched learner: a fresh model (a `bayes` one starts from the prior)
             self.model = new_model(user.learner, catalog, self.learning, self.rng, prior)
-        self.session_id = memory.start_session(user_id, session_mode)
+        self.session_id = memory.start_session(user_id, session_mode, robot_name)
         self._declined: dict[Emotion, int] = {}  # per emotion, the behavior declined last
         self._at_goal = False
         self._running = threading.Event()

@@ -8,7 +8,8 @@ migrations bring an older database up to date)::
     models(id, user_id, version, kind, catalog, qtable, created)        one row per version of a user's model; the
                                                                          document is a Q-table JSON (paper_q) or a
                                                                          learner state (bayes)
-    sessions(id, user_id, mode, started, ended, owner, lease_until)    owner and lease: since version 4
+    sessions(id, user_id, mode, started, ended, owner, lease_until,    owner and lease: since version 4; robot
+             robot)                                                  (a named robot it drives): since version 5
     interactions(id, user_id, session_id, time, emotion_before, confidence_before, behavior, accepted,
                  consent_via, executed, outcome, emotion_after, reward, model_version)
     frames(id, user_id, time, jpeg)                                      only for users who asked to keep frames
@@ -20,7 +21,8 @@ all of their rows (foreign keys with ``ON DELETE CASCADE``). A user has at most 
 NULL``), enforced by a unique partial index (since version 3): on a shared server, fleet-wide. A memory with an
 ``owner`` (a service process) holds its sessions under a lease it renews (:meth:`Memory.renew_sessions`); a new
 session of a user ends their open one only if its lease ran out or it is the owner's own (a loop of this process
-that died), and is refused otherwise: it is live on another replica.
+that died), and is refused otherwise: it is live on another replica. A named robot is driven by at most one open
+session (a unique partial index, fleet-wide, since version 5).
 
 Every database error (locked by another process, read-only, disk full, I/O) becomes one :class:`StorageError`
 after the transaction that met it was rolled back; the memory's lock is never held past a failed ``BEGIN`` or
@@ -246,13 +248,13 @@ class Memory:
 
     # -- sessions and interactions ---------------------------------------------------------------------------
 
-    def start_session(self, user_id: str, mode: str) -> int:
-        """Open a session for the user; its id.
+    def start_session(self, user_id: str, mode: str, robot: str | None = None) -> int:
+        """Open a session for the user (driving the named ``robot``, if given); its id.
 
         Raises:
             NotFoundError: If there is no such user.
             ConflictError: If the user already has an open session (one per user, also in the database; with an
-                ``owner``, one whose lease runs and that another process holds).
+                ``owner``, one whose lease runs and that another process holds), or the robot is driven by one.
         """
         self.user(user_id)
         try:
@@ -260,19 +262,32 @@ class Memory:
                 started = now()
                 if self.owner is not None:  # what a gone process or a dead loop of ours left open is ended
                     tx.execute(
-                        "UPDATE sessions SET ended = ? WHERE user_id = ? AND ended IS NULL"
-                        " AND (owner = ? OR lease_until IS NULL OR lease_until < ?)",
-                        (started, user_id, self.owner, started),
+                        "UPDATE sessions SET ended = ? WHERE ended IS NULL AND (lease_until IS NULL OR lease_until < ?"
+                        " OR owner = ?) AND (user_id = ? OR (robot = ? AND (lease_until IS NULL OR lease_until < ?)))",
+                        (started, started, self.owner, user_id, robot, started),
                     )
+                if robot is not None:
+                    busy = tx.execute("SELECT id FROM sessions WHERE robot = ? AND ended IS NULL", (robot,)).fetchone()
+                    if busy is not None:
+                        raise _RobotBusy(f"robot {robot} is driven by another session ({busy['id']}); choose another")
                 cursor = tx.execute(
-                    "INSERT INTO sessions (user_id, mode, started, owner, lease_until) VALUES (?, ?, ?, ?, ?)"
-                    " RETURNING id",
-                    (user_id, mode, started, self.owner, self._lease_end() if self.owner is not None else None),
+                    "INSERT INTO sessions (user_id, mode, started, owner, lease_until, robot)"
+                    " VALUES (?, ?, ?, ?, ?, ?) RETURNING id",
+                    (user_id, mode, started, self.owner, self._lease_end() if self.owner else None, robot),
                 )
                 return int(cursor.fetchone()["id"])
+        except _RobotBusy:
+            raise
         except ConflictError:
+            if robot is not None and robot in self.robot_sessions():  # another start took the robot meanwhile
+                raise ConflictError(f"robot {robot} is driven by another session; choose another") from None
             where = " (on another service process)" if self.owner is not None else ""
             raise ConflictError(f"user {user_id} already has an open session{where}; stop it first") from None
+
+    def robot_sessions(self) -> dict[str, int]:
+        """Named robots driven by an open session: robot → session id (fleet-wide)."""
+        rows = self._rows("SELECT robot, id FROM sessions WHERE ended IS NULL AND robot IS NOT NULL")
+        return {r["robot"]: int(r["id"]) for r in rows}
 
     def _lease_end(self) -> str:
         return (datetime.now(UTC) + timedelta(seconds=self.session_lease)).isoformat(timespec="milliseconds")
@@ -371,6 +386,10 @@ class Memory:
             return int(self._rows(f"SELECT COUNT(*) AS n FROM {table}")[0]["n"])
         column = "id" if table == "users" else "user_id"
         return int(self._rows(f"SELECT COUNT(*) AS n FROM {table} WHERE {column} = ?", (user_id,))[0]["n"])
+
+
+class _RobotBusy(ConflictError):
+    """The named robot is driven by another open session."""
 
 
 def _user(row: Mapping[str, Any]) -> User:

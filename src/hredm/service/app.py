@@ -41,7 +41,7 @@ from hredm.service.routers import api
 from hredm.service.routers.sessions import socket_router
 from hredm.service.schemas import Health
 from hredm.service.security import BodyLimit, FailedAuth, SecurityHeaders, Tickets
-from hredm.service.sessions import SessionManager
+from hredm.service.sessions import RobotFleet, SessionManager
 from hredm.service.settings import Settings, resolve_token
 
 STATIC = resources.files("hredm.service") / "static"
@@ -79,6 +79,14 @@ def create_app(settings: Settings | None = None) -> FastAPI:
                 def navigator() -> BusNavigator:
                     return BusNavigator(bus, bus_config, settings.robot_timeout, house.frame_id)
 
+            fleet = None
+            if settings.robot_router:
+                router_bus = stack.enter_context(
+                    open_session(BusConfig(connect=(settings.robot_router,), mode="client"))
+                )
+                fleet = RobotFleet(router_bus, settings.robot_timeout, house.frame_id)
+                stack.callback(fleet.close)
+
             prior = PopulationPrior.load(settings.prior) if settings.prior is not None else None
             config = LoopConfig(consent_timeout=settings.consent_timeout, observe_timeout=1.0, after_timeout=120.0)
             perception = PerceptionConfig(detector=settings.detector, detect_width=settings.detect_width)
@@ -91,6 +99,7 @@ def create_app(settings: Settings | None = None) -> FastAPI:
                 prior,
                 navigator=navigator,
                 perception=perception,
+                fleet=fleet,
             )
             stack.callback(sessions.stop_all)  # first out: every last interaction is written before the file closes
             app.state.services = Services(settings, memory, house, sessions, Tickets(settings.ticket_ttl), prior)

@@ -79,6 +79,11 @@ class NewSession(Strict):
     user_id: str = Field(min_length=1, max_length=40)
     mode: Literal["simulation", "camera"] = "simulation"
     catalog: str | None = Field(None, min_length=1, max_length=40)
+    robot: str | None = Field(
+        None,
+        pattern=r"^[A-Za-z0-9_-]{1,40}$",
+        description="A named robot of the fleet (GET /api/robots); without it a free one is chosen.",
+    )
 
 
 class EmotionCommand(Strict):
@@ -201,7 +206,14 @@ class SessionOut(BaseModel):
     asking: str | None
     proposal: int | None = None
     robot: dict[str, Any]
+    robot_name: str | None = None
     failure: str | None = None
+
+
+class RobotOut(BaseModel):
+    name: str
+    online: bool
+    session_id: int | None = None
 
 
 class TicketOut(BaseModel):

@@ -25,8 +25,8 @@ from typing import Any, Protocol
 from hredm.catalogs import Catalog
 from hredm.decision.personal import PopulationPrior
 from hredm.emotions import Emotion
-from hredm.errors import CapacityError, HredmError, NotFoundError, SourceError
-from hredm.execution.bus import BusNavigator, BusSpeaker
+from hredm.errors import CapacityError, ConfigError, ConflictError, HredmError, NotFoundError, SourceError
+from hredm.execution.bus import BusConfig, BusNavigator, BusSpeaker, RobotDirectory, robot_prefix
 from hredm.execution.house import House
 from hredm.execution.speech import LogSpeaker, Speaker
 from hredm.interaction.channels import ConsoleUser
@@ -113,8 +113,10 @@ class Session:
         on_end: Callable[[Session], None] | None = None,
         perception_slots: threading.Semaphore | None = None,
         perception: PerceptionConfig | None = None,
+        robot_name: str | None = None,
     ) -> None:
         self.user_id, self.catalog, self.mode, self.memory = user_id, catalog, mode, memory
+        self.robot_name = robot_name
         self._slots = perception_slots or threading.Semaphore(1)
         self.robot, self.speaker, self.events, self.navigator = robot, speaker, events, navigator
         self.channel = ConsoleUser()
@@ -129,6 +131,7 @@ class Session:
             on_event=events.publish,
             session_mode=mode,
             prior=prior,
+            robot_name=robot_name,
         )
         self.id = self.engine.session_id
         events.session_id = self.id
@@ -251,8 +254,30 @@ class Session:
             "asking": self.channel.asking.id if self.channel.asking else None,
             "proposal": self.channel.proposal,
             "robot": self.robot.state(),
+            "robot_name": self.robot_name,
             "failure": self.failure,
         }
+
+
+class RobotFleet:
+    """The named robots behind a Zenoh router, as one service process sees them.
+
+    Args:
+        bus: An open Zenoh session connected to the router.
+        answer_timeout: Seconds a robot has to answer a goal.
+        frame_id: The frame of goals.
+    """
+
+    def __init__(self, bus: Any, answer_timeout: float = 5.0, frame_id: str = "map") -> None:
+        self.bus, self.answer_timeout, self.frame_id = bus, answer_timeout, frame_id
+        self.directory = RobotDirectory(bus)
+
+    def navigator(self, name: str) -> BusNavigator:
+        config = BusConfig(prefix=robot_prefix(name))
+        return BusNavigator(self.bus, config, self.answer_timeout, self.frame_id)
+
+    def close(self) -> None:
+        self.directory.close()
 
 
 class SessionManager:
@@ -268,6 +293,7 @@ class SessionManager:
         navigator: Builds the bus navigator of a session when a robot is on the bus; ``None``: the house robot.
         recognizer: Builds the emotion recogniser on the first camera session.
         perception: Settings of camera sessions' perception (the face detector among them).
+        fleet: Named robots behind a Zenoh router: each session drives one of them, chosen or free.
     """
 
     def __init__(
@@ -281,8 +307,12 @@ class SessionManager:
         navigator: Callable[[], BusNavigator] | None = None,
         recognizer: Callable[[], EmotionRecognizer] | None = None,
         perception: PerceptionConfig | None = None,
+        fleet: RobotFleet | None = None,
     ) -> None:
         self.memory, self.house, self.config, self.speedup = memory, house, config, speedup
+        self.fleet = fleet
+        if fleet is not None:
+            fleet.directory.listen(self._robot_changed)
         self.perception = perception
         self.max_sessions, self.prior = max_sessions, prior
         self._navigator, self._make_recognizer = navigator, recognizer or EmotionRecognizer
@@ -296,14 +326,16 @@ class SessionManager:
         self._renewer: threading.Thread | None = None
         self._closing = threading.Event()
 
-    def start(self, user_id: str, mode: str, catalog: Catalog) -> Session:
-        """A new running session for the user (their previous one is stopped first).
+    def start(self, user_id: str, mode: str, catalog: Catalog, robot_name: str | None = None) -> Session:
+        """A new running session for the user (their previous one is stopped first), driving the fleet's robot
+        ``robot_name``, or a free one.
 
         Raises:
             NotFoundError: If there is no such user.
             CapacityError: If ``max_sessions`` sessions are live.
-            ConflictError: If the user has not consented to be served.
-            ConfigError: If the prior is of another catalog.
+            ConflictError: If the user has not consented to be served; if the robot is offline or driven by
+                another session, or no robot is free.
+            ConfigError: If the prior is of another catalog; if a robot is named and the service has no fleet.
         """
         with self._lock:
             self.memory.user(user_id)
@@ -318,7 +350,12 @@ class SessionManager:
                     self._recognizer = self._make_recognizer()
                 recognizer = self._recognizer
             events = EventHub()
-            navigator = self._navigator() if self._navigator is not None else None
+            robot_name = self._choose_robot(robot_name)
+            if robot_name is not None:
+                assert self.fleet is not None
+                navigator: BusNavigator | None = self.fleet.navigator(robot_name)
+            else:
+                navigator = self._navigator() if self._navigator is not None else None
 
             def moved(state: dict[str, Any]) -> None:
                 events.publish({"type": "robot", **state})
@@ -348,12 +385,21 @@ class SessionManager:
                     on_end=self._ended,
                     perception_slots=self._perception_slots,
                     perception=self.perception,
+                    robot_name=robot_name,
                 )
 
             # An open session of this user in the database that no live session here owns (a loop that died while
             # the database was unavailable) is ended by the memory, which knows it is ours; one that another
             # replica holds under a running lease is a conflict.
-            session = build()
+            try:
+                session = build()
+            except BaseException:
+                if navigator is not None and robot_name is not None:
+                    navigator.close()
+                raise
+            if robot_name is not None and self.fleet is not None and not self.fleet.directory.is_online(robot_name):
+                assert navigator is not None
+                navigator.offline()  # it went offline while the session was being built
             self._renew_in_background()
             with self._table:
                 self._sessions[session.id] = session
@@ -382,7 +428,38 @@ class SessionManager:
                     log.warning("session %d lost its lease to another service process; stopping it", session.id)
                     session.stop()
 
+    def _choose_robot(self, wanted: str | None) -> str | None:
+        """The named robot a new session drives: ``wanted`` if it is online and free, else any free one online."""
+        if self.fleet is None:
+            if wanted is not None:
+                raise ConfigError(
+                    f"robot {wanted!r}: this service drives no named robots (start it with --robot-router)"
+                )
+            return None
+        online = self.fleet.directory.online()
+        if wanted is not None:
+            if wanted not in online:
+                raise ConflictError(f"robot {wanted} is not online")
+            return wanted  # whether it is free, the database decides (fleet-wide)
+        busy = self.memory.robot_sessions()
+        free = sorted(name for name in online if name not in busy)
+        if not free:
+            raise ConflictError(f"no robot is free: {len(online)} online, all driven by other sessions")
+        return free[0]
+
+    def _robot_changed(self, name: str, online: bool) -> None:
+        """A robot's token appeared or disappeared: its session's navigator and console hear it at once."""
+        for session in self.live():
+            if session.robot_name == name and session.navigator is not None:
+                if online:
+                    session.navigator.online()
+                else:
+                    session.navigator.offline(f"robot {name} went offline")
+                session.events.publish({"type": "robot_link", "robot": name, "online": online})
+
     def _ended(self, session: Session) -> None:
+        if session.robot_name is not None and session.navigator is not None:
+            session.navigator.close()  # its publishers and subscriber go with it
         with self._table:
             if self._sessions.get(session.id) is session:
                 del self._sessions[session.id]

@@ -43,6 +43,8 @@ class Settings(BaseSettings):
     robot_connect: A Zenoh endpoint of a robot (``hredm robot serve``, or a real one on the same keys); without it
         sessions drive the simulated house inside the service.
     robot_prefix: The robot's key prefix on the bus.
+    robot_router: A Zenoh router's endpoint behind which named robots run (``hredm robot serve --name``): each
+        session drives one of them, the one asked for or a free one (not with ``robot_connect``).
     robot_timeout: Seconds to wait for the robot to answer a goal.
     db_busy_timeout: Seconds a write waits for another process's lock on the database before it fails (503).
     session_lease: Seconds a session stays this process's in the database without a renewal (renewed every
@@ -77,6 +79,7 @@ class Settings(BaseSettings):
     prior: Path | None = None
     robot_connect: str | None = None
     robot_prefix: str = ""
+    robot_router: str | None = None
     robot_timeout: Annotated[float, Field(gt=0)] = 5.0
     db_busy_timeout: Annotated[float, Field(ge=0, le=600)] = 5.0
     session_lease: Annotated[float, Field(gt=0, le=3600)] = 30.0

@@ -1,0 +1,100 @@
+"""The service driving named robots behind a real Zenoh router on loopback: listing, assignment, a robot lost."""
+
+import pytest
+from fastapi.testclient import TestClient
+
+from hredm.execution.house import load_house
+from hredm.service.app import create_app
+from tests.execution.test_router import named_robot, router, wait_for
+from tests.service.conftest import AUTH, ws_url
+from tests.service.test_api import until
+
+
+@pytest.fixture(scope="module")
+def house():
+    return load_house()
+
+
+def users(client, *names):
+    return [client.post("/api/users", json={"display_name": n}, headers=AUTH).json()["id"] for n in names]
+
+
+def start(client, user_id, robot=None):
+    body = {"user_id": user_id} | ({"robot": robot} if robot else {})
+    return client.post("/api/sessions", json=body, headers=AUTH)
+
+
+def test_sessions_drive_one_named_robot_each_chosen_or_free(settings, house):
+    with (
+        router() as endpoint,
+        named_robot(house, endpoint, "r1"),
+        named_robot(house, endpoint, "r2"),
+        TestClient(create_app(settings.model_copy(update={"robot_router": endpoint}))) as client,
+    ):
+        wait_for(lambda: len(client.get("/api/robots", headers=AUTH).json()) == 2)
+        listed = client.get("/api/robots", headers=AUTH).json()
+        assert listed == [
+            {"name": "r1", "online": True, "session_id": None},
+            {"name": "r2", "online": True, "session_id": None},
+        ]
+        ann, bob, cy = users(client, "Ann", "Bob", "Cy")
+        first = start(client, ann, "r2").json()
+        assert first["robot_name"] == "r2"
+        taken = start(client, bob, "r2")
+        assert taken.status_code == 409 and "robot r2 is driven by another session" in taken.json()["detail"]
+        assert start(client, bob).json()["robot_name"] == "r1"  # the free one
+        none = start(client, cy)
+        assert none.status_code == 409 and "no robot is free: 2 online" in none.json()["detail"]
+        unknown = start(client, cy, "r9")
+        assert unknown.status_code == 409 and "robot r9 is not online" in unknown.json()["detail"]
+        bad = start(client, cy, "r/1")
+        assert bad.status_code == 422
+        driven = {r["name"]: r["session_id"] for r in client.get("/api/robots", headers=AUTH).json()}
+        assert driven["r2"] == first["id"] and driven["r1"] is not None
+        stop = client.post(f"/api/sessions/{first['id']}/control", json={"action": "stop"}, headers=AUTH)
+        assert stop.json()["state"] == "stopped"
+        assert start(client, cy).json()["robot_name"] == "r2"  # free again
+
+
+def test_a_robot_that_goes_offline_mid_task_fails_its_task_and_the_session_is_told(settings, house):
+    with router() as endpoint, TestClient(create_app(settings.model_copy(update={"robot_router": endpoint}))) as c:
+        (ann,) = users(c, "Ann")
+        with named_robot(house, endpoint, "slow", speedup=0.3):
+            wait_for(lambda: c.get("/api/robots", headers=AUTH).json() != [])
+            session = start(c, ann).json()
+            assert session["robot_name"] == "slow"
+            ws = c.websocket_connect(ws_url(c, session["id"]))
+            ws.__enter__()
+            ws.receive_json()
+            ws.send_json({"type": "emotion", "emotion": "anger"})
+            proposal, _ = until(ws, "proposal")
+            ws.send_json({"type": "consent", "accept": True, "proposal": proposal["id"]})
+            until(ws, "robot")  # it drives (slowly)
+        # The robot's thread stopped and withdrew its token: offline at once, while the task was running.
+        link, _ = until(ws, "robot_link")
+        assert link == {"session": session["id"], "type": "robot_link", "robot": "slow", "online": False}
+        outcome, _ = until(ws, "outcome")
+        assert outcome["result"] != "succeeded" and "offline" in outcome["reason"]
+        ws.send_json({"type": "emotion", "emotion": "anger"})
+        ws.__exit__(None, None, None)
+        assert c.get("/api/robots", headers=AUTH).json() == [
+            {"name": "slow", "online": False, "session_id": session["id"]}
+        ]
+        later = start(c, ann)
+        assert later.status_code == 409 and "no robot is free: 0 online" in later.json()["detail"]
+
+
+def test_a_named_robot_without_a_fleet_is_a_clear_error(client):
+    (ann,) = users(client, "Ann")
+    refused = start(client, ann, "r1")
+    assert refused.status_code == 422 and "drives no named robots" in refused.json()["detail"]
+    assert client.get("/api/robots", headers=AUTH).json() == []
+
+
+def test_serve_takes_one_robot_or_a_fleet_not_both(monkeypatch, tmp_path):
+    from tests.service.conftest import TOKEN
+    from tests.service.test_reliability import run_serve
+
+    args = ["--db", str(tmp_path / "m.db"), "--robot", "tcp/127.0.0.1:7447", "--robot-router", "tcp/127.0.0.1:7448"]
+    result, captured = run_serve(monkeypatch, args, {"HREDM_API_TOKEN": TOKEN})
+    assert result.exit_code == 1 and "give one of them" in result.output and not captured
