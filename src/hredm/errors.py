@@ -53,7 +53,7 @@ class DataFileError(HredmError):
     def __init__(self, path: str | Path, problem: str) -> None:
         self.path = Path(path)
         self.problem = problem
-        super().__init__(f"{self.path}: {problem}")
+        super().__init__(f"{path}: {problem}")  # as given: a URL keeps its two slashes
 
     def public_message(self) -> str:
         return f"{self.path.name}: {self.problem}" if self.path.is_absolute() else str(self)

@@ -200,7 +200,7 @@ def test_an_owner_ends_its_own_dead_sessions_and_a_tool_without_one_never_ends_a
             tool.start_session(ann.id, "simulation")
         again = service.start_session(ann.id, "simulation")  # ours, and not live here: ended, then started anew
         assert again != dead and service.open_sessions() == [(again, ann.id)]
-        with pytest.raises(ConfigError, match="the session lease must be positive"):
+        with pytest.raises(ConfigError, match="the session lease must be 0.1 to 86,400 seconds"):
             Memory(memory_target, owner="x", session_lease=0)
     finally:
         service.close()
@@ -220,6 +220,36 @@ def test_a_named_robot_is_driven_by_one_open_session(memory_target):
         assert two.robot_sessions() == {"r1": held, "r2": other}
         one.end_session(held)
         assert two.start_session(ann.id, "simulation", robot="r1") and set(one.robot_sessions()) == {"r1", "r2"}
+    finally:
+        one.close()
+        two.close()
+
+
+def test_the_robot_may_not_act_once_consent_or_the_session_is_gone(memory_target):
+    import time
+
+    one = Memory(memory_target, owner="replica-1", session_lease=0.4)
+    two = Memory(memory_target, owner="replica-2", session_lease=0.4)
+    try:
+        ann = one.create_user("Ann")
+        held = one.start_session(ann.id, "simulation")
+        assert one.may_act(held, ann.id) is None
+        two.update_user(ann.id, consent=False)  # withdrawn through another replica
+        assert one.may_act(held, ann.id) == "the user withdrew their consent"
+        two.update_user(ann.id, consent=True)
+        time.sleep(0.5)  # not renewed: the lease ran out, another replica may take her over
+        assert "lease ran out" in one.may_act(held, ann.id)
+        taken = two.start_session(ann.id, "simulation")
+        assert one.may_act(held, ann.id) == "the session was ended elsewhere"
+        # What the first session still records is logged, but its model does not fork the user's model.
+        late = one.record(
+            Interaction(ann.id, held, "anger", 0.9, "eating", True, "click", True, "succeeded", "happiness", 1.0),
+            QTable.from_array(load_catalog("simulation"), np.ones((5, 7))),
+        )
+        assert late.id is not None and late.model_version is None and one.count("models") == 0
+        assert two.may_act(taken, ann.id) is None
+        two.delete_user(ann.id)
+        assert two.may_act(taken, ann.id) == "the user was deleted"
     finally:
         one.close()
         two.close()

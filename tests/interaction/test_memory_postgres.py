@@ -4,6 +4,7 @@ Replicas are several :class:`Memory` objects on one database, as several service
 """
 
 import threading
+import time
 
 import numpy as np
 import pytest
@@ -150,3 +151,108 @@ def test_a_newer_or_foreign_database_is_refused_and_left_alone(postgres_cluster)
 def test_postgres_urls_are_told_from_files():
     assert is_postgres_url("postgresql://h/db") and is_postgres_url("postgres://h/db")
     assert not is_postgres_url("postgresql.db") and not is_postgres_url("hredm.db")
+
+
+# -- what the hostile review found ------------------------------------------------------------------------------
+
+
+def test_max_users_holds_across_replicas_creating_at_once(url):
+    replicas = [Memory(url) for _ in range(6)]
+    try:
+        for name in "abcd":
+            replicas[0].create_user(name)
+        barrier, outcomes = threading.Barrier(6), []
+
+        def create(memory):
+            barrier.wait()
+            try:
+                memory.create_user("x", max_users=5)
+                outcomes.append("created")
+            except Exception as exc:  # collected and asserted below
+                outcomes.append(type(exc).__name__)
+
+        threads = [threading.Thread(target=create, args=(m,)) for m in replicas]
+        for thread in threads:
+            thread.start()
+        for thread in threads:
+            thread.join()
+        assert replicas[0].count("users") == 5 and sorted(outcomes) == ["CapacityError"] * 5 + ["created"]
+    finally:
+        for replica in replicas:
+            replica.close()
+
+
+def test_no_password_reaches_a_message_whatever_the_url_looks_like():
+    from hredm.errors import ConfigError
+
+    for url in (
+        "postgresql://hredm:S3cretPW@[::1/db",
+        "postgresql://hredm:S3cretPW@[::1]x/db",
+        "postgresql://hredm:S3cret%zzPW@127.0.0.1:1/db",
+        " POSTGRESQL://hredm:S3cretPW@127.0.0.1:1/db",
+    ):
+        with pytest.raises(StorageError) as error:
+            Memory(url, busy_timeout=1)
+        assert "S3cret" not in str(error.value), url
+    with pytest.raises(ConfigError, match="not a postgressql:// URL") as error:
+        Memory("postgressql://hredm:S3cretPW@db.example/fleet")
+    assert "S3cret" not in str(error.value)
+
+
+def test_a_connection_the_server_dropped_while_idle_costs_no_request(url, monkeypatch):
+    from hredm.interaction.backends import PostgresBackend
+
+    monkeypatch.setattr(PostgresBackend, "IDLE_CHECK", 0.2)
+    with psycopg.connect(url, autocommit=True) as admin:
+        admin.execute(f"ALTER DATABASE {url.rsplit('/', 1)[1]} SET idle_session_timeout = '600ms'")
+    memory = Memory(url)
+    try:
+        ann = memory.create_user("Ann")
+        time.sleep(1.0)  # the server closes both idle connections
+        assert memory.user(ann.id).display_name == "Ann"  # a read: reconnected, not a 503
+        assert memory.create_user("Bob").display_name == "Bob"  # a write too
+    finally:
+        memory.close()
+    with pytest.raises(StorageError, match="is closed"):
+        memory.users()
+
+
+def test_a_tool_that_only_reads_writes_nothing_into_a_database(postgres_cluster, url, cli, tmp_path):
+    foreign = postgres_cluster.new_database()
+    with psycopg.connect(foreign, autocommit=True) as conn:
+        conn.execute("CREATE TABLE orders (id INT)")
+    for target in (foreign, url):  # someone else's database, and an empty one
+        result = cli("policy", "prior", "--db", target, "--out", tmp_path / "prior.json")
+        assert result.exit_code == 1 and "no hredm schema" in result.stderr
+    with psycopg.connect(foreign) as conn:
+        assert [r[0] for r in conn.execute("SELECT tablename FROM pg_tables WHERE schemaname = 'public'")] == ["orders"]
+    with pytest.raises(DataFileError, match=r"it has tables of its own \(orders\)"):
+        Memory(foreign)  # a service does not move in beside them either
+
+
+def test_a_role_with_data_rights_only_uses_an_up_to_date_database(url):
+    Memory(url).close()  # the owner creates the schema
+    with psycopg.connect(url, autocommit=True) as admin:
+        admin.execute("CREATE ROLE app LOGIN")
+        admin.execute("REVOKE CREATE ON SCHEMA public FROM PUBLIC")
+        admin.execute("GRANT SELECT, INSERT, UPDATE, DELETE ON ALL TABLES IN SCHEMA public TO app")
+    memory = Memory(url.replace("//hredm@", "//app@"))
+    try:
+        assert memory.create_user("Ann").display_name == "Ann"
+    finally:
+        memory.close()
+
+
+def test_a_nul_is_a_clear_error_not_a_503(url):
+    from hredm.errors import ConfigError, NotFoundError
+
+    memory = Memory(url)
+    try:
+        with pytest.raises(ConfigError, match="control characters"):
+            memory.create_user("Ann\x00")
+        with pytest.raises(NotFoundError):
+            memory.user("u-\x00")
+        with pytest.raises(ConfigError, match="a value cannot be stored"):
+            memory.interactions(since="\x00")
+    finally:
+        memory.close()

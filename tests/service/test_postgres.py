@@ -93,3 +93,44 @@ def test_a_session_whose_lease_is_lost_stops_and_a_dead_replicas_users_are_freed
         time.sleep(0.8)
         assert one.post("/api/sessions", json={"user_id": ann["id"]}, headers=AUTH).status_code == 201
         assert held not in [s for s, _ in Memory(quick.db).open_sessions()]
+
+
+def test_consent_withdrawn_through_another_replica_keeps_the_robot_still(pg_settings):
+    from tests.service.conftest import ws_url
+    from tests.service.test_api import until
+
+    with TestClient(create_app(pg_settings)) as one, TestClient(create_app(pg_settings)) as two:
+        ann = one.post("/api/users", json={"display_name": "Ann"}, headers=AUTH).json()
+        session = one.post("/api/sessions", json={"user_id": ann["id"]}, headers=AUTH).json()
+        with one.websocket_connect(ws_url(one, session["id"])) as ws:
+            ws.receive_json()
+            ws.send_json({"type": "emotion", "emotion": "anger"})
+            proposal, _ = until(ws, "proposal")
+            assert two.patch(f"/api/users/{ann['id']}", json={"consent": False}, headers=AUTH).status_code == 200
+            ws.send_json({"type": "consent", "accept": True, "proposal": proposal["id"]})
+            refused, seen = until(ws, "refused")
+            assert refused["reason"] == "the user withdrew their consent"
+            assert not any(e["type"] in ("robot", "outcome") for e in seen)  # the robot never moved
+            until(ws, "state")
+        assert one.get("/api/interactions", headers=AUTH).json() == []
+
+
+def test_a_replica_that_cannot_renew_for_a_whole_lease_stops_its_sessions(pg_settings, monkeypatch):
+    import time
+
+    from hredm.errors import StorageError
+
+    quick = pg_settings.model_copy(update={"session_lease": 0.6})
+    with TestClient(create_app(quick)) as one:
+        ann = one.post("/api/users", json={"display_name": "Ann"}, headers=AUTH).json()
+        session = one.post("/api/sessions", json={"user_id": ann["id"]}, headers=AUTH).json()
+        memory = one.app.state.services.memory
+
+        def unreachable(ids):
+            raise StorageError("the server does not answer")
+
+        monkeypatch.setattr(memory, "renew_sessions", unreachable)
+        deadline = time.monotonic() + 5
+        while one.get(f"/api/sessions/{session['id']}", headers=AUTH).json().get("state") == "running":
+            assert time.monotonic() < deadline, "the session went on without a lease"
+            time.sleep(0.05)

@@ -247,7 +247,7 @@ def prior(
     if out.exists() and not force:
         raise OutputExistsError(f"{out} exists; pass --force to replace it")
     catalog = load_catalog(behaviors)
-    memory = Memory(db)
+    memory = Memory(db, migrate=False)
     try:
         counts = counts_from_log(memory.interactions(limit=10_000_000), catalog)
     finally:

@@ -11,8 +11,10 @@ schema scripts (:data:`SQLITE_MIGRATIONS`, :data:`POSTGRES_MIGRATIONS`) that end
 from __future__ import annotations
 
 import contextlib
+import re
 import sqlite3
 import threading
+import time
 from collections.abc import Iterator, Mapping, Sequence
 from pathlib import Path
 from typing import Any, Protocol
@@ -148,27 +150,40 @@ class Backend(Protocol):
         """Hold the user's row until the transaction ends (concurrent writers of one user's model queue up)."""
         ...
 
+    def lock_name(self, tx: Transaction, name: str) -> None:
+        """Hold a named lock until the transaction ends (a count and the insert it allows, across replicas)."""
+        ...
+
     @property
     def schema_version(self) -> int: ...
 
     def close(self, timeout: float = 10.0) -> None: ...
 
 
-def open_backend(target: str | Path, busy_timeout: float = 5.0) -> Backend:
+def open_backend(target: str | Path, busy_timeout: float = 5.0, migrate: bool = True) -> Backend:
     """The backend for ``target``: a ``postgresql://`` (or ``postgres://``) URL, else an SQLite file path (or
     ``":memory:"``).
 
+    ``migrate=False`` (tools that only read) refuses a PostgreSQL database whose schema is missing or older instead
+    of creating or migrating it.
+
     Raises:
+        ConfigError: If the target looks like a URL of another kind.
         DataFileError: If the database is not an hredm one, or of a newer schema than this hredm knows.
         StorageError: If it cannot be reached or migrated now.
     """
     if is_postgres_url(target):
-        return PostgresBackend(str(target), busy_timeout)
+        return PostgresBackend(str(target), busy_timeout, migrate)
+    if "://" in str(target):  # a mistyped URL must not become a local file named after its password
+        from hredm.errors import ConfigError
+
+        scheme = str(target).strip().split("://", 1)[0][:20]
+        raise ConfigError(f"a memory is an SQLite file path or a postgresql:// URL, not a {scheme}:// URL")
     return SqliteBackend(target, busy_timeout)
 
 
 def is_postgres_url(target: str | Path) -> bool:
-    return isinstance(target, str) and target.startswith(("postgresql://", "postgres://"))
+    return isinstance(target, str) and target.strip().lower().startswith(("postgresql://", "postgres://"))
 
 
 # -- SQLite ----------------------------------------------------------------------------------------------------
@@ -273,6 +288,9 @@ class SqliteBackend:
     def lock_user(self, tx: Transaction, user_id: str) -> None:
         """Nothing to do: ``BEGIN IMMEDIATE`` holds the whole file for the transaction."""
 
+    def lock_name(self, tx: Transaction, name: str) -> None:
+        """Nothing to do, as :meth:`lock_user`."""
+
     @property
     def schema_version(self) -> int:
         with self._read_lock, _sqlite_errors():
@@ -356,31 +374,63 @@ def _server_name(url: str) -> str:
     from urllib.parse import urlsplit
 
     try:
-        parts = urlsplit(url)
+        parts = urlsplit(url.strip())
         host = parts.hostname or "localhost"
         port = f":{parts.port}" if parts.port else ""
     except ValueError:
-        return "postgresql://?"
+        return "postgresql://(a malformed URL)"
     return f"postgresql://{host}{port}{parts.path}"
+
+
+def _scrub(text: str, url: str) -> str:
+    """``text`` (a driver's message) with the URL's credentials removed, whatever the URL's shape."""
+    from urllib.parse import unquote, urlsplit
+
+    secrets = {url, url.strip()}
+    try:
+        parts = urlsplit(url.strip())
+        secrets |= {v for v in (parts.password, parts.username, parts.netloc) if v}
+        secrets |= {unquote(v) for v in (parts.password, parts.username) if v}
+    except ValueError:
+        pass
+    userinfo = re.match(r"^\s*[A-Za-z]+://([^/?#]*)@", url)
+    if userinfo:
+        secrets.add(userinfo.group(1))
+        secrets |= set(userinfo.group(1).split(":"))
+    for secret in sorted((s for s in secrets if len(s) >= 3), key=len, reverse=True):
+        text = text.replace(secret, "***")
+    return re.sub(r"(://)[^@\s/]*@", r"\1***@", text)
 
 
 class PostgresBackend:
     """A PostgreSQL server through psycopg 3: a writer connection (explicit transactions) and an autocommit
     reader, each serialised by its own lock and opened again after the server dropped it.
 
+    Every wait is bounded, so a server that hangs or a network that stalls gives a :class:`StorageError`, never a
+    wedged service: connecting (``connect_timeout``), another transaction's lock (``lock_timeout``), a statement
+    (``statement_timeout``), unacknowledged data and a silent peer (TCP user timeout and keepalives), and this
+    process's own locks. A connection idle for a while is checked before use, so a server that dropped it (an idle
+    timeout, a restart) costs no failed request.
+
     Args:
         url: ``postgresql://user:password@host:port/database`` (libpq's URL; ``?host=/socket/dir`` works too).
-        busy_timeout: Seconds to connect, and to wait for another transaction's lock (``lock_timeout``), before
-            a :class:`StorageError`.
+        busy_timeout: Seconds to wait for another transaction's lock before a :class:`StorageError`.
+        migrate: Create or migrate the schema (a service); ``False`` opens an up-to-date hredm database only
+            (tools that read, such as ``hredm policy prior``).
 
     Raises:
         ConfigError: If psycopg is not installed.
+        DataFileError: If the database is not an hredm one (it has tables of its own), is of a newer schema, or
+            (with ``migrate=False``) has no or an older hredm schema.
+        StorageError: If the server cannot be reached, or refuses.
     """
 
     path: Path | None = None
     shared = True
+    IDLE_CHECK = 5.0  # seconds of quiet after which a connection is checked before use
+    STATEMENT_TIMEOUT = 30.0  # seconds a statement may run (the memory's run in milliseconds)
 
-    def __init__(self, url: str, busy_timeout: float = 5.0) -> None:
+    def __init__(self, url: str, busy_timeout: float = 5.0, migrate: bool = True) -> None:
         try:
             import psycopg
         except ImportError:
@@ -388,66 +438,127 @@ class PostgresBackend:
 
             raise ConfigError("a postgresql:// memory needs psycopg: pip install 'hredm[postgres]'") from None
         self._psycopg = psycopg
-        self.url, self.name, self.busy_timeout = url, _server_name(url), busy_timeout
+        self.url, self.name, self.busy_timeout = url.strip(), _server_name(url), busy_timeout
         self._lock = threading.RLock()
         self._read_lock = threading.RLock()
         self._writer: Any = None
         self._reader: Any = None
+        self._used = {"_writer": 0.0, "_reader": 0.0}
         self._depth = 0
-        with self._errors(f"cannot open the database {self.name}"):
-            self._migrate()
+        self._closed = False
+        try:
+            with self._errors(f"cannot open the database {self.name}"):
+                self._open_schema(migrate)
+        except BaseException:
+            self.close()
+            raise
 
     def _connect(self) -> Any:
         from psycopg.rows import dict_row
 
-        timeout = max(1, round(self.busy_timeout))
+        wait = max(1.0, self.busy_timeout)
+        options = (
+            f"-c lock_timeout={max(1, int(self.busy_timeout * 1000))}"  # 0 would mean: wait for ever
+            f" -c statement_timeout={int(self.STATEMENT_TIMEOUT * 1000)}"
+            " -c idle_in_transaction_session_timeout=60000"
+        )
         return self._psycopg.connect(
             self.url,
             autocommit=True,
             row_factory=dict_row,
-            connect_timeout=timeout,
-            options=f"-c lock_timeout={int(self.busy_timeout * 1000)}",
+            connect_timeout=max(1, round(wait)),
+            options=options,
+            keepalives=1,
+            keepalives_idle=5,
+            keepalives_interval=2,
+            keepalives_count=2,
+            tcp_user_timeout=int((wait + 5) * 1000),
         )
 
     def _connection(self, which: str) -> Any:
+        if self._closed:
+            raise StorageError(f"the memory on {self.name} is closed")
         conn = getattr(self, which)
+        if (
+            conn is not None
+            and not (conn.closed or conn.broken)
+            and time.monotonic() - self._used[which] > self.IDLE_CHECK
+        ):
+            try:
+                conn.execute("SELECT 1")
+            except self._psycopg.Error:
+                with contextlib.suppress(Exception):
+                    conn.close()
         if conn is None or conn.closed or conn.broken:
             conn = self._connect()
             setattr(self, which, conn)
+        self._used[which] = time.monotonic()
         return conn
 
     @contextlib.contextmanager
     def _errors(self, doing: str = "") -> Iterator[None]:
+        from hredm.errors import ConfigError
+
         errors = self._psycopg.errors
+
+        def said(exc: Exception) -> str:  # the driver's first line, without credentials or the SQL it quotes
+            return _scrub(_describe(exc).splitlines()[0] if str(exc).strip() else type(exc).__name__, self.url)
+
         try:
             yield
         except (errors.IntegrityError, errors.SerializationFailure) as exc:
-            raise ConflictError(f"the change conflicts with the stored data ({str(exc).strip()})") from exc
+            raise ConflictError(f"the change conflicts with the stored data ({said(exc)})") from exc
         except errors.LockNotAvailable as exc:
-            raise StorageError(f"the database is locked by another transaction ({exc}); nothing was written") from exc
+            raise StorageError(
+                f"the database is locked by another transaction ({said(exc)}); nothing was written"
+            ) from exc
+        except errors.DataError as exc:  # a value PostgreSQL cannot hold (a NUL in a text, say)
+            raise ConfigError(f"a value cannot be stored: {said(exc)}") from exc
         except self._psycopg.Error as exc:
-            text = _describe(exc)
-            raise StorageError(f"{doing}: {text}" if doing else f"{text}; nothing was written") from exc
+            raise StorageError(f"{doing}: {said(exc)}" if doing else f"{said(exc)}; nothing was written") from exc
 
-    def _migrate(self) -> None:
+    def _open_schema(self, migrate: bool) -> None:
         with self._lock:
             conn = self._connection("_writer")
+            version = self._version(conn)
+            if version == SCHEMA_VERSION:
+                return  # up to date: no lock, no DDL (a role with data rights only can use it)
+            if version > SCHEMA_VERSION:
+                raise DataFileError(self.name, f"schema version {version} is newer than this hredm's {SCHEMA_VERSION}")
+            if not migrate:
+                what = "no hredm schema" if version == 0 else f"schema version {version}, older than {SCHEMA_VERSION}"
+                raise DataFileError(self.name, f"{what}: start hredm serve on it once to create or migrate it")
             with conn.transaction():
                 conn.execute("SELECT pg_advisory_xact_lock(%s)", (MIGRATION_LOCK,))
-                conn.execute("CREATE TABLE IF NOT EXISTS hredm_schema (version INTEGER NOT NULL)")
-                row = conn.execute("SELECT version FROM hredm_schema").fetchone()
-                version = int(row["version"]) if row else 0
-                if version == 0 and conn.execute("SELECT to_regclass('users') AS t").fetchone()["t"] is not None:
-                    raise DataFileError(self.name, "not an hredm database: it has a users table but no hredm schema")
-                if version > SCHEMA_VERSION:
-                    raise DataFileError(
-                        self.name, f"schema version {version} is newer than this hredm's {SCHEMA_VERSION}"
-                    )
+                version = self._version(conn)  # another replica may have migrated while we waited
+                if version == 0:
+                    tables = [
+                        r["tablename"]
+                        for r in conn.execute("SELECT tablename FROM pg_tables WHERE schemaname = current_schema()")
+                    ]
+                    if tables:
+                        raise DataFileError(
+                            self.name,
+                            f"not an hredm database: it has tables of its own ({', '.join(sorted(tables)[:5])}); "
+                            "give hredm a database of its own",
+                        )
+                    conn.execute("CREATE TABLE hredm_schema (version INTEGER NOT NULL)")
+                    conn.execute("INSERT INTO hredm_schema (version) VALUES (0)")
                 for target in sorted(v for v in POSTGRES_MIGRATIONS if v > version):
                     conn.execute(POSTGRES_MIGRATIONS[target])
-                if version < SCHEMA_VERSION:
-                    conn.execute("DELETE FROM hredm_schema")
-                    conn.execute("INSERT INTO hredm_schema (version) VALUES (%s)", (SCHEMA_VERSION,))
+                conn.execute("UPDATE hredm_schema SET version = %s", (SCHEMA_VERSION,))
+
+    @staticmethod
+    def _version(conn: Any) -> int:
+        # A scan of the catalog (not to_regclass, whose cache can still say "no such table" after another replica
+        # created it while we waited for the migration lock).
+        found = conn.execute(
+            "SELECT 1 AS t FROM pg_tables WHERE schemaname = current_schema() AND tablename = 'hredm_schema'"
+        ).fetchone()
+        if found is None:
+            return 0
+        row = conn.execute("SELECT MAX(version) AS v FROM hredm_schema").fetchone()
+        return int(row["v"] or 0)
 
     @contextlib.contextmanager
     def transaction(self) -> Iterator[Transaction]:
@@ -473,20 +584,29 @@ class PostgresBackend:
             self._lock.release()
 
     def rows(self, sql: str, args: Sequence[Any] = ()) -> list[Mapping[str, Any]]:
-        with self._read_lock, self._errors():
-            return list(self._connection("_reader").execute(_placeholders(sql), tuple(args)).fetchall())
+        if not self._read_lock.acquire(timeout=self.busy_timeout + 1.0):
+            raise StorageError("the database is busy (other reads are waiting for it)")
+        try:
+            with self._errors():
+                return list(self._connection("_reader").execute(_placeholders(sql), tuple(args)).fetchall())
+        finally:
+            self._read_lock.release()
 
     def lock_user(self, tx: Transaction, user_id: str) -> None:
         tx.execute("SELECT id FROM users WHERE id = ? FOR UPDATE", (user_id,))
 
+    def lock_name(self, tx: Transaction, name: str) -> None:
+        tx.execute("SELECT pg_advisory_xact_lock(hashtext(?))", (f"hredm.{name}",))
+
     @property
     def schema_version(self) -> int:
-        rows = self.rows("SELECT version FROM hredm_schema")
-        return int(rows[0]["version"]) if rows else 0
+        rows = self.rows("SELECT MAX(version) AS version FROM hredm_schema")
+        return int(rows[0]["version"] or 0) if rows else 0
 
     def close(self, timeout: float = 10.0) -> None:
         got = self._lock.acquire(timeout=timeout)
         try:
+            self._closed = True
             for conn in (self._writer, self._reader):
                 if conn is not None:
                     with contextlib.suppress(Exception):

@@ -28,7 +28,7 @@ from hredm.decision.personal import PopulationPrior
 from hredm.decision.qlearning import QLearningConfig, get_preset
 from hredm.decision.qtable import QTable
 from hredm.emotions import GOAL, Emotion
-from hredm.errors import ConflictError
+from hredm.errors import ConflictError, HredmError
 from hredm.execution.skills import ExecutionOutcome
 from hredm.execution.speech import Speaker
 from hredm.interaction.memory import Interaction, Memory
@@ -238,6 +238,11 @@ class InteractionEngine:
                 via = "timeout"
             return self._declined_record(state, before, action, behavior, via)
         self._declined.clear()
+        refusal = self._refusal()
+        if refusal is not None:  # consent withdrawn, or the session lost, since the loop began: the robot stays
+            self._emit("refused", behavior=behavior.id, reason=refusal)
+            self.stop()
+            return None
         outcome = self.robot.execute(behavior, self.stopped)
         # Before the outcome is shown, so that what the user says after seeing it is not taken for stale: a live
         # channel drops the readings from before the robot acted (whatever the outcome), and the user reacts.
@@ -305,6 +310,15 @@ class InteractionEngine:
         if learned:
             self._emit("model", values=self.model.values().round(4).tolist(), version=stored.model_version)
         return stored
+
+    def _refusal(self) -> str | None:
+        """Why the robot must not act now, read from the memory (which other service processes share): the user
+        withdrew consent or was deleted there, or this session is no longer this process's. A memory that
+        cannot tell is a refusal too."""
+        try:
+            return self.memory.may_act(self.session_id, self.user_id)
+        except HredmError as exc:
+            return f"the memory cannot confirm the user's consent now ({exc})"
 
     def _emit(self, kind: str, **fields: Any) -> None:
         self.on_event({"type": kind, **fields})

@@ -32,6 +32,7 @@ after the transaction that met it was rolled back; the memory's lock is never he
 from __future__ import annotations
 
 import contextlib
+import logging
 import secrets
 from collections.abc import Mapping
 from dataclasses import asdict, dataclass
@@ -46,6 +47,7 @@ from hredm.errors import CapacityError, ConfigError, ConflictError, NotFoundErro
 from hredm.interaction.backends import SCHEMA_VERSION as SCHEMA_VERSION
 from hredm.interaction.backends import Backend, Transaction, open_backend
 
+log = logging.getLogger(__name__)
 FRAMES_PER_USER = 500  # stored frames kept per user (the oldest go first)
 
 
@@ -105,6 +107,8 @@ class Memory:
         owner: The service process this memory serves (any unique string), or ``None`` (one-off tools: a user's
             open session is then always a conflict).
         session_lease: Seconds a session of ``owner`` stays held without a renewal.
+        migrate: Create or migrate a PostgreSQL schema (``False``: tools that only read refuse a database that
+            is not an up-to-date hredm one instead of writing to it).
 
     Raises:
         DataFileError: If the file is not an SQLite database, or the database is of a newer schema than this
@@ -113,11 +117,17 @@ class Memory:
     """
 
     def __init__(
-        self, target: str | Path, busy_timeout: float = 5.0, *, owner: str | None = None, session_lease: float = 30.0
+        self,
+        target: str | Path,
+        busy_timeout: float = 5.0,
+        *,
+        owner: str | None = None,
+        session_lease: float = 30.0,
+        migrate: bool = True,
     ) -> None:
-        if not session_lease > 0:
-            raise ConfigError(f"the session lease must be positive, got {session_lease}")
-        self.backend: Backend = open_backend(target, busy_timeout)
+        if not 0.1 <= session_lease <= 86_400:  # also refuses NaN and infinity
+            raise ConfigError(f"the session lease must be 0.1 to 86,400 seconds, got {session_lease}")
+        self.backend: Backend = open_backend(target, busy_timeout, migrate)
         self.path = self.backend.path
         self.owner, self.session_lease = owner, session_lease
 
@@ -154,9 +164,13 @@ class Memory:
         name = display_name.strip()
         if not name or len(name) > 80:
             raise ConfigError(f"display name must have 1 to 80 characters, got {len(name)}")
+        if any(ord(c) < 32 or ord(c) == 127 for c in name):
+            raise ConfigError("display name must not contain control characters")
         learner_kind(learner)
         user = User(f"u-{secrets.token_hex(5)}", name, consent, store_frames, now(), learner)
         with self._transaction() as tx:
+            if max_users is not None:
+                self.backend.lock_name(tx, "users")  # replicas count and insert one at a time
             if max_users is not None and tx.execute("SELECT COUNT(*) AS n FROM users").fetchone()["n"] >= max_users:
                 raise CapacityError(f"{max_users} users are stored, the most this service keeps")
             tx.execute(
@@ -167,6 +181,8 @@ class Memory:
         return user
 
     def user(self, user_id: str) -> User:
+        if "\x00" in user_id:  # no id has one (and PostgreSQL cannot even compare it)
+            raise NotFoundError(f"no user {user_id[:40]!r}")
         rows = self._rows("SELECT * FROM users WHERE id = ?", (user_id,))
         if not rows:
             raise NotFoundError(f"no user {user_id[:40]!r}")
@@ -259,6 +275,7 @@ class Memory:
         self.user(user_id)
         try:
             with self._transaction() as tx:
+                self.backend.lock_user(tx, user_id)  # an interaction of the session taken over commits first
                 started = now()
                 if self.owner is not None:  # what a gone process or a dead loop of ours left open is ended
                     tx.execute(
@@ -340,6 +357,13 @@ class Memory:
         """Commit an interaction and, when given, the model version it produced (a decision model, or a Q-table),
         in one transaction."""
         with self._transaction() as tx:
+            if model is not None and not self._holds(tx, interaction.user_id, interaction.session_id):
+                # The session was taken over (its lease ran out): the interaction happened and is logged, but its
+                # model update would fork the user's model beside the one the new session is learning.
+                log.warning(
+                    "session %s is no longer this process's: its model update is not kept", interaction.session_id
+                )
+                model = None
             version = self._save_model(tx, interaction.user_id, model) if model is not None else None
             stamped = Interaction(
                 **{**interaction.to_dict(), "time": interaction.time or now(), "model_version": version, "id": None}
@@ -352,6 +376,36 @@ class Memory:
             )
             new_id = int(cursor.fetchone()["id"])
         return Interaction(**{**stamped.to_dict(), "id": new_id})
+
+    def _holds(self, tx: Transaction, user_id: str, session_id: int | None) -> bool:
+        """Whether this memory's owner still holds the session (always, without an owner or a session)."""
+        if self.owner is None or session_id is None:
+            return True
+        self.backend.lock_user(tx, user_id)  # a takeover (start_session) of this user waits for us, or we for it
+        row = tx.execute("SELECT ended, owner FROM sessions WHERE id = ?", (session_id,)).fetchone()
+        return row is not None and row["ended"] is None and row["owner"] == self.owner
+
+    def may_act(self, session_id: int | None, user_id: str) -> str | None:
+        """Why the robot must not act for this session now (``None``: it may): the user is gone or withdrew
+        consent (perhaps through another replica), or the session is no longer this process's (ended elsewhere,
+        or its lease ran out). Read from the database just before a behavior starts.
+
+        Raises:
+            StorageError: If the database cannot say (the caller must not act then either).
+        """
+        rows = self._rows("SELECT consent FROM users WHERE id = ?", (user_id,))
+        if not rows:
+            return "the user was deleted"
+        if not rows[0]["consent"]:
+            return "the user withdrew their consent"
+        if session_id is None:
+            return None
+        held = self._rows("SELECT ended, owner, lease_until FROM sessions WHERE id = ?", (session_id,))
+        if not held or held[0]["ended"] is not None:
+            return "the session was ended elsewhere"
+        if self.owner is not None and (held[0]["owner"] != self.owner or (held[0]["lease_until"] or "") < now()):
+            return "the session's lease ran out (another service process may serve the user now)"
+        return None
 
     def interactions(
         self, user_id: str | None = None, since: str | None = None, until: str | None = None, limit: int = 1000

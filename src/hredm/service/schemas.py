@@ -63,7 +63,7 @@ class Strict(BaseModel):
 
 
 class NewUser(Strict):
-    display_name: str = Field(min_length=1, max_length=80)
+    display_name: str = Field(min_length=1, max_length=80, pattern=r"^[^\x00-\x1f\x7f]*$")
     consent: StrictBool = True
     store_frames: StrictBool = False
     learner: Learner = "paper_q"

@@ -412,21 +412,51 @@ class SessionManager:
             self._renewer.start()
 
     def _renew_leases(self) -> None:
-        """Every third of the lease: renew the live sessions' leases; stop a session whose lease was lost (ended
-        by another replica after this one could not renew it): it must not drive a robot beside its successor."""
+        """Every third of the lease: renew the live sessions' leases, and stop a session that must not go on: its
+        lease was lost (ended by another replica), it could not be renewed for a whole lease (another replica may
+        take the user over now), or its user withdrew consent or was deleted through another replica."""
+        renewed: dict[int, float] = {}  # session id → monotonic time of its last renewal
         while not self._closing.wait(self.memory.session_lease / 3):
-            sessions = self.live()
-            if not sessions:
-                continue
             try:
-                held = self.memory.renew_sessions([s.id for s in sessions])
-            except HredmError as exc:
-                log.warning("could not renew the leases of %d session(s): %s", len(sessions), exc)
-                continue
+                self._renew_once(renewed)
+            except Exception:  # never let the renewer die: leases would lapse silently
+                log.exception("the lease renewal failed")
+
+    def _renew_once(self, renewed: dict[int, float]) -> None:
+        sessions = self.live()
+        now = time.monotonic()
+        for session in sessions:
+            renewed.setdefault(session.id, now)
+        for gone in set(renewed) - {s.id for s in sessions}:
+            del renewed[gone]
+        if not sessions:
+            return
+        try:
+            held = self.memory.renew_sessions([s.id for s in sessions])
+        except HredmError as exc:
+            log.warning("could not renew the leases of %d session(s): %s", len(sessions), exc)
             for session in sessions:
-                if session.id not in held and not session.ended:
-                    log.warning("session %d lost its lease to another service process; stopping it", session.id)
-                    session.stop()
+                if now - renewed[session.id] >= self.memory.session_lease:
+                    self._stop_unheld(session, "its lease could not be renewed before it ran out")
+            return
+        for session in sessions:
+            if session.id not in held:
+                self._stop_unheld(session, "it lost its lease to another service process")
+                continue
+            renewed[session.id] = now
+            try:
+                reason = self.memory.may_act(session.id, session.user_id)
+            except HredmError:
+                continue  # the engine checks again before the robot acts, and refuses when it cannot tell
+            if reason is not None:
+                self._stop_unheld(session, reason)
+
+    def _stop_unheld(self, session: Session, reason: str) -> None:
+        if session.ended:
+            return
+        log.warning("session %d stops: %s", session.id, reason)
+        session.events.publish({"type": "error", "detail": f"the session stops: {reason}"})
+        session.stop()
 
     def _choose_robot(self, wanted: str | None) -> str | None:
         """The named robot a new session drives: ``wanted`` if it is online and free, else any free one online."""

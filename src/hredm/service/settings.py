@@ -69,7 +69,7 @@ class Settings(BaseSettings):
 
     host: str = "127.0.0.1"
     port: Annotated[int, Field(ge=1, le=65535)] = 8765
-    db: Annotated[Path | str, BeforeValidator(_db_target)] = Path("hredm.db")
+    db: Annotated[Path | str, BeforeValidator(_db_target), Field(repr=False)] = Path("hredm.db")  # a URL's password
     api_token: SecretStr | None = None
     catalog: str = "simulation"
     speedup: Annotated[float, Field(gt=0)] = 4.0
