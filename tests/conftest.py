@@ -82,3 +82,26 @@ def memory_target(request, tmp_path):
     if request.param == "sqlite":
         return tmp_path / "memory.db"
     return request.getfixturevalue("postgres_cluster").new_database()
+
+
+@pytest.fixture(scope="session")
+def pki(tmp_path_factory):
+    """A CA and a router certificate it signed (for localhost and 127.0.0.1), and a users file."""
+    import shutil
+    import subprocess
+
+    if shutil.which("openssl") is None:
+        pytest.skip("openssl is needed to make a test CA")
+    folder = tmp_path_factory.mktemp("pki")
+
+    def openssl(*args):
+        subprocess.run(["openssl", *args], cwd=folder, check=True, capture_output=True)
+
+    key = ["-newkey", "rsa:2048", "-nodes"]
+    openssl("req", "-x509", *key, "-keyout", "ca.key", "-out", "ca.pem", "-days", "1", "-subj", "/CN=hredm test CA")
+    openssl("req", *key, "-keyout", "key.pem", "-out", "router.csr", "-subj", "/CN=localhost")
+    (folder / "ext.cnf").write_text("subjectAltName=DNS:localhost,IP:127.0.0.1\nbasicConstraints=CA:FALSE\n")
+    signed = ["-CA", "ca.pem", "-CAkey", "ca.key", "-CAcreateserial", "-days", "1", "-extfile", "ext.cnf"]
+    openssl("x509", "-req", "-in", "router.csr", "-out", "cert.pem", *signed)
+    (folder / "users.txt").write_text("robot1:robot-secret\nservice:service-secret\n")
+    return folder

@@ -98,3 +98,39 @@ def test_serve_takes_one_robot_or_a_fleet_not_both(monkeypatch, tmp_path):
     args = ["--db", str(tmp_path / "m.db"), "--robot", "tcp/127.0.0.1:7447", "--robot-router", "tcp/127.0.0.1:7448"]
     result, captured = run_serve(monkeypatch, args, {"HREDM_API_TOKEN": TOKEN})
     assert result.exit_code == 1 and "give one of them" in result.output and not captured
+
+
+def test_the_fleet_over_tls_with_user_and_password(settings, house, pki):
+    from pydantic import SecretStr
+
+    from hredm.execution.bus import BusConfig, BusError, RobotServer, open_session, robot_prefix
+    from hredm.execution.speech import LogSpeaker
+    from tests.execution.helpers import free_port
+
+    endpoint = f"tls/localhost:{free_port()}"
+    router_config = BusConfig(
+        listen=(endpoint,),
+        mode="router",
+        tls_certificate=str(pki / "cert.pem"),
+        tls_key=str(pki / "key.pem"),
+        users_file=str(pki / "users.txt"),
+    )
+    robot_config = BusConfig(
+        connect=(endpoint,),
+        mode="client",
+        prefix=robot_prefix("robot1"),
+        tls_root_ca=str(pki / "ca.pem"),
+        user="robot1",
+        password="robot-secret",
+    )
+    secure = {"robot_router": endpoint, "bus_tls_root_ca": pki / "ca.pem", "bus_user": "service"}
+    with open_session(router_config), open_session(robot_config) as bus:
+        robot = RobotServer(bus, robot_config, house, LogSpeaker())
+        wrong = settings.model_copy(update=secure | {"bus_password": SecretStr("nope")})
+        with pytest.raises(BusError, match="cannot open the bus"), TestClient(create_app(wrong)):
+            pass
+        right = settings.model_copy(update=secure | {"bus_password": SecretStr("service-secret")})
+        with TestClient(create_app(right)) as client:
+            wait_for(lambda: client.get("/api/robots", headers=AUTH).json() != [])
+            assert client.get("/api/robots", headers=AUTH).json()[0]["name"] == "robot1"
+        robot.close()

@@ -41,6 +41,9 @@ def serve(
     map_file: Path | None = typer.Option(None, "--map", help="Your own map_server YAML (default: the shipped house)."),
     places_file: Path | None = typer.Option(None, "--places", help="Your own places file (with --map)."),
     speedup: float = typer.Option(10.0, "--speedup", help="Simulated seconds per real second."),
+    tls_root_ca: str | None = typer.Option(None, "--tls-root-ca", help="CA certificate to trust for tls/ endpoints."),
+    user: str | None = typer.Option(None, "--user", help="Bus user (with HREDM_BUS_PASSWORD)."),
+    password: str | None = typer.Option(None, "--password", envvar="HREDM_BUS_PASSWORD", help="Bus password."),
 ) -> None:
     """Run the simulated robot behind the bus until stopped (Ctrl-C or SIGTERM).
 
@@ -54,7 +57,13 @@ def serve(
     if not listen and not connect:
         listen = [DEFAULT_ENDPOINT]
     config = BusConfig(
-        listen=tuple(listen), connect=tuple(connect), prefix=prefix, mode="client" if connect and not listen else "peer"
+        listen=tuple(listen),
+        connect=tuple(connect),
+        prefix=prefix,
+        mode="client" if connect and not listen else "peer",
+        tls_root_ca=tls_root_ca,
+        user=user,
+        password=password,
     )
     stop = threading.Event()
     for sig in (signal.SIGINT, signal.SIGTERM):
@@ -79,6 +88,9 @@ def goto(
     places_file: Path | None = typer.Option(None, "--places", help="The places file the robot uses."),
     map_file: Path | None = typer.Option(None, "--map", help="The map the places belong to."),
     timeout: float = typer.Option(5.0, "--timeout", help="Seconds to wait for the robot to answer."),
+    tls_root_ca: str | None = typer.Option(None, "--tls-root-ca", help="CA certificate to trust for tls/ endpoints."),
+    user: str | None = typer.Option(None, "--user", help="Bus user (with HREDM_BUS_PASSWORD)."),
+    password: str | None = typer.Option(None, "--password", envvar="HREDM_BUS_PASSWORD", help="Bus password."),
 ) -> None:
     """Send one goal over the bus and print the robot's progress and outcome."""
     if name is not None and prefix:
@@ -87,7 +99,7 @@ def goto(
         prefix = robot_prefix(name)
     house = load_house(map_file, places_file)
     goal = house.place(place).pose
-    config = BusConfig(connect=tuple(connect), prefix=prefix)
+    config = BusConfig(connect=tuple(connect), prefix=prefix, tls_root_ca=tls_root_ca, user=user, password=password)
     with open_session(config) as session:
         navigator = BusNavigator(session, config, answer_timeout=timeout, frame_id=house.frame_id)
         if not navigator.submit(goal):

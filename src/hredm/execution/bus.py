@@ -31,6 +31,7 @@ import threading
 import time
 from collections.abc import Callable, Iterator
 from dataclasses import dataclass, field
+from pathlib import Path
 from typing import Any
 
 from hredm.errors import BusError, ConfigError
@@ -69,6 +70,16 @@ class BusConfig:
     mode: ``peer``, ``client`` (talks only through a router) or ``router``.
     prefix: Put before every key (``robot1`` gives ``robot1/goal_pose``).
     multicast: Multicast scouting (off: only the configured endpoints are used).
+    tls_root_ca: The CA certificate (PEM) a client trusts for ``tls/`` endpoints.
+    tls_certificate: The certificate (PEM) a router presents on its ``tls/`` endpoints (with ``tls_key``).
+    tls_key: Its private key (PEM).
+    user: The name this session authenticates with (with ``password``).
+    password: Its password (kept out of ``repr``).
+    users_file: A router's accepted credentials, one ``user:password`` per line; with it, a session without
+        them is refused.
+
+    A bus beyond loopback needs them: ``tls/`` endpoints encrypt the link and prove the router, user and password
+    decide who may join (Zenoh's own TLS and user/password authentication).
     """
 
     listen: tuple[str, ...] = ()
@@ -76,6 +87,41 @@ class BusConfig:
     mode: str = "peer"
     prefix: str = ""
     multicast: bool = False
+    tls_root_ca: str | None = None
+    tls_certificate: str | None = None
+    tls_key: str | None = None
+    user: str | None = None
+    password: str | None = field(default=None, repr=False)
+    users_file: str | None = None
+
+    def security(self) -> dict[str, str]:
+        """The Zenoh configuration keys of the TLS and authentication settings.
+
+        Raises:
+            ConfigError: If a setting comes without its pair, or a ``tls/`` endpoint without its certificates.
+            DataFileError: If a named file does not exist.
+        """
+        from hredm.errors import DataFileError
+
+        if (self.tls_certificate is None) != (self.tls_key is None):
+            raise ConfigError("a TLS certificate and its key go together")
+        if (self.user is None) != (self.password is None):
+            raise ConfigError("a bus user and their password go together")
+        if any(e.startswith("tls/") for e in self.listen) and self.tls_certificate is None:
+            raise ConfigError("listening on a tls/ endpoint needs a TLS certificate and key")
+        if any(e.startswith("tls/") for e in self.connect) and self.tls_root_ca is None:
+            raise ConfigError("connecting to a tls/ endpoint needs the CA certificate to trust (tls_root_ca)")
+        keys = {
+            "transport/link/tls/root_ca_certificate": self.tls_root_ca,
+            "transport/link/tls/listen_certificate": self.tls_certificate,
+            "transport/link/tls/listen_private_key": self.tls_key,
+            "transport/auth/usrpwd/dictionary_file": self.users_file,
+        }
+        for value in keys.values():
+            if value is not None and not Path(value).is_file():
+                raise DataFileError(value, "file not found")
+        secret = {"transport/auth/usrpwd/user": self.user, "transport/auth/usrpwd/password": self.password}
+        return {k: v for k, v in (keys | secret).items() if v is not None}
 
     def key(self, name: str) -> str:
         return f"{self.prefix.strip('/')}/{name}" if self.prefix.strip("/") else name
@@ -106,11 +152,15 @@ def open_session(config: BusConfig) -> Iterator[Any]:
     zconfig.insert_json5("scouting/multicast/enabled", json.dumps(config.multicast))
     zconfig.insert_json5("listen/endpoints", json.dumps([_endpoint(e) for e in config.listen]))
     zconfig.insert_json5("connect/endpoints", json.dumps([_endpoint(e) for e in config.connect]))
+    for key, value in config.security().items():
+        zconfig.insert_json5(key, json.dumps(value))
     try:
         session = zenoh.open(zconfig)
     except zenoh.ZError as exc:
+        why = str(exc).replace(config.password, "***") if config.password else str(exc)
+        hint = " (wrong user or password, or an untrusted certificate?)" if config.user or config.tls_root_ca else ""
         raise BusError(
-            f"cannot open the bus (listen {list(config.listen)}, connect {list(config.connect)}): {exc}"
+            f"cannot open the bus (listen {list(config.listen)}, connect {list(config.connect)}): {why}{hint}"
         ) from exc
     try:
         yield session

@@ -16,6 +16,7 @@ import os
 import secrets
 import socket
 from collections.abc import AsyncIterator
+from dataclasses import replace
 from importlib import resources
 from pathlib import Path
 
@@ -72,8 +73,13 @@ def create_app(settings: Settings | None = None) -> FastAPI:
                 log.warning("ended %d session(s) left open by an earlier run", left_open)
             house = load_house()
             navigator = None
+            secure = BusConfig(
+                tls_root_ca=str(settings.bus_tls_root_ca) if settings.bus_tls_root_ca else None,
+                user=settings.bus_user,
+                password=settings.bus_password.get_secret_value() if settings.bus_password else None,
+            )
             if settings.robot_connect:
-                bus_config = BusConfig(connect=(settings.robot_connect,), prefix=settings.robot_prefix)
+                bus_config = replace(secure, connect=(settings.robot_connect,), prefix=settings.robot_prefix)
                 bus = stack.enter_context(open_session(bus_config))
 
                 def navigator() -> BusNavigator:
@@ -82,7 +88,7 @@ def create_app(settings: Settings | None = None) -> FastAPI:
             fleet = None
             if settings.robot_router:
                 router_bus = stack.enter_context(
-                    open_session(BusConfig(connect=(settings.robot_router,), mode="client"))
+                    open_session(replace(secure, connect=(settings.robot_router,), mode="client"))
                 )
                 fleet = RobotFleet(router_bus, settings.robot_timeout, house.frame_id)
                 stack.callback(fleet.close)

@@ -43,6 +43,9 @@ class Settings(BaseSettings):
     robot_connect: A Zenoh endpoint of a robot (``hredm robot serve``, or a real one on the same keys); without it
         sessions drive the simulated house inside the service.
     robot_prefix: The robot's key prefix on the bus.
+    bus_tls_root_ca: The CA certificate (PEM) to trust for ``tls/`` bus endpoints.
+    bus_user: The service's user on the bus (with ``bus_password``, ``HREDM_BUS_PASSWORD``).
+    bus_password: Its password.
     robot_router: A Zenoh router's endpoint behind which named robots run (``hredm robot serve --name``): each
         session drives one of them, the one asked for or a free one (not with ``robot_connect``).
     robot_timeout: Seconds to wait for the robot to answer a goal.
@@ -80,6 +83,9 @@ class Settings(BaseSettings):
     robot_connect: str | None = None
     robot_prefix: str = ""
     robot_router: str | None = None
+    bus_tls_root_ca: Path | None = None
+    bus_user: str | None = None
+    bus_password: SecretStr | None = None
     robot_timeout: Annotated[float, Field(gt=0)] = 5.0
     db_busy_timeout: Annotated[float, Field(ge=0, le=600)] = 5.0
     session_lease: Annotated[float, Field(gt=0, le=3600)] = 30.0
