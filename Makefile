@@ -6,7 +6,7 @@ VENV := .venv
 BIN := $(VENV)/bin
 STAMP := $(VENV)/.installed
 
-.PHONY: demo test lint install benchmarks fuzz clean
+.PHONY: demo test lint install benchmarks fuzz fleet clean
 
 demo: $(STAMP)
 	$(BIN)/hredm demo
@@ -20,6 +20,10 @@ lint: $(STAMP)
 	$(BIN)/mypy
 
 install: $(STAMP)
+
+# A fleet on this machine (PostgreSQL in a temporary folder, a Zenoh router, two replicas, three robots) until Ctrl-C.
+fleet: $(STAMP)
+	$(BIN)/hredm fleet
 
 # A longer API fuzzing run (Schemathesis, every check, 100 examples per operation) than the tests' bounded one.
 fuzz: $(STAMP)
