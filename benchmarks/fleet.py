@@ -135,9 +135,8 @@ def main() -> None:
         for replicas in (1, 2):
             with services(cluster.new_database(), replicas) as urls:
                 rate, total = throughput(urls, args.users, args.interactions)
-                print(
-                    f"  PostgreSQL, {replicas} replica{'s' if replicas > 1 else ' '}: {rate:6.1f} interactions/s ({total} interactions)"
-                )
+                label = f"PostgreSQL, {replicas} replica{'s' if replicas > 1 else ''}:"
+                print(f"  {label:23s} {rate:6.1f} interactions/s ({total} interactions)")
     print(f"bus: a goal until the robot's first status, {args.goals} goals (ms)")
     for label, times in bus_latency(args.goals).items():
         p50, p95 = statistics.median(times), float(np.percentile(times, 95))
