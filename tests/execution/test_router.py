@@ -177,3 +177,17 @@ def test_the_robot_cli_refuses_a_name_with_a_prefix(cli):
     assert result.exit_code == 1 and "give --name or --prefix, not both" in result.stderr
     result = cli("robot", "goto", "kitchen", "--name", "a/b")
     assert result.exit_code == 1 and "robot name 'a/b'" in result.stderr
+
+
+def test_a_real_robot_is_announced_beside_its_bridge_and_withdrawn_when_it_stops():
+    with router() as endpoint, client(endpoint) as session:
+        directory = RobotDirectory(session)
+        command = [sys.executable, "-m", "hredm", "robot", "announce", "--name", "tiago", "--connect", endpoint]
+        process = subprocess.Popen(command, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+        try:
+            wait_for(lambda: directory.is_online("tiago"), timeout=30)
+        finally:
+            process.send_signal(signal.SIGTERM)
+            assert process.wait(15) == 0
+        wait_for(lambda: not directory.is_online("tiago"))
+        directory.close()

@@ -120,3 +120,33 @@ def goto(
     typer.echo(f"{place}: {result.value}{where}{': ' + navigator.last_error if navigator.last_error else ''}")
     if result is not TaskResult.SUCCEEDED:
         raise typer.Exit(2)
+
+
+@app.command("announce")
+@reports_errors
+def announce(
+    name: str = typer.Option(..., "--name", help="The robot's name: it is announced as hredm/robots/NAME."),
+    connect: list[str] = typer.Option([DEFAULT_ENDPOINT], "--connect", help="Endpoint(s) of the Zenoh router."),
+    tls_root_ca: str | None = typer.Option(None, "--tls-root-ca", help="CA certificate to trust for tls/ endpoints."),
+    user: str | None = typer.Option(None, "--user", help="Bus user (with HREDM_BUS_PASSWORD)."),
+    password: str | None = typer.Option(None, "--password", envvar="HREDM_BUS_PASSWORD", help="Bus password."),
+) -> None:
+    """Hold a real robot's liveliness token (hredm/robots/NAME/alive) while this runs: run it beside the robot's
+    zenoh-bridge-ros2dds, which carries its ROS 2 topics under the same prefix; when the robot (and so this)
+    stops, services see it offline at once.
+    """
+    from hredm.execution.bus import ALIVE
+
+    prefix = robot_prefix(name)
+    config = BusConfig(
+        connect=tuple(connect), mode="client", tls_root_ca=tls_root_ca, user=user, password=password, prefix=prefix
+    )
+    stop = threading.Event()
+    for sig in (signal.SIGINT, signal.SIGTERM):
+        signal.signal(sig, lambda *_: stop.set())
+    with open_session(config) as session:
+        token = session.liveliness().declare_token(config.key(ALIVE))
+        typer.echo(f"robot {name} announced on {', '.join(connect)}; stop with Ctrl-C", err=True)
+        stop.wait()
+        token.undeclare()
+    typer.echo(f"robot {name} withdrawn", err=True)
