@@ -172,7 +172,8 @@ def start_session(url: str, token: str, user_id: str, wait: float = 60.0) -> dic
         status, body = request(f"{url}/api/sessions", token, "POST", {"user_id": user_id})
         if status == 201:
             return dict(body)
-        if status != 409 or "no robot is free" not in str(body) or time.monotonic() > deadline:
+        busy = "no robot is free" in str(body) or "is driven by another session" in str(body)
+        if status != 409 or not busy or time.monotonic() > deadline:
             raise StorageError(f"could not start a session for {user_id}: {status} {body}")
         time.sleep(0.2)
 

@@ -191,3 +191,72 @@ def test_a_real_robot_is_announced_beside_its_bridge_and_withdrawn_when_it_stops
             assert process.wait(15) == 0
         wait_for(lambda: not directory.is_online("tiago"))
         directory.close()
+
+
+# -- what the second hostile review found ----------------------------------------------------------------------
+
+
+def test_a_stop_during_a_wait_ends_the_behavior_and_sends_no_further_goal(house):
+    from hredm.catalogs import Behavior
+    from hredm.execution.robot import SimulatedRobot
+    from hredm.execution.skills import Executor, Navigate, Wait
+
+    robot = SimulatedRobot(house.map, house.place("home").pose)
+    stop, ticks = threading.Event(), []
+
+    def tick():
+        ticks.append(robot.clock)
+        if robot.clock > 12:  # well into the wait
+            stop.set()
+        robot.step()
+
+    executor = Executor.for_simulated(robot, LogSpeaker(), house, tick)
+    executor.stop = stop
+    skills = [Navigate("door"), Wait(600.0), Navigate("kitchen")]
+    behavior = Behavior("b", "B", "Shall I?", "")
+    submitted = []
+    real_submit = robot.submit
+    robot.submit = lambda goal: submitted.append(goal) or real_submit(goal)
+    outcome = executor.execute(behavior, skills)
+    assert outcome.result is TaskResult.CANCELED and "stopped" in outcome.reason
+    assert len(submitted) == 1 and robot.clock < 30  # the wait was cut short; the kitchen never asked for
+
+
+def test_a_robot_found_again_cancels_what_it_still_runs_and_late_reports_change_nothing(house):
+    with router() as endpoint, named_robot(house, endpoint, "r1", speedup=0.5) as server, client(endpoint) as bus:
+        navigator = BusNavigator(bus, BusConfig(prefix=robot_prefix("r1")), answer_timeout=3)
+        assert navigator.submit(house.place("door").pose)
+        navigator.offline("robot r1 went offline")  # as if the link dropped while it drove
+        assert navigator.result() is TaskResult.FAILED
+        time.sleep(0.3)  # the robot, which never heard of it, goes on and reports "running"
+        assert navigator.is_complete() and navigator.result() is TaskResult.FAILED  # no flip back to running
+        assert server._task is not None
+        navigator.online()
+        wait_for(lambda: server._task is None)  # cancelled: it does not drive on for a session that gave it up
+        navigator.guard = lambda: "the lease ran out"
+        assert not navigator.submit(house.place("kitchen").pose) and navigator.last_error == "the lease ran out"
+        navigator.close()
+
+
+def test_a_robots_name_is_its_own_and_prefixes_hold_no_wildcards(house):
+    from hredm.execution.bus import BusError
+
+    with router() as endpoint, named_robot(house, endpoint, "r1"):
+        config = BusConfig(connect=(endpoint,), mode="client", prefix=robot_prefix("r1"))
+        with open_session(config) as session, pytest.raises(BusError, match="a robot named 'r1' is already on the bus"):
+            RobotServer(session, config, house, LogSpeaker())
+    for bad in ("hredm/robots/*", "a//b", "x/**", "a/$b", "ünï"):
+        with pytest.raises(ConfigError, match="key prefix"):
+            BusConfig(prefix=bad)
+
+
+def test_a_stray_token_with_a_bad_name_is_ignored(house):
+    with router() as endpoint, client(endpoint) as session, client(endpoint) as stray:
+        directory = RobotDirectory(session)
+        token = stray.liveliness().declare_token("hredm/robots/!x/alive")
+        with named_robot(house, endpoint, "r1"):
+            wait_for(lambda: directory.is_online("r1"))
+            time.sleep(0.2)
+            assert set(directory.online()) == {"r1"}
+        token.undeclare()
+        directory.close()

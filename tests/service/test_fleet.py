@@ -134,3 +134,24 @@ def test_the_fleet_over_tls_with_user_and_password(settings, house, pki):
             wait_for(lambda: client.get("/api/robots", headers=AUTH).json() != [])
             assert client.get("/api/robots", headers=AUTH).json()[0]["name"] == "robot1"
         robot.close()
+
+
+def test_an_automatic_choice_taken_a_moment_ago_by_another_replica_moves_on_to_the_next(settings, house):
+    from hredm.interaction.memory import Memory
+
+    with (
+        router() as endpoint,
+        named_robot(house, endpoint, "r1"),
+        named_robot(house, endpoint, "r2"),
+        TestClient(create_app(settings.model_copy(update={"robot_router": endpoint}))) as client,
+    ):
+        wait_for(lambda: len(client.get("/api/robots", headers=AUTH).json()) == 2)
+        ann, bob = users(client, "Ann", "Bob")
+        other = Memory(settings.db, owner="another-replica")
+        other.start_session(bob, "simulation", robot="r1")  # the other replica took r1 …
+        manager = client.app.state.services.sessions
+        manager.memory.robot_sessions = lambda: {}  # … after this one looked (it still thinks r1 is free)
+        manager._rng.choice = lambda free: free[0]  # and it picks r1 first
+        session = start(client, ann)
+        assert session.status_code == 201 and session.json()["robot_name"] == "r2"
+        other.close()

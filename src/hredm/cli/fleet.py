@@ -26,7 +26,7 @@ def fleet(
     from hredm.fleet import run_fleet
 
     stop = threading.Event()
-    for sig in (signal.SIGINT, signal.SIGTERM):
+    for sig in (signal.SIGINT, signal.SIGTERM, signal.SIGHUP):  # a closed terminal stops it cleanly too
         signal.signal(sig, lambda *_: stop.set())
     typer.echo("starting PostgreSQL, the router, the replicas and the robots…", err=True)
     with run_fleet(replicas, robots, port, speedup) as running:

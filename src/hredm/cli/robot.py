@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import os
 import signal
 import threading
 import time
@@ -42,8 +43,7 @@ def serve(
     places_file: Path | None = typer.Option(None, "--places", help="Your own places file (with --map)."),
     speedup: float = typer.Option(10.0, "--speedup", help="Simulated seconds per real second."),
     tls_root_ca: str | None = typer.Option(None, "--tls-root-ca", help="CA certificate to trust for tls/ endpoints."),
-    user: str | None = typer.Option(None, "--user", help="Bus user (with HREDM_BUS_PASSWORD)."),
-    password: str | None = typer.Option(None, "--password", envvar="HREDM_BUS_PASSWORD", help="Bus password."),
+    user: str | None = typer.Option(None, "--user", help="Bus user; the password is HREDM_BUS_PASSWORD."),
 ) -> None:
     """Run the simulated robot behind the bus until stopped (Ctrl-C or SIGTERM).
 
@@ -63,7 +63,7 @@ def serve(
         mode="client" if connect and not listen else "peer",
         tls_root_ca=tls_root_ca,
         user=user,
-        password=password,
+        password=_password(user),
     )
     stop = threading.Event()
     for sig in (signal.SIGINT, signal.SIGTERM):
@@ -89,8 +89,7 @@ def goto(
     map_file: Path | None = typer.Option(None, "--map", help="The map the places belong to."),
     timeout: float = typer.Option(5.0, "--timeout", help="Seconds to wait for the robot to answer."),
     tls_root_ca: str | None = typer.Option(None, "--tls-root-ca", help="CA certificate to trust for tls/ endpoints."),
-    user: str | None = typer.Option(None, "--user", help="Bus user (with HREDM_BUS_PASSWORD)."),
-    password: str | None = typer.Option(None, "--password", envvar="HREDM_BUS_PASSWORD", help="Bus password."),
+    user: str | None = typer.Option(None, "--user", help="Bus user; the password is HREDM_BUS_PASSWORD."),
 ) -> None:
     """Send one goal over the bus and print the robot's progress and outcome."""
     if name is not None and prefix:
@@ -99,7 +98,13 @@ def goto(
         prefix = robot_prefix(name)
     house = load_house(map_file, places_file)
     goal = house.place(place).pose
-    config = BusConfig(connect=tuple(connect), prefix=prefix, tls_root_ca=tls_root_ca, user=user, password=password)
+    config = BusConfig(
+        connect=tuple(connect),
+        prefix=prefix,
+        tls_root_ca=tls_root_ca,
+        user=user,
+        password=_password(user),
+    )
     with open_session(config) as session:
         navigator = BusNavigator(session, config, answer_timeout=timeout, frame_id=house.frame_id)
         if not navigator.submit(goal):
@@ -128,8 +133,7 @@ def announce(
     name: str = typer.Option(..., "--name", help="The robot's name: it is announced as hredm/robots/NAME."),
     connect: list[str] = typer.Option([DEFAULT_ENDPOINT], "--connect", help="Endpoint(s) of the Zenoh router."),
     tls_root_ca: str | None = typer.Option(None, "--tls-root-ca", help="CA certificate to trust for tls/ endpoints."),
-    user: str | None = typer.Option(None, "--user", help="Bus user (with HREDM_BUS_PASSWORD)."),
-    password: str | None = typer.Option(None, "--password", envvar="HREDM_BUS_PASSWORD", help="Bus password."),
+    user: str | None = typer.Option(None, "--user", help="Bus user; the password is HREDM_BUS_PASSWORD."),
 ) -> None:
     """Hold a real robot's liveliness token (hredm/robots/NAME/alive) while this runs: run it beside the robot's
     zenoh-bridge-ros2dds, which carries its ROS 2 topics under the same prefix; when the robot (and so this)
@@ -139,7 +143,12 @@ def announce(
 
     prefix = robot_prefix(name)
     config = BusConfig(
-        connect=tuple(connect), mode="client", tls_root_ca=tls_root_ca, user=user, password=password, prefix=prefix
+        connect=tuple(connect),
+        mode="client",
+        tls_root_ca=tls_root_ca,
+        user=user,
+        password=_password(user),
+        prefix=prefix,
     )
     stop = threading.Event()
     for sig in (signal.SIGINT, signal.SIGTERM):
@@ -150,3 +159,8 @@ def announce(
         stop.wait()
         token.undeclare()
     typer.echo(f"robot {name} withdrawn", err=True)
+
+
+def _password(user: str | None) -> str | None:
+    """The bus password, from ``HREDM_BUS_PASSWORD`` only (a command line shows in ``ps``)."""
+    return os.environ.get("HREDM_BUS_PASSWORD") if user else None

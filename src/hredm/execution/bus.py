@@ -47,6 +47,8 @@ GOAL, CANCEL, STATUS, SPEECH = "goal_pose", "hredm/robot/cancel", "hredm/robot/s
 _DONE = {"succeeded": TaskResult.SUCCEEDED, "failed": TaskResult.FAILED, "canceled": TaskResult.CANCELED}
 ROBOTS, ALIVE = "hredm/robots", "alive"
 ROBOT_NAME = re.compile(r"[A-Za-z0-9_-]{1,40}")
+PREFIX = re.compile(r"[A-Za-z0-9_-]+(/[A-Za-z0-9_-]+)*")
+MAX_ROBOTS = 1000  # robots a directory keeps track of
 SEEN_GOALS = 256  # goal stamps a robot remembers (to ignore a client's repeats), the oldest forgotten first
 KNOWN_FACES = 64  # faces whose last expression a robot keeps
 
@@ -93,6 +95,13 @@ class BusConfig:
     user: str | None = None
     password: str | None = field(default=None, repr=False)
     users_file: str | None = None
+
+    def __post_init__(self) -> None:
+        if self.prefix and not PREFIX.fullmatch(self.prefix.strip("/")):
+            raise ConfigError(
+                f"key prefix {self.prefix!r}: expected words of letters, digits, _ or - between slashes "
+                "(no wildcards, no empty parts)"
+            )
 
     def security(self) -> dict[str, str]:
         """The Zenoh configuration keys of the TLS and authentication settings.
@@ -204,6 +213,12 @@ class RobotServer:
         self._subscribers.append(
             session.declare_subscriber(config.key("humans/faces/*/expression"), self._receiver("expression"))
         )
+        if config.prefix.strip("/").startswith(ROBOTS + "/"):  # a named robot: its name must be its own
+            holders = [r for r in session.liveliness().get(config.key(ALIVE), timeout=0.5) if r.ok is not None]
+            if holders:
+                for entity in (*self._subscribers, self._status):
+                    entity.undeclare()
+                raise BusError(f"a robot named {config.prefix.strip('/').rsplit('/', 1)[-1]!r} is already on the bus")
         self._token = session.liveliness().declare_token(config.key(ALIVE))  # "this robot runs", while it does
 
     def close(self) -> None:
@@ -256,7 +271,7 @@ class RobotServer:
                     self._report("failed", self.robot.last_error)
                     self._task = None
             elif name == CANCEL:
-                if self._task is not None and messages.read_cancel(data) == self._task:
+                if self._task is not None and messages.read_cancel(data) in (self._task, messages.ANY_TASK):
                     self.robot.cancel()
                     self._report("canceled")
                     self._task = None
@@ -303,6 +318,8 @@ class BusNavigator:
         self._last: messages.TaskStatus | None = None
         self._heard = 0.0
         self._offline: str | None = None
+        self.guard: Callable[[], str | None] | None = None
+        """Asked before every goal is sent: a reason not to send it (``None``: send). A session's lease, say."""
         self._goal = session.declare_publisher(config.key(GOAL))
         self._cancel = session.declare_publisher(config.key(CANCEL))
         self._speech = session.declare_publisher(config.key(SPEECH))
@@ -315,8 +332,8 @@ class BusNavigator:
             log.warning("ignored a malformed status: %s", exc)
             return
         with self._lock:
-            if status.stamp != self._task:
-                return
+            if status.stamp != self._task or (self._last is not None and self._last.status in _DONE):
+                return  # another task's, or a task already over here (failed when the robot went offline)
             if self.pose is not None:
                 self.odometer += self.pose.distance(status.pose)
             self._last, self.pose, self._heard = status, status.pose, time.monotonic()
@@ -328,8 +345,9 @@ class BusNavigator:
         data = messages.pose_stamped(goal, stamp, self.frame_id)
         deadline = time.monotonic() + self.answer_timeout
         with self._lock:
-            if self._offline is not None:
-                self._task, self._last, self.last_error, self.lost = None, None, self._offline, True
+            refusal = self._offline or (self.guard() if self.guard is not None else None)
+            if refusal is not None:
+                self._task, self._last, self.last_error, self.lost = None, None, refusal, True
                 return False
             self._task, self._last, self.last_error, self.lost = stamp, None, "", False
             # Repeat the goal until the robot answers: the first put can leave before the link is up.
@@ -396,8 +414,14 @@ class BusNavigator:
             self._lock.notify_all()
 
     def online(self) -> None:
+        """The robot is back: whatever it may still run of a task abandoned while it was away is cancelled."""
         with self._lock:
             self._offline = None
+        self.cancel_any()
+
+    def cancel_any(self) -> None:
+        """Cancel whatever task the robot runs (a session taking it over clears what an earlier one left)."""
+        self._cancel.put(messages.cancel(messages.ANY_TASK))
 
     def close(self) -> None:
         """Undeclare the publishers and the subscriber (at the end of the session that used them)."""
@@ -447,8 +471,14 @@ class RobotDirectory:
 
     def _seen(self, sample: Any) -> None:
         name = str(sample.key_expr).split("/")[-2]
+        if not ROBOT_NAME.fullmatch(name):
+            log.warning("ignored a liveliness token with a malformed robot name: %r", str(sample.key_expr)[:80])
+            return
         online = sample.kind != self._delete
         with self._lock:
+            if online and name not in self._online and len(self._online) >= MAX_ROBOTS:
+                log.warning("ignored robot %s: %d robots are known already", name, MAX_ROBOTS)
+                return
             if online:
                 self._online.setdefault(name, time.time())
             else:

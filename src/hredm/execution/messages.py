@@ -158,8 +158,13 @@ class TaskStatus:
         )
 
 
+ANY_TASK = Stamp(0, 0)
+"""A cancel with this stamp cancels whatever task the robot runs (a session taking a robot over, or finding it
+back after it was offline, clears what an earlier goal left running)."""
+
+
 def cancel(stamp: Stamp) -> bytes:
-    """A cancel request: a ``std_msgs/msg/Header`` whose stamp names the goal."""
+    """A cancel request: a ``std_msgs/msg/Header`` whose stamp names the goal (:data:`ANY_TASK`: any)."""
     return encode(header(stamp))
 
 

@@ -17,6 +17,7 @@ The :class:`Executor` runs the sequence on any :class:`~hredm.execution.tasks.Na
 from __future__ import annotations
 
 import math
+import threading
 import time
 from collections.abc import Callable
 from dataclasses import dataclass, field
@@ -183,6 +184,12 @@ class Executor:
         self.tick, self.now, self.where, self.odometer = tick, now, where, odometer
         self.planner = GridPlanner(house.map)
         self.played: list[str] = []
+        self.stop: threading.Event | None = None
+        """Set: the behavior ends now (no further skill, no goal sent, waits cut short), ``CANCELED``."""
+
+    @property
+    def stopped(self) -> bool:
+        return self.stop is not None and self.stop.is_set()
 
     @classmethod
     def for_simulated(
@@ -218,7 +225,7 @@ class Executor:
         start, distance0 = self.now(), self.odometer()
         for skill in skills:
             began = self.now()
-            result, detail = self._run(skill)
+            result, detail = (TaskResult.CANCELED, "stopped") if self.stopped else self._run(skill)
             outcome.steps.append(StepRecord(_describe(skill), result, self.now() - began, detail))
             if result is not TaskResult.SUCCEEDED:
                 outcome.result, outcome.reason = result, f"{_describe(skill)}: {detail}"
@@ -236,10 +243,12 @@ class Executor:
             self.speaker.speak(skill.text)
             return TaskResult.SUCCEEDED, skill.text
         if isinstance(skill, Wait):
-            return self._wait(skill.seconds), f"{skill.seconds:g} s"
+            waited = self._wait(skill.seconds)
+            return waited, f"{skill.seconds:g} s" if waited is TaskResult.SUCCEEDED else "stopped"
         if isinstance(skill, PlayAudio):
             self.played.append(skill.name)
-            return self._wait(skill.seconds), f"{skill.name} for {skill.seconds:g} s"
+            waited = self._wait(skill.seconds)
+            return waited, f"{skill.name} for {skill.seconds:g} s" if waited is TaskResult.SUCCEEDED else "stopped"
         if isinstance(skill, KeepDistance):
             pose = self.approach(skill.place, skill.distance)
             return (
@@ -251,7 +260,8 @@ class Executor:
         result, detail = self._go(self.house.place(skill.source).pose)
         if result is not TaskResult.SUCCEEDED:
             return result, f"going to {skill.source}: {detail}"
-        self._wait(PICK_SECONDS)
+        if self._wait(PICK_SECONDS) is not TaskResult.SUCCEEDED:
+            return TaskResult.CANCELED, "stopped"
         pose = self.approach(skill.target, HANDOVER_DISTANCE)
         if pose is None:
             return TaskResult.FAILED, f"no free spot beside {skill.target}"
@@ -282,6 +292,8 @@ class Executor:
     def _go(self, goal: Pose) -> tuple[TaskResult, str]:
         """Drive to ``goal``. A robot that does not answer (gone, or never there) gives ``UNKNOWN``, not
         ``FAILED``: nothing is known to have been done, so nothing is recorded as executed."""
+        if self.stopped:
+            return TaskResult.CANCELED, "stopped"
         if not self.navigator.submit(goal):
             lost = getattr(self.navigator, "lost", False)
             return (TaskResult.UNKNOWN if lost else TaskResult.FAILED), self.navigator.last_error or "goal rejected"
@@ -295,6 +307,8 @@ class Executor:
     def _wait(self, seconds: float) -> TaskResult:
         end = self.now() + seconds
         while self.now() < end:
+            if self.stopped:
+                return TaskResult.CANCELED
             self.tick()
         return TaskResult.SUCCEEDED
 

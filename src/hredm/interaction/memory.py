@@ -286,18 +286,20 @@ class Memory:
                 if robot is not None:
                     busy = tx.execute("SELECT id FROM sessions WHERE robot = ? AND ended IS NULL", (robot,)).fetchone()
                     if busy is not None:
-                        raise _RobotBusy(f"robot {robot} is driven by another session ({busy['id']}); choose another")
+                        raise RobotBusyError(
+                            f"robot {robot} is driven by another session ({busy['id']}); choose another"
+                        )
                 cursor = tx.execute(
                     "INSERT INTO sessions (user_id, mode, started, owner, lease_until, robot)"
                     " VALUES (?, ?, ?, ?, ?, ?) RETURNING id",
                     (user_id, mode, started, self.owner, self._lease_end() if self.owner else None, robot),
                 )
                 return int(cursor.fetchone()["id"])
-        except _RobotBusy:
+        except RobotBusyError:
             raise
         except ConflictError:
             if robot is not None and robot in self.robot_sessions():  # another start took the robot meanwhile
-                raise ConflictError(f"robot {robot} is driven by another session; choose another") from None
+                raise RobotBusyError(f"robot {robot} is driven by another session; choose another") from None
             where = " (on another service process)" if self.owner is not None else ""
             raise ConflictError(f"user {user_id} already has an open session{where}; stop it first") from None
 
@@ -442,7 +444,7 @@ class Memory:
         return int(self._rows(f"SELECT COUNT(*) AS n FROM {table} WHERE {column} = ?", (user_id,))[0]["n"])
 
 
-class _RobotBusy(ConflictError):
+class RobotBusyError(ConflictError):
     """The named robot is driven by another open session."""
 
 

@@ -57,6 +57,7 @@ class HouseRobot:
                 self.on_feedback(self.state(behavior.id))
 
         executor = Executor.for_simulated(robot, self.speaker, self.house, tick)
+        executor.stop = stop
         outcome = executor.execute(behavior, self.skills[behavior.id])
         if self.on_feedback is not None:
             self.on_feedback(self.state(behavior.id))
@@ -107,6 +108,7 @@ class BusRobot:
                 self.on_feedback(self.state(behavior.id))
 
         executor.tick = cancelling_tick
+        executor.stop = stop
         return executor.execute(behavior, self.skills[behavior.id])
 
     def state(self, behavior: str | None = None) -> dict[str, Any]:

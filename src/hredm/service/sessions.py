@@ -16,7 +16,9 @@ import asyncio
 import collections
 import hashlib
 import logging
+import math
 import os
+import random
 import threading
 import time
 from collections.abc import Callable
@@ -31,7 +33,7 @@ from hredm.execution.house import House
 from hredm.execution.speech import LogSpeaker, Speaker
 from hredm.interaction.channels import ConsoleUser
 from hredm.interaction.engine import InteractionEngine, LoopConfig, Reading
-from hredm.interaction.memory import Memory
+from hredm.interaction.memory import Memory, RobotBusyError
 from hredm.interaction.robots import BusRobot, HouseRobot
 from hredm.perception.gestures import Gesture
 from hredm.perception.pipeline import PerceptionConfig, PerceptionPipeline
@@ -39,6 +41,7 @@ from hredm.perception.sources import Frame, decode_image
 from hredm.recognition.recognizer import EmotionRecognizer
 
 log = logging.getLogger(__name__)
+LEASE_MARGIN = 0.8  # of the lease after a renewal, this process trusts it holds the session (clocks differ a little)
 
 QUEUE_SIZE = 256  # events waiting for one slow watcher; the oldest are dropped beyond it
 
@@ -117,6 +120,9 @@ class Session:
     ) -> None:
         self.user_id, self.catalog, self.mode, self.memory = user_id, catalog, mode, memory
         self.robot_name = robot_name
+        self.held_until = math.inf
+        """Monotonic time until which this process surely holds the session (its last renewal plus most of the
+        lease): after it no goal is sent, even while the renewal hangs (another replica may take over)."""
         self._slots = perception_slots or threading.Semaphore(1)
         self.robot, self.speaker, self.events, self.navigator = robot, speaker, events, navigator
         self.channel = ConsoleUser()
@@ -143,6 +149,11 @@ class Session:
         self._frame_lock = threading.Lock()  # the pipeline is not thread-safe; several sockets may feed one session
         self._started = time.monotonic()
         self._thread = threading.Thread(target=self._loop, name=f"session-{self.id}", daemon=True)
+
+    def lease_refusal(self) -> str | None:
+        if time.monotonic() < self.held_until:
+            return None
+        return "this service process could not renew the session's lease in time"
 
     @property
     def history(self) -> collections.deque[dict[str, Any]]:
@@ -325,6 +336,7 @@ class SessionManager:
         self._table = threading.Lock()  # the dict only, never held while waiting (a session's end takes it)
         self._renewer: threading.Thread | None = None
         self._closing = threading.Event()
+        self._rng = random.Random()
 
     def start(self, user_id: str, mode: str, catalog: Catalog, robot_name: str | None = None) -> Session:
         """A new running session for the user (their previous one is stopped first), driving the fleet's robot
@@ -349,62 +361,75 @@ class SessionManager:
                 if self._recognizer is None:
                     self._recognizer = self._make_recognizer()
                 recognizer = self._recognizer
-            events = EventHub()
-            robot_name = self._choose_robot(robot_name)
-            if robot_name is not None:
-                assert self.fleet is not None
-                navigator: BusNavigator | None = self.fleet.navigator(robot_name)
-            else:
-                navigator = self._navigator() if self._navigator is not None else None
-
-            def moved(state: dict[str, Any]) -> None:
-                events.publish({"type": "robot", **state})
-
-            speaker: Speaker
-            robot: Robot
-            if navigator is None:
-                speaker = LogSpeaker()
-                robot = HouseRobot(self.house, catalog, speaker, on_feedback=moved, speedup=self.speedup)
-            else:  # the browser speaks proposals too; a robot on the bus says them and the skills' sentences itself
-                speaker = BusSpeaker(navigator)
-                robot = BusRobot(navigator, self.house, catalog, speaker, on_feedback=moved)
-
-            def build() -> Session:
-                return Session(
-                    self.memory,
-                    user_id,
-                    catalog,
-                    mode,
-                    robot,
-                    speaker,
-                    events,
-                    self.config,
-                    recognizer,
-                    self.prior,
-                    navigator,
-                    on_end=self._ended,
-                    perception_slots=self._perception_slots,
-                    perception=self.perception,
-                    robot_name=robot_name,
-                )
-
-            # An open session of this user in the database that no live session here owns (a loop that died while
-            # the database was unavailable) is ended by the memory, which knows it is ours; one that another
-            # replica holds under a running lease is a conflict.
-            try:
-                session = build()
-            except BaseException:
-                if navigator is not None and robot_name is not None:
-                    navigator.close()
-                raise
-            if robot_name is not None and self.fleet is not None and not self.fleet.directory.is_online(robot_name):
-                assert navigator is not None
-                navigator.offline()  # it went offline while the session was being built
+            wanted, tried = robot_name, set[str]()
+            while True:  # an automatic choice that another replica took a moment ago: the next free robot
+                name = self._choose_robot(wanted, tried)
+                try:
+                    session = self._build(user_id, mode, catalog, recognizer, name)
+                    break
+                except RobotBusyError:
+                    if wanted is not None or name is None:
+                        raise
+                    tried.add(name)
             self._renew_in_background()
             with self._table:
                 self._sessions[session.id] = session
+            if session.robot_name is not None and self.fleet is not None:
+                assert session.navigator is not None
+                session.navigator.guard = lambda: session.lease_refusal()
+                if not self.fleet.directory.is_online(session.robot_name):  # it left while the session was built
+                    session.navigator.offline(f"robot {session.robot_name} went offline")
             session.start()
             return session
+
+    def _build(
+        self, user_id: str, mode: str, catalog: Catalog, recognizer: EmotionRecognizer | None, robot_name: str | None
+    ) -> Session:
+        events = EventHub()
+        if robot_name is not None:
+            assert self.fleet is not None
+            navigator: BusNavigator | None = self.fleet.navigator(robot_name)
+        else:
+            navigator = self._navigator() if self._navigator is not None else None
+
+        def moved(state: dict[str, Any]) -> None:
+            events.publish({"type": "robot", **state})
+
+        speaker: Speaker
+        robot: Robot
+        if navigator is None:
+            speaker = LogSpeaker()
+            robot = HouseRobot(self.house, catalog, speaker, on_feedback=moved, speedup=self.speedup)
+        else:  # the browser speaks proposals too; a robot on the bus says them and the skills' sentences itself
+            speaker = BusSpeaker(navigator)
+            robot = BusRobot(navigator, self.house, catalog, speaker, on_feedback=moved)
+        # An open session of this user in the database that no live session here owns (a loop that died while
+        # the database was unavailable) is ended by the memory, which knows it is ours; one that another replica
+        # holds under a running lease is a conflict.
+        try:
+            session = Session(
+                self.memory,
+                user_id,
+                catalog,
+                mode,
+                robot,
+                speaker,
+                events,
+                self.config,
+                recognizer,
+                self.prior,
+                navigator,
+                on_end=self._ended,
+                perception_slots=self._perception_slots,
+                perception=self.perception,
+                robot_name=robot_name,
+            )
+        except BaseException:
+            if navigator is not None and robot_name is not None:
+                navigator.close()
+            raise
+        session.held_until = time.monotonic() + LEASE_MARGIN * self.memory.session_lease
+        return session
 
     def _renew_in_background(self) -> None:
         if self.memory.owner is not None and self._renewer is None:
@@ -431,6 +456,7 @@ class SessionManager:
             del renewed[gone]
         if not sessions:
             return
+        asked = time.monotonic()
         try:
             held = self.memory.renew_sessions([s.id for s in sessions])
         except HredmError as exc:
@@ -444,6 +470,7 @@ class SessionManager:
                 self._stop_unheld(session, "it lost its lease to another service process")
                 continue
             renewed[session.id] = now
+            session.held_until = asked + LEASE_MARGIN * self.memory.session_lease
             try:
                 reason = self.memory.may_act(session.id, session.user_id)
             except HredmError:
@@ -458,8 +485,9 @@ class SessionManager:
         session.events.publish({"type": "error", "detail": f"the session stops: {reason}"})
         session.stop()
 
-    def _choose_robot(self, wanted: str | None) -> str | None:
-        """The named robot a new session drives: ``wanted`` if it is online and free, else any free one online."""
+    def _choose_robot(self, wanted: str | None, tried: set[str] | None = None) -> str | None:
+        """The named robot a new session drives: ``wanted`` if it is online (whether it is free, the database
+        decides), else a free one online, at random (replicas choosing at once rarely collide), not in ``tried``."""
         if self.fleet is None:
             if wanted is not None:
                 raise ConfigError(
@@ -472,10 +500,10 @@ class SessionManager:
                 raise ConflictError(f"robot {wanted} is not online")
             return wanted  # whether it is free, the database decides (fleet-wide)
         busy = self.memory.robot_sessions()
-        free = sorted(name for name in online if name not in busy)
+        free = sorted(name for name in online if name not in busy and name not in (tried or set()))
         if not free:
             raise ConflictError(f"no robot is free: {len(online)} online, all driven by other sessions")
-        return free[0]
+        return self._rng.choice(free)
 
     def _robot_changed(self, name: str, online: bool) -> None:
         """A robot's token appeared or disappeared: its session's navigator and console hear it at once."""
