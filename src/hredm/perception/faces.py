@@ -237,7 +237,7 @@ def aligned_crop(gray: np.ndarray, landmarks: tuple[Point, ...], framing: Aligne
 
     FER2013's crops were never levelled: its faces tilt by some degrees, and training rotates them by up to 10° more.
     So a tilt up to ``max_tilt`` is kept and only what is beyond it rotated away: on the whole-frame proxy (all 3,036
-    validation faces) 0.720 of the found faces read right with 10°, 0.708 with the eyes always level, 0.715 with
+    validation faces) 0.720 of the found faces read right with 10°, 0.708 with the eyes always level, 0.716 with
     no rotation at all (docs/perception.md).
 
     The side follows from the eye distance or, when that is the larger estimate, from the eyes-to-mouth distance (a
