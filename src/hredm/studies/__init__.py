@@ -1,0 +1,1 @@
+"""Studies with real volunteers: designs (counterbalancing, assignment, blinding), questionnaires, analysis."""
