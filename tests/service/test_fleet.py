@@ -155,3 +155,28 @@ def test_an_automatic_choice_taken_a_moment_ago_by_another_replica_moves_on_to_t
         session = start(client, ann)
         assert session.status_code == 201 and session.json()["robot_name"] == "r2"
         other.close()
+
+
+def test_a_start_refused_a_busy_robot_leaves_its_running_task_alone(settings, house):
+    import time
+
+    with (
+        router() as endpoint,
+        named_robot(house, endpoint, "slow", speedup=0.3) as server,
+        TestClient(create_app(settings.model_copy(update={"robot_router": endpoint}))) as c,
+    ):
+        wait_for(lambda: c.get("/api/robots", headers=AUTH).json() != [])
+        ann, bob = users(c, "Ann", "Bob")
+        session = start(c, ann, "slow").json()
+        with c.websocket_connect(ws_url(c, session["id"])) as ws:
+            ws.receive_json()
+            ws.send_json({"type": "emotion", "emotion": "anger"})
+            proposal, _ = until(ws, "proposal")
+            ws.send_json({"type": "consent", "accept": True, "proposal": proposal["id"]})
+            until(ws, "robot")
+            assert server._task is not None
+            refused = start(c, bob, "slow")
+            assert refused.status_code == 409
+            time.sleep(0.5)
+            assert server._task is not None  # Bob's refused claim cancelled nothing of Ann's
+            c.post(f"/api/sessions/{session['id']}/control", json={"action": "stop"}, headers=AUTH)

@@ -332,11 +332,6 @@ class Memory:
         rows = self._rows("SELECT id, user_id FROM sessions WHERE ended IS NULL")
         return [(int(r["id"]), r["user_id"]) for r in rows]
 
-    def end_user_sessions(self, user_id: str) -> None:
-        """End the user's open session, if any."""
-        with self._transaction() as tx:
-            tx.execute("UPDATE sessions SET ended = ? WHERE user_id = ? AND ended IS NULL", (now(), user_id))
-
     def end_open_sessions(self, expired_only: bool = False) -> int:
         """End every open session (those a process that is gone left open), or with ``expired_only`` those whose
         lease ran out (on a database other processes use); how many there were."""

@@ -376,6 +376,9 @@ class SessionManager:
                 self._sessions[session.id] = session
             if session.robot_name is not None and self.fleet is not None:
                 assert session.navigator is not None
+                # Only now that the database gave this session the robot: cancel whatever it still runs (a goal an
+                # earlier session left when it lost the robot), never a task of a session that holds it.
+                session.navigator.cancel_any()
                 session.navigator.guard = lambda: session.lease_refusal()
                 if not self.fleet.directory.is_online(session.robot_name):  # it left while the session was built
                     session.navigator.offline(f"robot {session.robot_name} went offline")
