@@ -1,5 +1,7 @@
 """The service driving named robots behind a real Zenoh router on loopback: listing, assignment, a robot lost."""
 
+import contextlib
+
 import pytest
 from fastapi.testclient import TestClient
 
@@ -24,7 +26,9 @@ def start(client, user_id, robot=None):
     return client.post("/api/sessions", json=body, headers=AUTH)
 
 
-def test_sessions_drive_one_named_robot_each_chosen_or_free(settings, house):
+@contextlib.contextmanager
+def service_with_two_robots(settings, house):
+    """A router, robots r1 and r2 behind it, and a service that drives them, once it lists both."""
     with (
         router() as endpoint,
         named_robot(house, endpoint, "r1"),
@@ -32,6 +36,11 @@ def test_sessions_drive_one_named_robot_each_chosen_or_free(settings, house):
         TestClient(create_app(settings.model_copy(update={"robot_router": endpoint}))) as client,
     ):
         wait_for(lambda: len(client.get("/api/robots", headers=AUTH).json()) == 2)
+        yield client
+
+
+def test_sessions_drive_one_named_robot_each_chosen_or_free(settings, house):
+    with service_with_two_robots(settings, house) as client:
         listed = client.get("/api/robots", headers=AUTH).json()
         assert listed == [
             {"name": "r1", "online": True, "session_id": None},
@@ -139,13 +148,7 @@ def test_the_fleet_over_tls_with_user_and_password(settings, house, pki):
 def test_an_automatic_choice_taken_a_moment_ago_by_another_replica_moves_on_to_the_next(settings, house):
     from hredm.interaction.memory import Memory
 
-    with (
-        router() as endpoint,
-        named_robot(house, endpoint, "r1"),
-        named_robot(house, endpoint, "r2"),
-        TestClient(create_app(settings.model_copy(update={"robot_router": endpoint}))) as client,
-    ):
-        wait_for(lambda: len(client.get("/api/robots", headers=AUTH).json()) == 2)
+    with service_with_two_robots(settings, house) as client:
         ann, bob = users(client, "Ann", "Bob")
         other = Memory(settings.db, owner="another-replica")
         other.start_session(bob, "simulation", robot="r1")  # the other replica took r1 …
