@@ -8,7 +8,7 @@ import pytest
 import torch
 
 from hredm.errors import ConfigError
-from hredm.recognition.augment import AugmentConfig, augment
+from hredm.recognition.augment import AugmentConfig, augment, equalize_batch
 from hredm.recognition.preprocess import Preprocessing, fer2013_equalize, normalize, prepare, to_gray_square
 from hredm.recognition.train import TrainConfig, resize_batch, to_input, update_ema
 from tests.helpers import tiny_config
@@ -88,6 +88,35 @@ def test_random_erasing_keeps_shape_and_range_and_erases_some():
     assert out.shape == images.shape and out.min() >= 0 and out.max() <= 1
     changed = ((out - 0.5).abs() > 0.01).flatten(1).float().mean(1)
     assert (changed > 0.01).all() and (changed < 0.35).all()
+
+
+def test_the_batch_tone_step_is_opencvs_exactly():
+    rng = np.random.default_rng(3)
+    grays = [face(0, 64), face(1, 64), rng.integers(0, 256, (64, 64)).astype(np.uint8), np.full((64, 64), 100, np.uint8)]
+    out = equalize_batch(torch.from_numpy(np.stack(grays))[:, None].float() / 255)
+    for gray, toned in zip(grays, out, strict=True):
+        assert np.array_equal((toned[0] * 255).round().numpy().astype(np.uint8), fer2013_equalize(gray))
+
+
+def test_relighting_brightens_one_side_and_is_toned_again():
+    images = torch.from_numpy(np.stack([fer2013_equalize(face(s, 64)) for s in range(32)]))[:, None].float() / 255
+    plain = AugmentConfig(flip=0, min_scale=1.0, max_shift=0, max_rotation=0, brightness=0, contrast=0)
+    unlit = augment(images, plain, torch.Generator().manual_seed(0), retone=equalize_batch)
+    torch.testing.assert_close(unlit, images, atol=1e-5, rtol=0)  # relight 0: not toned again
+    relit_config = AugmentConfig(**{**plain.to_dict(), "relight": 1.0, "gain": 0.0, "ramp": 0.5})
+    relit = augment(images, relit_config, torch.Generator().manual_seed(0))
+    # Without the tone step: one half of each face brighter than the other by the ramp (up to 50 % at the edge).
+    halves = [
+        (r[0, :, 32:].mean() - r[0, :, :32].mean()).abs() + (r[0, 32:].mean() - r[0, :32].mean()).abs() for r in relit
+    ]
+    assert max(halves) > 0.1 and min(halves) >= 0
+    toned = augment(images, relit_config, torch.Generator().manual_seed(0), retone=equalize_batch)
+    for face_ in toned:  # equalised again: the whole range is used, as a camera crop's is at inference
+        assert face_.min() == 0 and face_.max() == 1
+        assert abs(float(face_.mean()) - 0.5) < 0.1
+    half = augment(images, AugmentConfig(**{**relit_config.to_dict(), "relight": 0.5}), torch.Generator().manual_seed(1))
+    changed = int(((half - images).abs() > 1e-3).flatten(1).any(1).sum())
+    assert 4 < changed < 28  # about half of 32
 
 
 def test_the_average_of_the_weights():

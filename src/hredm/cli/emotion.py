@@ -45,6 +45,9 @@ def train(
     ),
     init: Path | None = typer.Option(None, "--init", help="Start from an exported .onnx model's weights."),
     erase: float = typer.Option(0.0, "--erase", help="Probability of random erasing per image."),
+    relight: float = typer.Option(
+        0.0, "--relight", help="Probability of relighting per image (a saturating gain and a light ramp, toned again)."
+    ),
     compile_model: bool = typer.Option(False, "--compile", help="torch.compile the training step (faster)."),
     resume: bool = typer.Option(False, "--resume", help="Continue the run in OUT from its last checkpoint."),
     force: bool = typer.Option(False, "--force", help="Start afresh in a non-empty OUT."),
@@ -73,7 +76,7 @@ def train(
         full_res_learning_rate=full_res_lr,
         init=str(init) if init is not None else None,
         compile=compile_model,
-        augment=AugmentConfig(erase=erase),
+        augment=AugmentConfig(erase=erase, relight=relight),
     )
     check_run_folder(out, resume=resume, force=force)  # before the slow data load
     if resume and (out / LAST).is_file():

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
 from dataclasses import asdict, dataclass
 
 import torch
@@ -21,6 +22,12 @@ class AugmentConfig:
         brightness: Added brightness is uniform in ``[-brightness, brightness]`` (on [0, 1] intensities).
         contrast: Contrast factor is uniform in ``[1 - contrast, 1 + contrast]``.
         erase: Probability of random erasing (a rectangle of 2-20 % of the image set to noise); 0: never.
+        relight: Probability of relighting a face as a camera would light it: a gain of ``[1 - gain, 1 + gain]``
+            saturating at white and a linear illumination ramp in a random direction, up to ``ramp`` brighter on
+            one side than the middle; the relit face then goes through the tone step again (``retone``), as every
+            camera crop does at inference. 0: never.
+        gain: Largest relative gain of a relit face.
+        ramp: Largest relative brightening (and darkening) at the image's edge from its centre.
     """
 
     flip: float = 0.5
@@ -30,18 +37,26 @@ class AugmentConfig:
     brightness: float = 0.2
     contrast: float = 0.3
     erase: float = 0.0
+    relight: float = 0.0
+    gain: float = 0.3
+    ramp: float = 0.3
 
     def to_dict(self) -> dict[str, float]:
         return asdict(self)
 
 
 def augment(
-    images: torch.Tensor, config: AugmentConfig, generator: torch.Generator, size: int | None = None
+    images: torch.Tensor,
+    config: AugmentConfig,
+    generator: torch.Generator,
+    size: int | None = None,
+    retone: Callable[[torch.Tensor], torch.Tensor] | None = None,
 ) -> torch.Tensor:
     """Randomly transform a batch ``N×1×H×W`` of intensities in [0, 1] into ``N×1×size×size`` (default: H×W).
 
     The output side may differ from the input's: the one affine warp also resamples (training at 48 px from 64 px
-    crops costs nothing extra).
+    crops costs nothing extra). ``retone`` is the tone step on a batch (``equalize_batch`` for FER2013's), applied
+    to the relit faces only; ``None``: relit faces are not toned again.
     """
     n = images.shape[0]
     side = size or images.shape[-1]
@@ -61,6 +76,8 @@ def augment(
     mean = out.mean(dim=(1, 2, 3), keepdim=True)
     contrast = uniform(1 - config.contrast, 1 + config.contrast)[:, None, None, None]
     brightness = uniform(-config.brightness, config.brightness)[:, None, None, None]
+    if config.relight > 0:
+        out = _relight(out, config, generator, retone)
     out = ((out - mean) * contrast + mean + brightness).clamp(0.0, 1.0)
     return _erase(out, config.erase, generator) if config.erase > 0 else out
 
@@ -87,3 +104,44 @@ def _erase(images: torch.Tensor, probability: float, generator: torch.Generator)
     mask = (inside & chosen)[:, None]
     noise = torch.rand(images.shape, generator=generator)
     return torch.where(mask, noise, images)
+
+
+def _relight(
+    images: torch.Tensor,
+    config: AugmentConfig,
+    generator: torch.Generator,
+    retone: Callable[[torch.Tensor], torch.Tensor] | None,
+) -> torch.Tensor:
+    """With ``config.relight`` per sample: a saturating gain times a linear ramp, then ``retone``."""
+    n, _, h, w = images.shape
+    gain = 1 + config.gain * (2 * torch.rand(n, generator=generator) - 1)
+    angle = 2 * math.pi * torch.rand(n, generator=generator)
+    slope = config.ramp * torch.rand(n, generator=generator)
+    ys = torch.linspace(-1, 1, h)[None, :, None]
+    xs = torch.linspace(-1, 1, w)[None, None, :]
+    ramp = 1 + slope[:, None, None] * (xs * torch.cos(angle)[:, None, None] + ys * torch.sin(angle)[:, None, None])
+    relit = (images * (gain[:, None, None] * ramp)[:, None]).clamp(0.0, 1.0)
+    if retone is not None:
+        relit = retone(relit)
+    chosen = (torch.rand(n, generator=generator) < config.relight)[:, None, None, None]
+    return torch.where(chosen, relit, images)
+
+
+def equalize_batch(images: torch.Tensor) -> torch.Tensor:
+    """The ``fer2013-equalize`` tone step on a batch ``N×1×H×W`` in [0, 1]: intensities ×1.2 with saturation, then
+    histogram equalisation per image, as ``cv2.equalizeHist(cv2.convertScaleAbs(gray, alpha=1.2))`` computes on
+    8-bit images (``preprocess.TONES``); matches it exactly on 8-bit inputs."""
+    n = images.shape[0]
+    # convertScaleAbs rounds half to even and saturates; torch.round rounds half to even too.
+    levels = torch.round(torch.round(images.reshape(n, -1) * 255) * 1.2).clamp(0, 255).long()
+    total = levels.shape[1]
+    hist = torch.zeros(n, 256, dtype=torch.long).scatter_add_(1, levels, torch.ones_like(levels))
+    cdf = hist.cumsum(1)
+    # OpenCV: the first occupied level maps to 0, the others to round(255 * (cdf - its count) / (total - its count)).
+    first = (hist > 0).long().argmax(1, keepdim=True)
+    first_count = hist.gather(1, first)
+    span = (total - first_count).clamp(min=1)
+    lut = torch.round((cdf - first_count).clamp(min=0) * 255.0 / span).clamp(0, 255)
+    # An image of one level only: OpenCV maps it to that level.
+    lut = torch.where(first_count == total, first.float().expand(-1, 256), lut)
+    return (lut.gather(1, levels) / 255).reshape(images.shape).to(images.dtype)

@@ -18,7 +18,7 @@ import torch.nn.functional as F
 
 from hredm.errors import ConfigError, DataFileError, OutputExistsError
 from hredm.files import atomic_write_bytes, atomic_write_text
-from hredm.recognition.augment import AugmentConfig, augment
+from hredm.recognition.augment import AugmentConfig, augment, equalize_batch
 from hredm.recognition.data import CLASS_NAMES, FaceDataset
 from hredm.recognition.metrics import ClassificationReport
 from hredm.recognition.network import MODELS, SEResNet, build_model
@@ -340,6 +340,8 @@ def train(
         if state is not None and state.get("ema") is not None:
             ema.load_state_dict(state["ema"])
     labels = torch.from_numpy(train_set.labels)
+    # Relit faces are toned again, as every camera crop is at inference.
+    retone = equalize_batch if prep.tone == "fer2013-equalize" else None
     forward: Callable[[torch.Tensor], torch.Tensor] = torch.compile(model) if config.compile else model
     for epoch in range(len(history), config.epochs):
         started = time.perf_counter()
@@ -350,7 +352,7 @@ def train(
         loss_sum, correct, seen = 0.0, 0, 0
         for step in range(steps_per_epoch):
             index = order[step * config.batch_size : (step + 1) * config.batch_size]
-            batch = augment(images[index].float().div_(255)[:, None], config.augment, generator, size)
+            batch = augment(images[index].float().div_(255)[:, None], config.augment, generator, size, retone)
             target = labels[index]
             lr = config.learning_rate_at(epoch * steps_per_epoch + step, steps_per_epoch)
             for group in optimizer.param_groups:
