@@ -21,7 +21,7 @@ from typing import Any, Protocol
 
 from hredm.errors import ConflictError, DataFileError, StorageError
 
-SCHEMA_VERSION = 5
+SCHEMA_VERSION = 6
 # A session is held by one service process (``owner``) until ``lease_until`` (ISO time), which that process
 # renews while the session lives: a session whose lease ran out was left by a process that is gone.
 LEASE_COLUMNS = """
@@ -32,6 +32,25 @@ LEASE_COLUMNS = """
 ROBOT_COLUMN = """
     ALTER TABLE sessions ADD COLUMN robot TEXT;
     CREATE UNIQUE INDEX one_open_session_per_robot ON sessions (robot) WHERE ended IS NULL AND robot IS NOT NULL;
+    """
+# Studies with volunteers (``hredm.studies``): a study, its participants (each one a user, so deleting the user
+# deletes the participant with all their data), their questionnaire answers per condition, and the study
+# condition a session ran and when it completed its episodes. ``{auto}`` differs per dialect.
+STUDY_TABLES = """
+    CREATE TABLE studies (
+        id TEXT PRIMARY KEY, name TEXT NOT NULL, design TEXT NOT NULL, conditions TEXT NOT NULL,
+        labels TEXT NOT NULL, episodes INTEGER NOT NULL, max_proposals INTEGER NOT NULL, catalog TEXT NOT NULL,
+        questionnaire TEXT NOT NULL, seed BIGINT NOT NULL, created TEXT NOT NULL);
+    CREATE TABLE participants (
+        user_id TEXT PRIMARY KEY REFERENCES users(id) ON DELETE CASCADE,
+        study_id TEXT NOT NULL REFERENCES studies(id) ON DELETE CASCADE,
+        number INTEGER NOT NULL, conditions TEXT NOT NULL, consented TEXT NOT NULL, UNIQUE (study_id, number));
+    CREATE TABLE answers (
+        id {auto}, user_id TEXT NOT NULL REFERENCES participants(user_id) ON DELETE CASCADE,
+        study_condition TEXT NOT NULL, answers TEXT NOT NULL, created TEXT NOT NULL,
+        UNIQUE (user_id, study_condition));
+    ALTER TABLE sessions ADD COLUMN study_condition TEXT;
+    ALTER TABLE sessions ADD COLUMN completed TEXT;
     """
 SQLITE_MIGRATIONS: dict[int, str] = {
     1: """
@@ -75,6 +94,7 @@ SQLITE_MIGRATIONS: dict[int, str] = {
     """,
     4: LEASE_COLUMNS,
     5: ROBOT_COLUMN,
+    6: STUDY_TABLES.format(auto="INTEGER PRIMARY KEY AUTOINCREMENT"),
 }
 NO_FOREIGN_KEYS = {3}  # SQLite migrations that rebuild a table another one refers to
 
@@ -111,6 +131,7 @@ POSTGRES_MIGRATIONS: dict[int, str] = {
     """,
     4: LEASE_COLUMNS,
     5: ROBOT_COLUMN,
+    6: STUDY_TABLES.format(auto="BIGINT GENERATED ALWAYS AS IDENTITY PRIMARY KEY"),
 }
 MIGRATION_LOCK = 0x68_72_65_64_6D  # "hredm": the advisory lock replicas that start together migrate under
 

@@ -101,6 +101,9 @@ class InteractionEngine:
         model: A decision model to use instead of the user's stored or new one.
         robot_name: The named robot of a fleet this session drives (recorded with the session: one session per
             robot).
+        study_condition: The study condition this session runs (recorded with the session; the study's report
+            reads it). A blinded session emits no ``model`` events: the participant's console must not tell the
+            conditions apart by their values.
     """
 
     def __init__(
@@ -119,6 +122,7 @@ class InteractionEngine:
         prior: PopulationPrior | None = None,
         model: DecisionModel | None = None,
         robot_name: str | None = None,
+        study_condition: str | None = None,
     ) -> None:
         user = memory.user(user_id)
         if not user.consent:
@@ -136,7 +140,8 @@ class InteractionEngine:
             self.model = load_model(stored.document, catalog, self.learning, self.rng, f"model of {user_id}")
         else:  # a new user, or one who switched learner: a fresh model (a `bayes` one starts from the prior)
             self.model = new_model(user.learner, catalog, self.learning, self.rng, prior)
-        self.session_id = memory.start_session(user_id, session_mode, robot_name)
+        self.blinded = study_condition is not None
+        self.session_id = memory.start_session(user_id, session_mode, robot_name, study_condition)
         self._declined: dict[Emotion, int] = {}  # per emotion, the behavior declined last
         self._at_goal = False
         self._running = threading.Event()
@@ -307,7 +312,7 @@ class InteractionEngine:
     def _commit(self, record: Interaction, learned: bool) -> Interaction:
         stored = self.memory.record(record, self.model if learned else None)
         self._emit("interaction", **stored.to_dict())
-        if learned:
+        if learned and not self.blinded:
             self._emit("model", values=self.model.values().round(4).tolist(), version=stored.model_version)
         return stored
 

@@ -9,10 +9,12 @@ migrations bring an older database up to date)::
                                                                          document is a Q-table JSON (paper_q) or a
                                                                          learner state (bayes)
     sessions(id, user_id, mode, started, ended, owner, lease_until,    owner and lease: since version 4; robot
-             robot)                                                  (a named robot it drives): since version 5
+             robot, study_condition, completed)                      (a named robot it drives): since version 5;
+                                                                     a study's condition: since version 6
     interactions(id, user_id, session_id, time, emotion_before, confidence_before, behavior, accepted,
                  consent_via, executed, outcome, emotion_after, reward, model_version)
     frames(id, user_id, time, jpeg)                                      only for users who asked to keep frames
+    studies, participants, answers                                       since version 6 (``hredm.studies.store``)
 
 Each interaction and the model version it produced are committed in one transaction (SQLite: WAL journal, full
 sync), so a crash or a kill loses at most the interaction in flight and never corrupts the database; on
@@ -264,8 +266,11 @@ class Memory:
 
     # -- sessions and interactions ---------------------------------------------------------------------------
 
-    def start_session(self, user_id: str, mode: str, robot: str | None = None) -> int:
-        """Open a session for the user (driving the named ``robot``, if given); its id.
+    def start_session(
+        self, user_id: str, mode: str, robot: str | None = None, study_condition: str | None = None
+    ) -> int:
+        """Open a session for the user (driving the named ``robot``, if given; running a study participant's
+        ``study_condition``, if given); its id.
 
         Raises:
             NotFoundError: If there is no such user.
@@ -290,9 +295,17 @@ class Memory:
                             f"robot {robot} is driven by another session ({busy['id']}); choose another"
                         )
                 cursor = tx.execute(
-                    "INSERT INTO sessions (user_id, mode, started, owner, lease_until, robot)"
-                    " VALUES (?, ?, ?, ?, ?, ?) RETURNING id",
-                    (user_id, mode, started, self.owner, self._lease_end() if self.owner else None, robot),
+                    "INSERT INTO sessions (user_id, mode, started, owner, lease_until, robot, study_condition)"
+                    " VALUES (?, ?, ?, ?, ?, ?, ?) RETURNING id",
+                    (
+                        user_id,
+                        mode,
+                        started,
+                        self.owner,
+                        self._lease_end() if self.owner else None,
+                        robot,
+                        study_condition,
+                    ),
                 )
                 return int(cursor.fetchone()["id"])
         except RobotBusyError:

@@ -86,6 +86,35 @@ class NewSession(Strict):
     )
 
 
+class NewStudy(Strict):
+    name: str = Field(min_length=1, max_length=80, pattern=r"^[^\x00-\x1f\x7f]*$")
+    conditions: list[str] = Field(
+        min_length=1, max_length=6, description="Decision models to compare (GET /api/studies/conditions)."
+    )
+    design: Literal["within", "between"] = "within"
+    episodes: JsonInt = Field(3, ge=1, le=50, description="Episodes per condition, each until happy.")
+    max_proposals: JsonInt = Field(10, ge=1, le=100, description="Proposals at most per episode.")
+    catalog: str = Field("simulation", min_length=1, max_length=40)
+    questionnaire: dict[str, JsonValue] | None = Field(
+        None, description="A questionnaire document (the YAML file's fields as JSON); default: hredm's."
+    )
+    seed: JsonInt | None = Field(None, ge=0, le=2**63 - 1)
+
+
+class NewParticipant(Strict):
+    consent: StrictBool = Field(description="The participant's informed consent: only the JSON literal true enrols.")
+
+
+class StudySession(Strict):
+    mode: Literal["simulation", "camera"] = "simulation"
+    robot: str | None = Field(None, pattern=r"^[A-Za-z0-9_-]{1,40}$")
+
+
+class AnswerSheet(Strict):
+    label: str = Field(min_length=1, max_length=2, description="The neutral label of the condition answered.")
+    answers: dict[str, JsonValue] = Field(max_length=100)
+
+
 class EmotionCommand(Strict):
     """The user's emotion, entered by hand (simulation mode, or the console's buttons): one of the five or an
     alias (listed in the schema)."""
@@ -208,6 +237,40 @@ class SessionOut(BaseModel):
     robot: dict[str, Any]
     robot_name: str | None = None
     failure: str | None = None
+    study: dict[str, Any] | None = Field(None, description="A study session: its neutral label and progress.")
+
+
+class StepOut(BaseModel):
+    position: int
+    label: str
+    completed: bool
+    answered: bool
+
+
+class ParticipantOut(BaseModel):
+    """A participant as the console sees them: their conditions by neutral label only."""
+
+    user_id: str
+    pseudonym: str
+    number: int
+    consented: str
+    steps: list[StepOut]
+    current: str | None = Field(description="The label of the condition to run or answer next; null when done.")
+
+
+class StudyOut(BaseModel):
+    """A study as the console sees it: labels, never which condition is which (that is in the report only)."""
+
+    id: str
+    name: str
+    design: str
+    labels: list[str]
+    episodes: int
+    max_proposals: int
+    catalog: str
+    questionnaire: dict[str, Any]
+    created: str
+    participants: list[ParticipantOut] = []
 
 
 class RobotOut(BaseModel):

@@ -22,11 +22,16 @@ import random
 import threading
 import time
 from collections.abc import Callable
+from dataclasses import dataclass
 from typing import Any, Protocol
 
-from hredm.catalogs import Catalog
+import numpy as np
+
+from hredm.catalogs import Catalog, load_catalog
+from hredm.decision.models import DecisionModel
 from hredm.decision.personal import PopulationPrior
-from hredm.emotions import Emotion
+from hredm.decision.qlearning import get_preset
+from hredm.emotions import GOAL, Emotion
 from hredm.errors import CapacityError, ConfigError, ConflictError, HredmError, NotFoundError, SourceError
 from hredm.execution.bus import BusConfig, BusNavigator, BusSpeaker, RobotDirectory, robot_prefix
 from hredm.execution.house import House
@@ -39,6 +44,8 @@ from hredm.perception.gestures import Gesture
 from hredm.perception.pipeline import PerceptionConfig, PerceptionPipeline
 from hredm.perception.sources import Frame, decode_image
 from hredm.recognition.recognizer import EmotionRecognizer
+from hredm.studies.conditions import condition_model
+from hredm.studies.store import StudyStore
 
 log = logging.getLogger(__name__)
 LEASE_MARGIN = 0.8  # of the lease after a renewal, this process trusts it holds the session (clocks differ a little)
@@ -94,6 +101,35 @@ class EventHub:
             self._subscribers = {s for s in self._subscribers if s[1] is not queue}
 
 
+@dataclass
+class StudyRun:
+    """The study condition a participant's session runs: it ends itself after ``episodes`` episodes (each until
+    the participant is happy, or ``max_proposals`` proposals), and its watchers see only the neutral label."""
+
+    store: StudyStore
+    study_id: str
+    participant: str  # the pseudonym, P01
+    condition: str  # never shown to the participant or sent to a console
+    label: str
+    position: int
+    of: int
+    episodes: int
+    max_proposals: int
+    done: int = 0
+    proposals: int = 0  # in the episode under way
+
+    def public(self) -> dict[str, Any]:
+        return {
+            "id": self.study_id,
+            "participant": self.participant,
+            "label": self.label,
+            "position": self.position,
+            "of": self.of,
+            "episodes": self.episodes,
+            "episodes_done": self.done,
+        }
+
+
 class Session:
     """One user's session: ``simulation`` (emotions from buttons, the paper's simulation mode) or ``camera``.
 
@@ -117,8 +153,11 @@ class Session:
         perception_slots: threading.Semaphore | None = None,
         perception: PerceptionConfig | None = None,
         robot_name: str | None = None,
+        model: DecisionModel | None = None,
+        study: StudyRun | None = None,
     ) -> None:
         self.user_id, self.catalog, self.mode, self.memory = user_id, catalog, mode, memory
+        self.study = study
         self.robot_name = robot_name
         self.held_until = math.inf
         """Monotonic time until which this process surely holds the session (its last renewal plus most of the
@@ -138,6 +177,8 @@ class Session:
             session_mode=mode,
             prior=prior,
             robot_name=robot_name,
+            model=model,
+            study_condition=study.condition if study is not None else None,
         )
         self.id = self.engine.session_id
         events.session_id = self.id
@@ -165,7 +206,9 @@ class Session:
     def _loop(self) -> None:
         try:
             while not self.engine.stopped.is_set():
-                self.engine.step()
+                record = self.engine.step()
+                if record is not None and self.study is not None:
+                    self._count_episode(record.emotion_after)
         except Exception as exc:  # the loop must end visibly, whatever killed it
             self.failure = (
                 exc.public_message() if isinstance(exc, HredmError) else f"internal error ({type(exc).__name__})"
@@ -183,6 +226,23 @@ class Session:
             self.events.publish({"type": "state", "state": "failed" if self.failure else "ended"})
             if self._on_end is not None:
                 self._on_end(self)
+
+    def _count_episode(self, after: str | None) -> None:
+        """A study session: one more proposal of the episode under way; an episode ends when the participant is
+        happy or after the study's most proposals, and the session when all its episodes did."""
+        run = self.study
+        assert run is not None
+        run.proposals += 1
+        if after != GOAL.label and run.proposals < run.max_proposals:
+            return
+        run.done, run.proposals = run.done + 1, 0
+        self.events.publish(
+            {"type": "episode", "label": run.label, "done": run.done, "of": run.episodes, "happy": after == GOAL.label}
+        )
+        if run.done >= run.episodes:
+            run.store.complete_session(self.id)
+            self.events.publish({"type": "condition_done", "label": run.label, "position": run.position, "of": run.of})
+            self.engine.stop()
 
     # -- input -----------------------------------------------------------------------------------------------
 
@@ -267,6 +327,7 @@ class Session:
             "robot": self.robot.state(),
             "robot_name": self.robot_name,
             "failure": self.failure,
+            "study": self.study.public() if self.study is not None else None,
         }
 
 
@@ -337,6 +398,8 @@ class SessionManager:
         self._renewer: threading.Thread | None = None
         self._closing = threading.Event()
         self._rng = random.Random()
+        self._np_rng = np.random.default_rng()
+        self.studies = StudyStore(memory)
 
     def start(self, user_id: str, mode: str, catalog: Catalog, robot_name: str | None = None) -> Session:
         """A new running session for the user (their previous one is stopped first), driving the fleet's robot
@@ -349,6 +412,43 @@ class SessionManager:
                 another session, or no robot is free.
             ConfigError: If the prior is of another catalog; if a robot is named and the service has no fleet.
         """
+        if self.studies.is_participant(user_id):
+            raise ConflictError(f"user {user_id} takes part in a study: start their sessions through the study")
+        return self._start(user_id, mode, catalog, robot_name)
+
+    def start_condition(self, user_id: str, mode: str, robot_name: str | None = None) -> Session:
+        """A session of a study participant's current condition (the first of their order not yet answered), with
+        a fresh model of that condition; it ends itself after the study's episodes.
+
+        Raises:
+            NotFoundError: If the user is no participant.
+            ConflictError: If they answered every condition, or the current one ran all its episodes already (its
+                questionnaire comes next); as :meth:`start`.
+        """
+        participant = self.studies.participant(user_id)
+        study = self.studies.study(participant.study_id)
+        step = self.studies.current(user_id)
+        if step is None:
+            raise ConflictError(f"participant {participant.pseudonym} has taken part in every condition")
+        if step.completed:
+            raise ConflictError(f"condition {step.label} ran all its episodes: its questionnaire comes next")
+        catalog = load_catalog(study.catalog)
+        run = StudyRun(
+            self.studies,
+            study.id,
+            participant.pseudonym,
+            step.condition,
+            step.label,
+            step.position,
+            len(participant.conditions),
+            study.episodes,
+            study.max_proposals,
+        )
+        return self._start(user_id, mode, catalog, robot_name, run)
+
+    def _start(
+        self, user_id: str, mode: str, catalog: Catalog, robot_name: str | None, study: StudyRun | None = None
+    ) -> Session:
         with self._lock:
             self.memory.user(user_id)
             self.stop_user(user_id)
@@ -365,7 +465,7 @@ class SessionManager:
             while True:  # an automatic choice that another replica took a moment ago: the next free robot
                 name = self._choose_robot(wanted, tried)
                 try:
-                    session = self._build(user_id, mode, catalog, recognizer, name)
+                    session = self._build(user_id, mode, catalog, recognizer, name, study)
                     break
                 except RobotBusyError:
                     if wanted is not None or name is None:
@@ -386,9 +486,18 @@ class SessionManager:
             return session
 
     def _build(
-        self, user_id: str, mode: str, catalog: Catalog, recognizer: EmotionRecognizer | None, robot_name: str | None
+        self,
+        user_id: str,
+        mode: str,
+        catalog: Catalog,
+        recognizer: EmotionRecognizer | None,
+        robot_name: str | None,
+        study: StudyRun | None = None,
     ) -> Session:
         events = EventHub()
+        model = None
+        if study is not None:  # fresh for the condition: nothing learned in another one carries over
+            model = condition_model(study.condition, catalog, get_preset(self.config.preset), self._np_rng, self.prior)
         if robot_name is not None:
             assert self.fleet is not None
             navigator: BusNavigator | None = self.fleet.navigator(robot_name)
@@ -426,6 +535,8 @@ class SessionManager:
                 perception_slots=self._perception_slots,
                 perception=self.perception,
                 robot_name=robot_name,
+                model=model,
+                study=study,
             )
         except BaseException:
             if navigator is not None and robot_name is not None:

@@ -65,3 +65,18 @@ def blind_labels(conditions: Sequence[str], seed: int) -> dict[str, str]:
     order = np.random.default_rng(seed).permutation(len(conditions))  # order[k]: the condition labelled k
     labels = {conditions[i]: string.ascii_uppercase[k] for k, i in enumerate(order)}
     return {condition: labels[condition] for condition in conditions}
+
+
+def within_order(index: int, conditions: Sequence[str], seed: int) -> list[str]:
+    """The order of the participant enrolled ``index``-th (0-based): row ``index`` of :func:`within_orders`, for
+    enrolment one at a time without knowing how many will come."""
+    return within_orders(index + 1, conditions, seed)[index]
+
+
+def between_group(index: int, conditions: Sequence[str], seed: int) -> str:
+    """The condition of the participant enrolled ``index``-th (0-based) in a between-subject study, by seeded
+    block randomisation: each block of ``len(conditions)`` participants meets every condition once, in a random
+    order, so the group sizes differ by at most one whenever enrolment stops."""
+    _checked(index + 1, conditions)
+    block, place = divmod(index, len(conditions))
+    return conditions[int(np.random.default_rng([seed, block]).permutation(len(conditions))[place])]

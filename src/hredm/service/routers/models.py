@@ -6,7 +6,7 @@ from fastapi import APIRouter, Query, Response
 
 from hredm.catalogs import Catalog
 from hredm.emotions import EMOTIONS
-from hredm.errors import NotFoundError
+from hredm.errors import ConflictError, NotFoundError
 from hredm.service.deps import Services, ServicesDep
 from hredm.service.schemas import ModelOut, UserId, error_responses
 
@@ -14,8 +14,17 @@ router = APIRouter(tags=["models"], responses=error_responses(404))
 CatalogName = Query(None, min_length=1, max_length=40, description="A shipped catalog (default: the service's)")
 
 
+def not_blinded(services: Services, user_id: str) -> None:
+    """Raises:
+    ConflictError: For a participant of a study: their model's values would tell the conditions apart.
+    """
+    if services.sessions.studies.is_participant(user_id):
+        raise ConflictError(f"user {user_id} takes part in a blinded study: their models are not shown")
+
+
 def model_view(services: Services, user_id: str, catalog: Catalog) -> ModelOut:
     user = services.memory.user(user_id)
+    not_blinded(services, user_id)
     stored = services.memory.model(user_id, catalog)
     values = stored[0].values.round(4).tolist() if stored else [[0.0] * len(catalog)] * len(EMOTIONS)
     kept = services.memory.stored_model(user_id, catalog)
@@ -38,6 +47,7 @@ def get_model(user_id: UserId, services: ServicesDep, catalog: str | None = Cata
 @router.post("/users/{user_id}/model/reset")
 def reset_model(user_id: UserId, services: ServicesDep, catalog: str | None = CatalogName) -> ModelOut:
     behaviors = services.catalog(catalog)
+    not_blinded(services, user_id)
     services.memory.reset_model(user_id, behaviors)  # 404 for an unknown user
     return model_view(services, user_id, behaviors)
 
@@ -50,6 +60,7 @@ def reset_model(user_id: UserId, services: ServicesDep, catalog: str | None = Ca
 def export_model(user_id: UserId, services: ServicesDep, catalog: str | None = CatalogName) -> Response:
     behaviors = services.catalog(catalog)
     services.memory.user(user_id)
+    not_blinded(services, user_id)
     stored = services.memory.model(user_id, behaviors)
     if stored is None:
         raise NotFoundError(f"user {user_id} has no model for catalog {behaviors.name!r} yet")
