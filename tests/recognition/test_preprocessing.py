@@ -92,7 +92,8 @@ def test_random_erasing_keeps_shape_and_range_and_erases_some():
 
 def test_the_batch_tone_step_is_opencvs_exactly():
     rng = np.random.default_rng(3)
-    grays = [face(0, 64), face(1, 64), rng.integers(0, 256, (64, 64)).astype(np.uint8), np.full((64, 64), 100, np.uint8)]
+    noise, flat = rng.integers(0, 256, (64, 64)).astype(np.uint8), np.full((64, 64), 100, np.uint8)
+    grays = [face(0, 64), face(1, 64), noise, flat]
     out = equalize_batch(torch.from_numpy(np.stack(grays))[:, None].float() / 255)
     for gray, toned in zip(grays, out, strict=True):
         assert np.array_equal((toned[0] * 255).round().numpy().astype(np.uint8), fer2013_equalize(gray))
@@ -114,7 +115,8 @@ def test_relighting_brightens_one_side_and_is_toned_again():
     for face_ in toned:  # equalised again: the whole range is used, as a camera crop's is at inference
         assert face_.min() == 0 and face_.max() == 1
         assert abs(float(face_.mean()) - 0.5) < 0.1
-    half = augment(images, AugmentConfig(**{**relit_config.to_dict(), "relight": 0.5}), torch.Generator().manual_seed(1))
+    half_config = AugmentConfig(**{**relit_config.to_dict(), "relight": 0.5})
+    half = augment(images, half_config, torch.Generator().manual_seed(1))
     changed = int(((half - images).abs() > 1e-3).flatten(1).any(1).sum())
     assert 4 < changed < 28  # about half of 32
 

@@ -22,7 +22,7 @@ app.add_typer(bus.app, name="bus")
 app.command("demo")(demo.demo)
 app.command("watch")(watch.watch)
 app.command("serve")(serve.serve)
-app.command("study")(study.study)
+app.add_typer(study.app, name="study")
 app.command("fleet")(fleet.fleet)
 
 

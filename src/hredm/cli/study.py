@@ -1,76 +1,132 @@
-"""``hredm study``: the paper's satisfaction study (HREDM vs random) with simulated volunteers."""
+"""``hredm study``: the paper's satisfaction study with simulated volunteers through the service's API, and
+``hredm study report`` / ``hredm study list`` for any study in a memory (volunteers real or simulated)."""
 
 from __future__ import annotations
 
 import json
+import secrets
+import tempfile
 from pathlib import Path
 
-import numpy as np
 import typer
 
 from hredm.cli._errors import reports_errors
-from hredm.cli._format import table
 from hredm.errors import ConfigError
-from hredm.files import atomic_write_text, check_output_dir, staged_output_dir
-from hredm.plotting import pyplot, save_figure
+from hredm.files import check_output_dir
 
-NAMES = {"hredm": "HREDM (paper)", "random": "random", "bayes": "hredm personalised"}
+app = typer.Typer(
+    help="Studies with volunteers: simulated ones through the API (the paper's Figs. 15-16), reports of any study.",
+    add_completion=False,
+    invoke_without_command=True,
+)
 
 
+def _memory(db: Path):  # type: ignore[no-untyped-def]
+    from hredm.interaction.backends import is_postgres_url
+    from hredm.interaction.memory import Memory
+
+    if not is_postgres_url(str(db)) and not Path(db).is_file():
+        raise ConfigError(f"{db}: no such memory file")
+    return Memory(str(db) if is_postgres_url(str(db)) else db, migrate=False)
+
+
+@app.callback()
 @reports_errors
 def study(
+    ctx: typer.Context,
     volunteers: int = typer.Option(10, "--volunteers", help="Simulated volunteers (the paper had ten)."),
     episodes: int = typer.Option(5, "--episodes", help="Episodes per volunteer and condition."),
+    conditions: str = typer.Option("hredm,random,bayes", "--conditions", help="Conditions, comma-separated."),
+    design: str = typer.Option("within", "--design", help="within (every volunteer meets every condition) or between."),
     seed: int = typer.Option(0, "--seed", help="Random seed: the same seed gives the same study."),
-    out: Path | None = typer.Option(None, "--out", help="Folder for study.json and study.png (Fig. 16's layout)."),
-    as_json: bool = typer.Option(False, "--json", help="Print one JSON object instead of tables."),
+    out: Path | None = typer.Option(None, "--out", help="Folder for the report and the study's memory (study.db)."),
+    as_json: bool = typer.Option(False, "--json", help="Print the report's summary as one JSON object."),
     force: bool = typer.Option(False, "--force", help="Replace a non-empty output folder."),
 ) -> None:
-    """Blinded volunteers experience HREDM, random decision-making and the personalised learner in the simulated
-    house; each rates a condition by how many proposals it took until they were happy (docs/study.md)."""
-    from hredm.interaction.study import SATISFACTION_BANDS, run_study
+    """Simulated volunteers take part through the service's own API, blinded (a study in a memory, enrolment with
+    consent, a study session per condition over its WebSocket, the questionnaire after each), then the report.
+    Their ratings are a model (docs/study.md)."""
+    if ctx.invoked_subcommand is not None:
+        return
+    from hredm.catalogs import load_catalog
+    from hredm.interaction.memory import Memory
+    from hredm.interaction.study import population_prior
+    from hredm.studies.report import build_report, report_text, write_report
+    from hredm.studies.store import StudyStore
+    from hredm.studies.volunteers import Client, local_service, run_volunteers
 
     if volunteers < 1 or episodes < 1:
         raise ConfigError(f"--volunteers and --episodes must be at least 1, got {volunteers} and {episodes}")
+    names = [c.strip() for c in conditions.split(",") if c.strip()]
     if out is not None:
         check_output_dir(out, force=force)
-    result = run_study(volunteers, episodes, seed=seed)
-    summary = result.to_dict()
-    if out is not None:
-        with staged_output_dir(out, force=force) as staging:
-            atomic_write_text(staging / "study.json", json.dumps(summary, indent=2) + "\n")
-            _plot(summary, staging / "study.png")
+    with tempfile.TemporaryDirectory(prefix="hredm-study-") as folder:
+        db, prior = Path(folder) / "study.db", Path(folder) / "prior.json"
+        population_prior(load_catalog("simulation"), seed).save(prior)
+        token = secrets.token_urlsafe(24)
+        with local_service(db, token, prior=prior) as url:
+            study_id = run_volunteers(Client(url, token), names, volunteers, episodes, seed=seed, design=design)
+        memory = Memory(db)
+        try:
+            store = StudyStore(memory)
+            report = build_report(store, study_id, seed)
+            if out is not None:
+                write_report(report, store, out, force=force, extra={"study.db": db})
+        finally:
+            memory.close()
     if as_json:
-        typer.echo(json.dumps(summary, indent=2))
+        typer.echo(json.dumps(report, indent=2))
         return
-    conditions = summary["conditions"]
-    rows = [
-        [v["volunteer"], *(f"{v[c]['score']} ({v[c]['mean_proposals']:.1f})" for c in conditions)]
-        for v in summary["volunteers"]
-    ]
-    rows.append(["mean", *(f"{summary['mean_score'][c]:.1f} ({summary['mean_proposals'][c]:.1f})" for c in conditions)])
-    typer.echo(f"Satisfaction (1-5) and, in brackets, proposals per episode until happy; {episodes} episodes each:")
-    typer.echo(table(["volunteer", *(NAMES[c] for c in conditions)], rows))
-    bands = ", ".join(f"<= {limit:g}: {score}" for limit, score in SATISFACTION_BANDS)
-    typer.echo(f"Rating by mean proposals per episode ({bands}, more: 1). The paper: HREDM 3.7, slightly above random.")
+    typer.echo(report_text(report))
     if out is not None:
-        typer.echo(f"wrote {out / 'study.json'} and {out / 'study.png'}")
+        typer.echo(f"wrote the report and the study's memory (study.db, study {study_id}) into {out}")
 
 
-def _plot(summary: dict, path: Path) -> None:
-    plt = pyplot()
-    conditions = summary["conditions"]
-    people = [v["volunteer"] for v in summary["volunteers"]]
-    fig, ax = plt.subplots(figsize=(7.5, 3.6))
-    width = 0.8 / len(conditions)
-    for i, condition in enumerate(conditions):
-        scores = [v[condition]["score"] for v in summary["volunteers"]]
-        label = f"{NAMES[condition]} (mean {summary['mean_score'][condition]:.1f})"
-        ax.bar(np.array(people) + (i - (len(conditions) - 1) / 2) * width, scores, width, label=label)
-    ax.set_xticks(people)
-    ax.set_xlabel("volunteer (simulated)")
-    ax.set_ylabel("satisfaction (1-5)")
-    ax.set_ylim(0, 5.5)
-    ax.legend(fontsize=8, loc="upper left", ncol=3)
-    ax.set_title("Satisfaction of two decision models and hredm's personalised one (cf. Fig. 16)")
-    save_figure(fig, path)
+@app.command("report")
+@reports_errors
+def report(
+    db: Path = typer.Option(..., "--db", help="The memory (an SQLite file or a postgresql:// URL)."),
+    study_id: str = typer.Option(..., "--study", help="The study's id (hredm study list)."),
+    out: Path = typer.Option(
+        ..., "--out", help="Folder for answers.csv, sessions.csv, summary.json, report.md, scores.png."
+    ),
+    seed: int = typer.Option(0, "--seed", help="Seed of the bootstrap intervals."),
+    force: bool = typer.Option(False, "--force", help="Replace a non-empty output folder."),
+) -> None:
+    """A study's report: raw answers, per condition mean, SD and bootstrap 95 % interval, the paired (within) or
+    independent (between) tests with effect sizes, proposals until happy and declines from the logs, the picture.
+    The report names the condition behind each label: the blinding ends here."""
+    from hredm.studies.report import build_report, report_text, write_report
+    from hredm.studies.store import StudyStore
+
+    check_output_dir(out, force=force)
+    memory = _memory(db)
+    try:
+        store = StudyStore(memory)
+        result = build_report(store, study_id, seed)
+        write_report(result, store, out, force=force)
+    finally:
+        memory.close()
+    typer.echo(report_text(result))
+    typer.echo(f"wrote {', '.join(sorted(p.name for p in out.iterdir()))} into {out}")
+
+
+@app.command("list")
+@reports_errors
+def list_studies(
+    db: Path = typer.Option(..., "--db", help="The memory (an SQLite file or a postgresql:// URL)."),
+) -> None:
+    """The studies in a memory, with their participants and answer sheets."""
+    from hredm.studies.store import StudyStore
+
+    memory = _memory(db)
+    try:
+        store = StudyStore(memory)
+        for s in store.studies():
+            sheets = len(store.answers(s.id))
+            typer.echo(
+                f"{s.id}  {s.name}  {s.design}, {len(s.conditions)} conditions, "
+                f"{len(store.participants(s.id))} participants, {sheets} answer sheets"
+            )
+    finally:
+        memory.close()

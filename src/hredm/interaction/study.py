@@ -29,7 +29,7 @@ import numpy as np
 from hredm.catalogs import Catalog, load_catalog
 from hredm.decision.benchmark import population_preferences, simulate_user
 from hredm.decision.models import BayesModel, DecisionModel, PaperQModel, RandomModel
-from hredm.decision.personal import BayesianLearner, fit_prior
+from hredm.decision.personal import BayesianLearner, PopulationPrior, fit_prior
 from hredm.decision.qlearning import get_preset
 from hredm.decision.runs import train_qtable
 from hredm.decision.users import UserModel, get_user
@@ -107,21 +107,25 @@ def volunteer_model(catalog: Catalog, seed: int) -> UserModel:
     return dataclasses.replace(user, p_stay_other=0.6, p_keep_happy_other=0.5)
 
 
+def population_prior(catalog: Catalog, seed: int, users: int = 300) -> PopulationPrior:
+    """The personalised learner's prior: other people's logs (simulated users not among the volunteers)."""
+    rng = np.random.default_rng([seed, 99])
+    logs = np.stack(
+        [
+            simulate_user(BayesianLearner(catalog), population_preferences(catalog, 100_000 + i), 60, rng).counts
+            for i in range(users)
+        ]
+    )
+    return fit_prior(catalog, logs)
+
+
 def run_study(
     volunteers: int = 10, episodes: int = 5, max_proposals: int = 20, seed: int = 0, prior_users: int = 300
 ) -> StudyResult:
     """Every volunteer through every condition, in a random order (they are not told which is which)."""
     catalog, house = load_catalog("simulation"), load_house()
     paper_table, _ = train_qtable(catalog, get_user("paper-sim"), get_preset("paper"), seed)
-    # The personalised learner's prior: other people's logs (users not among the volunteers).
-    rng = np.random.default_rng([seed, 99])
-    logs = np.stack(
-        [
-            simulate_user(BayesianLearner(catalog), population_preferences(catalog, 100_000 + i), 60, rng).counts
-            for i in range(prior_users)
-        ]
-    )
-    prior = fit_prior(catalog, logs)
+    prior = population_prior(catalog, seed, prior_users)
     results = []
     with tempfile.TemporaryDirectory(prefix="hredm-study-") as folder:
         memory = Memory(Path(folder) / "study.db")
