@@ -7,12 +7,16 @@ import json
 import secrets
 import tempfile
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import typer
 
 from hredm.cli._errors import reports_errors
 from hredm.errors import ConfigError
 from hredm.files import check_output_dir
+
+if TYPE_CHECKING:
+    from hredm.interaction.memory import Memory
 
 app = typer.Typer(
     help="Studies with volunteers: simulated ones through the API (the paper's Figs. 15-16), reports of any study.",
@@ -21,7 +25,7 @@ app = typer.Typer(
 )
 
 
-def _memory(db: Path):  # type: ignore[no-untyped-def]
+def _memory(db: Path) -> Memory:
     from hredm.interaction.backends import is_postgres_url
     from hredm.interaction.memory import Memory
 

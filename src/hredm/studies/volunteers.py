@@ -39,6 +39,7 @@ def local_service(db: Path, token: str, speedup: float = 1000.0, prior: Path | N
     """The service on ``127.0.0.1`` at a free port, its memory in ``db`` (new ``bayes`` models start from
     ``prior``); yields its base URL."""
     import uvicorn
+    from pydantic import SecretStr
 
     from hredm.interaction.pgcluster import free_port
     from hredm.service.app import create_app
@@ -46,7 +47,7 @@ def local_service(db: Path, token: str, speedup: float = 1000.0, prior: Path | N
 
     port = free_port()
     settings = Settings(
-        db=db, api_token=token, host="127.0.0.1", port=port, speedup=speedup, max_sessions=4, prior=prior
+        db=db, api_token=SecretStr(token), host="127.0.0.1", port=port, speedup=speedup, max_sessions=4, prior=prior
     )
     server = uvicorn.Server(
         uvicorn.Config(create_app(settings), host="127.0.0.1", port=port, log_level="warning", access_log=False)
