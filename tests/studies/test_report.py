@@ -151,6 +151,8 @@ def test_simulated_volunteers_take_part_through_the_api(cli, tmp_path):
     before = snapshot(out)
     refused = cli("study", "--volunteers", "2", "--out", out)
     assert refused.exit_code == 1 and "pass --force" in refused.stderr and snapshot(out) == before
+    missing = cli("study", "--questionnaire", tmp_path / "none.yaml", "--volunteers", "1")
+    assert missing.exit_code == 1 and "questionnaire file not found" in missing.stderr
     bad = cli("study", "--volunteers", "0")
     assert bad.exit_code == 1 and "must be at least 1" in bad.stderr
     unknown = cli("study", "--conditions", "hredm,telepathy", "--volunteers", "1")

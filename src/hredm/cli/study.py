@@ -42,6 +42,9 @@ def study(
     episodes: int = typer.Option(5, "--episodes", help="Episodes per volunteer and condition."),
     conditions: str = typer.Option("hredm,random,bayes", "--conditions", help="Conditions, comma-separated."),
     design: str = typer.Option("within", "--design", help="within (every volunteer meets every condition) or between."),
+    questionnaire: Path | None = typer.Option(
+        None, "--questionnaire", help="A questionnaire YAML file (default: hredm's, docs/study.md)."
+    ),
     seed: int = typer.Option(0, "--seed", help="Random seed: the same seed gives the same study."),
     out: Path | None = typer.Option(None, "--out", help="Folder for the report and the study's memory (study.db)."),
     as_json: bool = typer.Option(False, "--json", help="Print the report's summary as one JSON object."),
@@ -55,6 +58,8 @@ def study(
     from hredm.catalogs import load_catalog
     from hredm.interaction.memory import Memory
     from hredm.interaction.study import population_prior
+    from hredm.studies.conditions import check_conditions
+    from hredm.studies.questionnaire import load_questionnaire
     from hredm.studies.report import build_report, report_text, write_report
     from hredm.studies.store import StudyStore
     from hredm.studies.volunteers import Client, local_service, run_volunteers
@@ -62,6 +67,8 @@ def study(
     if volunteers < 1 or episodes < 1:
         raise ConfigError(f"--volunteers and --episodes must be at least 1, got {volunteers} and {episodes}")
     names = [c.strip() for c in conditions.split(",") if c.strip()]
+    check_conditions(names)
+    document = load_questionnaire(questionnaire).to_dict() if questionnaire is not None else None
     if out is not None:
         check_output_dir(out, force=force)
     with tempfile.TemporaryDirectory(prefix="hredm-study-") as folder:
@@ -69,7 +76,10 @@ def study(
         population_prior(load_catalog("simulation"), seed).save(prior)
         token = secrets.token_urlsafe(24)
         with local_service(db, token, prior=prior) as url:
-            study_id = run_volunteers(Client(url, token), names, volunteers, episodes, seed=seed, design=design)
+            client = Client(url, token)
+            study_id = run_volunteers(
+                client, names, volunteers, episodes, seed=seed, design=design, questionnaire=document
+            )
         memory = Memory(db)
         try:
             store = StudyStore(memory)

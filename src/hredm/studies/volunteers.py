@@ -100,8 +100,10 @@ def run_volunteers(
     max_proposals: int = 20,
     seed: int = 0,
     design: str = "within",
+    questionnaire: dict[str, Any] | None = None,
 ) -> str:
-    """A study of ``conditions`` with simulated volunteers through the API; the study's id."""
+    """A study of ``conditions`` with simulated volunteers through the API (the questionnaire document given, or
+    the service's default); the study's id. Scale items get the rating model's answers, free-text ones none."""
     if volunteers < 1:
         raise ConfigError(f"a study needs at least one volunteer, got {volunteers}")
     study = client.call(
@@ -114,10 +116,15 @@ def run_volunteers(
             "episodes": episodes,
             "max_proposals": max_proposals,
             "seed": seed,
+            **({"questionnaire": questionnaire} if questionnaire is not None else {}),
         },
     )
     catalog = load_catalog(study["catalog"])
-    questionnaire = parse_questionnaire(study["questionnaire"])
+    sheet = parse_questionnaire(study["questionnaire"])
+    scales = [i.id for i in sheet.items if i.scale is not None]
+    if not scales:
+        raise ConfigError("the questionnaire has no scale item for the simulated volunteers to rate")
+    primary = "satisfaction" if "satisfaction" in scales else scales[0]  # as the report reads it
     for v in range(volunteers):
         person = volunteer_model(catalog, seed * 1000 + v)
         rng = np.random.default_rng([seed, v, 2])
@@ -128,11 +135,13 @@ def run_volunteers(
             counts = _run_condition(client, session["id"], person, catalog, rng, max_proposals)
             score = rate(float(np.mean(counts)))
             answers: dict[str, Any] = {}
-            for item in questionnaire.items:
+            for item in sheet.items:
                 if item.scale is None:
+                    if item.required:
+                        answers[item.id] = "(a simulated volunteer)"
                     continue
                 low, high = item.scale
-                noisy = score if item.id == "satisfaction" else score + rng.normal(0, 0.7)
+                noisy = score if item.id == primary else score + rng.normal(0, 0.7)
                 answers[item.id] = int(np.clip(round(low + (noisy - 1) * (high - low) / 4), low, high))
             client.call("POST", f"{base}/answers", {"label": step["label"], "answers": answers})
     return str(study["id"])
