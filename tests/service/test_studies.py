@@ -87,6 +87,7 @@ def test_a_participant_runs_both_conditions_blinded_and_answers_after_each(clien
     # Blinded elsewhere too: the participant's model is not shown, and no plain session can be started for them.
     assert client.get(f"/api/users/{participant['user_id']}/model", headers=AUTH).status_code == 409
     assert client.get(f"/api/users/{participant['user_id']}/model/export", headers=AUTH).status_code == 409
+    assert participant["user_id"] not in {u["id"] for u in client.get("/api/users", headers=AUTH).json()}
     plain = client.post("/api/sessions", json={"user_id": participant["user_id"]}, headers=AUTH)
     assert plain.status_code == 409 and "takes part in a study" in plain.json()["detail"]
     assert not any(f'"{n}"' in client.get(f"/api/studies/{study['id']}", headers=AUTH).text for n in CONDITION_NAMES)

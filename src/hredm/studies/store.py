@@ -224,6 +224,10 @@ class StudyStore:
     def is_participant(self, user_id: str) -> bool:
         return bool(self.backend.rows("SELECT 1 AS p FROM participants WHERE user_id = ?", (_clean(user_id),)))
 
+    def participant_ids(self) -> set[str]:
+        """The users who are participants of any study."""
+        return {r["user_id"] for r in self.backend.rows("SELECT user_id FROM participants")}
+
     def participants(self, study_id: str) -> list[Participant]:
         self.study(study_id)
         rows = self.backend.rows("SELECT * FROM participants WHERE study_id = ? ORDER BY number", (study_id,))

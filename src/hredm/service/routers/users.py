@@ -12,7 +12,9 @@ router = APIRouter(tags=["users"])
 
 @router.get("/users")
 def list_users(services: ServicesDep) -> list[UserOut]:
-    return [UserOut(**vars(u)) for u in services.memory.users()]
+    """The people served, without the participants of studies (``/api/studies`` lists those, by pseudonym)."""
+    participants = services.sessions.studies.participant_ids()
+    return [UserOut(**vars(u)) for u in services.memory.users() if u.id not in participants]
 
 
 @router.post("/users", status_code=201)

@@ -4,9 +4,20 @@
 const $ = (id) => document.getElementById(id);
 const EMOTIONS = ["anger", "happiness", "neutral", "sadness", "surprise"];
 const state = { token: "", user: null, session: null, socket: null, house: null, houseImage: null,
-                robot: null, rewards: [], camera: null, sending: false };
+                robot: null, rewards: [], camera: null, sending: false,
+                // the chosen study, the condition running, the questionnaire shown
+                study: null, studyRun: null, sheet: null };
 
 function setStatus(text) { $("status").textContent = text; }
+
+/** A new element: properties (``dataset`` merged into its data- attributes), then children (texts stay texts). */
+function el(tag, props = {}, ...children) {
+  const { dataset = {}, ...rest } = props;
+  const node = Object.assign(document.createElement(tag), rest);
+  Object.assign(node.dataset, dataset);
+  node.append(...children);
+  return node;
+}
 
 async function api(method, path, body) {
   const response = await fetch(path, {
@@ -25,6 +36,7 @@ async function connect() {
   sessionStorage.setItem("hredm-token", state.token);
   try {
     await loadUsers();
+    await Promise.all([loadConditions(), loadStudies()]);
     state.house = await api("GET", "/api/house");
     const png = await fetch("/api/house.png", { headers: { "Authorization": `Bearer ${state.token}` } });
     state.houseImage = await createImageBitmap(await png.blob());
@@ -73,12 +85,23 @@ async function startSession() {
   try {
     const mode = $("mode").value;
     const session = await api("POST", "/api/sessions", { user_id: state.user, mode });
-    state.session = session;
-    await openSocket(session.id);
-    for (const id of ["pause", "resume", "stop"]) $(id).disabled = false;
-    if (mode === "camera") await startCamera();
+    state.studyRun = null;
+    await driveSession(session, mode);
     setStatus(`session ${session.id} (${mode}) running`);
   } catch (error) { setStatus(error.message); }
+}
+
+/** The session view follows a started session: its socket, the controls, the camera's frames. */
+async function driveSession(session, mode) {
+  state.session = session;
+  await openSocket(session.id);
+  for (const id of ["pause", "resume", "stop"]) $(id).disabled = false;
+  if (mode === "camera") await startCamera();
+}
+
+function endControls() {
+  for (const id of ["pause", "resume", "stop"]) $(id).disabled = true;
+  stopCamera();
 }
 
 async function openSocket(sessionId) {
@@ -108,6 +131,7 @@ function handle(event) {
     case "state": setStatus(`session ${event.state}`); break;
     case "error": setStatus(`error: ${event.detail}`); break;
   }
+  if (state.studyRun) followStudy(event);
 }
 
 function showProposal(event) {
@@ -130,7 +154,7 @@ function answer(accept) {
 
 function control(action) {
   if (state.socket) state.socket.send(JSON.stringify({ type: "control", action }));
-  if (action === "stop") { for (const id of ["pause", "resume", "stop"]) $(id).disabled = true; stopCamera(); }
+  if (action === "stop") endControls();
 }
 
 function enterEmotion(emotion) {
@@ -271,6 +295,10 @@ window.addEventListener("DOMContentLoaded", () => {
   $("pause").onclick = () => control("pause");
   $("resume").onclick = () => control("resume");
   $("stop").onclick = () => control("stop");
+  $("study-create").onclick = createStudy;
+  $("study-select").onchange = (e) => selectStudy(e.target.value).catch((error) => studyMessage(error.message));
+  $("study-enroll").onclick = enroll;
+  $("study-submit").onclick = submitAnswers;
   for (const button of document.querySelectorAll("#emotion-buttons button")) {
     button.onclick = () => enterEmotion(button.dataset.emotion);
   }
