@@ -149,3 +149,38 @@ def test_deleting_a_participant_deletes_their_data(client, settings):
     memory = Memory(settings.db)
     assert memory.count("users") == 0 and memory.count("interactions") == 0
     memory.close()
+
+
+def test_a_second_start_does_not_restart_a_running_condition_and_a_stop_is_no_decline(client):
+    study = new_study(client, episodes=2)
+    participant = enroll(client, study)
+    base = f"/api/studies/{study['id']}/participants/{participant['user_id']}"
+    session = client.post(f"{base}/session", json={}, headers=AUTH).json()
+    with client.websocket_connect(ws_url(client, session["id"])) as ws:
+        ws.receive_json()
+        ws.send_json({"type": "emotion", "emotion": "sadness"})
+        until(ws, "proposal")
+        twice = client.post(f"{base}/session", json={}, headers=AUTH)
+        assert twice.status_code == 409 and f"runs in session {session['id']}" in twice.json()["detail"]
+        ws.send_json({"type": "control", "action": "stop"})  # the experimenter stops while the proposal is open
+        consent, _ = until(ws, "consent")
+        assert consent["via"] == "stopped"
+    records = client.get(f"/api/interactions?user_id={participant['user_id']}", headers=AUTH).json()
+    assert [r["consent_via"] for r in records] == ["stopped"]
+    rerun = client.post(f"{base}/session", json={}, headers=AUTH)  # the condition runs again, from its start
+    assert rerun.status_code == 201 and rerun.json()["study"]["episodes_done"] == 0
+
+
+def test_enrolment_keeps_the_user_limit(tmp_path):
+    from fastapi.testclient import TestClient
+
+    from hredm.service.app import create_app
+    from hredm.service.settings import Settings
+    from tests.service.conftest import TOKEN
+
+    settings = Settings(db=tmp_path / "m.db", api_token=TOKEN, max_users=1)
+    with TestClient(create_app(settings)) as client:
+        study = new_study(client)
+        enroll(client, study)
+        full = client.post(f"/api/studies/{study['id']}/participants", json={"consent": True}, headers=AUTH)
+        assert full.status_code == 503 and "1 users are stored" in full.json()["detail"]

@@ -3,7 +3,7 @@
 import pytest
 
 from hredm.errors import ConfigError, DataFileError
-from hredm.studies.questionnaire import default_questionnaire, load_questionnaire
+from hredm.studies.questionnaire import default_questionnaire, load_questionnaire, parse_questionnaire
 
 
 @pytest.fixture
@@ -63,3 +63,33 @@ def test_a_malformed_questionnaire_file_is_a_clear_error(tmp_path, text, message
         load_questionnaire(path)
     with pytest.raises(DataFileError, match="not found"):
         load_questionnaire(tmp_path / "nope.yaml")
+
+
+def test_hostile_questionnaires_and_answers_are_refused_clearly():
+    from hredm.studies.questionnaire import MAX_ITEMS
+
+    many = {"name": "q", "items": [{"id": f"q{k}", "text": "?", "scale": [1, 5]} for k in range(MAX_ITEMS + 1)]}
+    with pytest.raises(DataFileError, match=f"at most {MAX_ITEMS} items"):
+        parse_questionnaire(many)
+    item = {"id": "a", "text": "A?", "scale": [1, 5]}
+    for raw, message in [
+        ({"name": "q", "items": [item], "colour": "red"}, "unknown field"),
+        ({"name": "q\x1b[31m", "items": [item]}, "'name' must be a text"),
+        ({"name": "q", "version": 2**70, "items": [item]}, "'version' must be a whole number from 1"),
+        ({"name": "q", "items": [{**item, "text": "x" * 501}]}, "'text' must be a text of 1 to 500"),
+        ({"name": "q", "items": [{**item, "anchors": ["a\x00", "b"]}]}, "'anchors' must be two texts"),
+        ({"name": "q", "items": [{**item, "scale": [-(10**30), 10**30]}]}, "from -100 to 100"),
+    ]:
+        with pytest.raises(DataFileError, match=message):
+            parse_questionnaire(raw)
+    sheet = parse_questionnaire(
+        {"name": "q", "items": [item, {"id": "why", "text": "Why?", "free_text": 20, "required": False}]}
+    )
+    assert sheet.validate({"a": 3.0}) == {"a": 3}  # JSON's 3.0 is the whole number 3
+    with pytest.raises(ConfigError, match="got 10000000000000000000000000000000000000"):
+        sheet.validate({"a": 10**60})  # echoed cut short
+    with pytest.raises(ConfigError, match="'why': expected a text, got int"):
+        sheet.validate({"a": 3, "why": 5})
+    with pytest.raises(ConfigError, match="must not contain control characters"):
+        sheet.validate({"a": 3, "why": "a\x00b"})
+    assert sheet.validate({"a": 3, "why": "two\nlines"}) == {"a": 3, "why": "two\nlines"}

@@ -77,7 +77,7 @@ def test_the_report_holds_the_hand_made_numbers(memory, tmp_path):
     logs = report["logs"]
     assert logs["hredm"] == {
         "sessions": 6,
-        "completed": 6,
+        "stopped_early": 0,
         "episodes": 12,
         "episodes_happy": 12,
         "proposals_per_episode": 1.5,
@@ -141,9 +141,7 @@ def test_simulated_volunteers_take_part_through_the_api(cli, tmp_path):
     assert sorted(p.name for p in out.iterdir()) == sorted([*FILES, "study.db"])
     summary = json.loads((out / "summary.json").read_text())
     assert summary["participants"] == 2 and summary["sheets"] == 4
-    assert all(
-        summary["logs"][c]["completed"] == 2 and summary["logs"][c]["episodes"] == 2 for c in ("hredm", "random")
-    )
+    assert all(summary["logs"][c]["sessions"] == 2 and summary["logs"][c]["episodes"] == 2 for c in ("hredm", "random"))
     # The memory kept in the folder holds the same study: the report command reads it back alike.
     again = cli("study", "report", "--db", out / "study.db", "--study", summary["study"]["id"], "--out", tmp_path / "r")
     assert again.exit_code == 0, again.output
@@ -157,3 +155,54 @@ def test_simulated_volunteers_take_part_through_the_api(cli, tmp_path):
     assert bad.exit_code == 1 and "must be at least 1" in bad.stderr
     unknown = cli("study", "--conditions", "hredm,telepathy", "--volunteers", "1")
     assert unknown.exit_code == 1 and "unknown condition 'telepathy'" in unknown.stderr
+
+
+def test_the_commands_never_change_a_file_that_is_not_an_up_to_date_memory(cli, tmp_path):
+    import sqlite3
+
+    from hredm.interaction.backends import SQLITE_MIGRATIONS
+
+    other = tmp_path / "invoices.db"
+    raw = sqlite3.connect(other)
+    raw.execute("CREATE TABLE invoices (id INTEGER)")
+    raw.commit()
+    raw.close()
+    old = tmp_path / "v5.db"
+    raw = sqlite3.connect(old)
+    raw.executescript(
+        "BEGIN; " + " ".join(SQLITE_MIGRATIONS[v] for v in range(1, 6)) + " PRAGMA user_version = 5; COMMIT;"
+    )
+    raw.close()
+    for path, message in ((other, "not an hredm database"), (old, "schema version 5, older than 6")):
+        before = path.read_bytes()
+        for args in (["report", "--study", "s-00000000", "--out", tmp_path / "out"], ["list"]):
+            result = cli("study", *args[:1], "--db", path, *args[1:])
+            assert result.exit_code == 1 and message in result.stderr, result.output
+        assert path.read_bytes() == before and not (tmp_path / "out").exists()
+        assert sorted(p.name for p in tmp_path.iterdir() if p.name.startswith(path.name)) == [path.name]
+
+
+def test_a_condition_stopped_early_is_counted_apart_and_texts_stay_texts(memory, tmp_path):
+    store, study = make_study(memory)
+    person = store.enroll(study.id, consent=True)
+    first = person.conditions[0]
+    aborted = memory.start_session(person.user_id, "simulation", study_condition=first)
+    memory.record(interaction(person.user_id, aborted, "sadness"))
+    lapsed = interaction(person.user_id, aborted, "sadness", accepted=False)
+    memory.record(Interaction(**{**lapsed.to_dict(), "consent_via": "stopped", "id": None}))
+    memory.end_session(aborted)  # stopped before its episodes ran: run again, completed this time
+    again = memory.start_session(person.user_id, "simulation", study_condition=first)
+    for after in ("happiness", "happiness"):
+        memory.record(interaction(person.user_id, again, after))
+    store.complete_session(again)
+    memory.end_session(again)
+    formula = '=HYPERLINK("http://x.example/?"&A1,"click")'
+    store.answer(person.user_id, study.labels[first], {"satisfaction": 5, **REST, "comment": formula})
+    report = build_report(store, study.id)
+    log = report["logs"][first]
+    assert log["stopped_early"] == 1 and log["sessions"] == 7 and log["episodes"] == 14
+    declines = {"hredm": 6, "random": 0}[first]  # the lapsed proposal of the stopped session is no decline
+    assert log["declines"] == declines
+    out = write_report(report, store, tmp_path / "r")
+    comments = [r["answer"] for r in csv.DictReader((out / "answers.csv").open()) if r["item"] == "comment"]
+    assert "'" + formula in comments  # a spreadsheet shows it, never runs it

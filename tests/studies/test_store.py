@@ -120,7 +120,7 @@ def test_deleting_a_participant_or_a_study_deletes_their_data(store):
         ({"episodes": 0}, "episodes must be 1 to 50"),
         ({"max_proposals": 101}, "proposals 1 to 100"),
         ({"name": " \t"}, "1 to 80 characters"),
-        ({"name": "a\x00b"}, "no control characters"),
+        ({"name": "a\x00b"}, "no control or format characters"),
         ({"seed": -1}, "seed must be"),
     ],
 )
@@ -129,3 +129,44 @@ def test_a_wrong_study_is_refused_and_nothing_is_stored(store, fields, message):
     with pytest.raises(ConfigError, match=message):
         store.create(args.pop("name"), args.pop("conditions"), **args)
     assert store.studies() == []
+
+
+def test_no_condition_proposes_again_what_was_just_declined():
+    import numpy as np
+
+    from hredm.catalogs import load_catalog
+    from hredm.decision.qlearning import get_preset
+    from hredm.emotions import Emotion
+    from hredm.studies.conditions import condition_model, condition_names
+
+    catalog, rng = load_catalog("simulation"), np.random.default_rng(0)
+    for name in condition_names():  # a random model that broke the rule would give itself away in a blinded study
+        model = condition_model(name, catalog, get_preset("online"), rng)
+        assert all(model.choose(Emotion(1), rng, excluded=3) != 3 for _ in range(500)), name
+
+
+def test_a_questionnaire_that_cannot_be_compared_or_answered_is_refused(store):
+    from hredm.studies.questionnaire import parse_questionnaire
+
+    texts_only = parse_questionnaire({"name": "q", "items": [{"id": "why", "text": "Why?", "free_text": 10}]})
+    with pytest.raises(ConfigError, match="needs a required scale item"):
+        store.create("Pilot", ["hredm", "random"], questionnaire=texts_only)
+    optional = parse_questionnaire(
+        {"name": "q", "items": [{"id": "satisfaction", "text": "How?", "scale": [1, 5], "required": False}]}
+    )
+    with pytest.raises(ConfigError, match="needs a required scale item"):
+        store.create("Pilot", ["hredm", "random"], questionnaire=optional)
+    with pytest.raises(ConfigError, match="no control or format characters"):
+        store.create("S\u202egnp.exe", ["hredm", "random"])
+    assert store.studies() == []
+
+
+def test_enrolment_keeps_the_services_user_limit(store):
+    from hredm.errors import CapacityError
+
+    study = store.create("Pilot", ["hredm", "random"], seed=1)
+    store.enroll(study.id, consent=True, max_users=2)
+    store.enroll(study.id, consent=True, max_users=2)
+    with pytest.raises(CapacityError, match="2 users are stored"):
+        store.enroll(study.id, consent=True, max_users=2)
+    assert len(store.participants(study.id)) == 2

@@ -68,6 +68,10 @@ def study(
         raise ConfigError(f"--volunteers and --episodes must be at least 1, got {volunteers} and {episodes}")
     names = [c.strip() for c in conditions.split(",") if c.strip()]
     check_conditions(names)
+    if design not in ("within", "between"):
+        raise ConfigError(f"--design must be within or between, got {design[:20]!r}")
+    if episodes > 50:
+        raise ConfigError(f"--episodes must be at most 50, got {episodes}")
     document = load_questionnaire(questionnaire).to_dict() if questionnaire is not None else None
     if out is not None:
         check_output_dir(out, force=force)

@@ -98,7 +98,8 @@ class BayesModel:
 
 
 class RandomModel:
-    """The paper's control condition: a behavior drawn uniformly, whatever the emotion; it learns nothing."""
+    """The paper's control condition: a behavior drawn uniformly, whatever the emotion (other than the one just
+    declined); it learns nothing."""
 
     kind = "random"
 
@@ -106,7 +107,10 @@ class RandomModel:
         self.catalog = catalog
 
     def choose(self, emotion: Emotion, rng: np.random.Generator, excluded: int | None = None) -> int:
-        return int(rng.integers(len(self.catalog)))
+        # Uniform over the behaviors, but never the one just declined in this emotion (the engine's rule for every
+        # model: a random one that broke it would give itself away in a blinded study).
+        allowed = [a for a in range(len(self.catalog)) if a != excluded]
+        return int(rng.choice(allowed))
 
     def learn(self, emotion: Emotion, action: int, accepted: bool, after: Emotion | None) -> float | None:
         reached = after if accepted else emotion

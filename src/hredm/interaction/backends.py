@@ -185,8 +185,8 @@ def open_backend(target: str | Path, busy_timeout: float = 5.0, migrate: bool = 
     """The backend for ``target``: a ``postgresql://`` (or ``postgres://``) URL, else an SQLite file path (or
     ``":memory:"``).
 
-    ``migrate=False`` (tools that only read) refuses a PostgreSQL database whose schema is missing or older instead
-    of creating or migrating it.
+    ``migrate=False`` (tools that only read) refuses a database whose schema is missing or older instead of creating
+    or migrating it; an SQLite file is then opened read-only.
 
     Raises:
         ConfigError: If the target looks like a URL of another kind.
@@ -200,7 +200,7 @@ def open_backend(target: str | Path, busy_timeout: float = 5.0, migrate: bool = 
 
         scheme = str(target).strip().split("://", 1)[0][:20]
         raise ConfigError(f"a memory is an SQLite file path or a postgresql:// URL, not a {scheme}:// URL")
-    return SqliteBackend(target, busy_timeout)
+    return SqliteBackend(target, busy_timeout, migrate=migrate)
 
 
 def is_postgres_url(target: str | Path) -> bool:
@@ -238,33 +238,44 @@ class SqliteBackend:
     Args:
         path: The database file (created with its folder if missing); ``":memory:"`` for a throw-away one.
         busy_timeout: Seconds to wait for another process's lock on the file before a :class:`StorageError`.
+        migrate: Create or migrate the schema; ``False`` opens an existing, up-to-date file read-only (tools that
+            only read must not turn any file they are pointed at into an hredm database).
     """
 
-    def __init__(self, path: str | Path, busy_timeout: float = 5.0) -> None:
+    def __init__(self, path: str | Path, busy_timeout: float = 5.0, migrate: bool = True) -> None:
         self.path = Path(path) if str(path) != ":memory:" else None
         self.name = self.path.name if self.path is not None else ":memory:"
         self.shared = False
         if self.path is not None:
             if self.path.exists() and not self.path.is_file():
                 raise DataFileError(self.path, "the database path is not a file")
+            if not migrate and not self.path.is_file():
+                raise DataFileError(self.path, "no such database file")
             self.path.parent.mkdir(parents=True, exist_ok=True)
         self._lock = threading.RLock()
         self.busy_timeout = busy_timeout
+        # Read-only: a URI with mode=ro (the file's bytes are never changed, its journal mode neither).
+        target = str(path) if migrate or self.path is None else f"{self.path.resolve().as_uri()}?mode=ro"
         try:
-            self._db = sqlite3.connect(str(path), timeout=busy_timeout, check_same_thread=False, isolation_level=None)
+            self._db = sqlite3.connect(
+                target, timeout=busy_timeout, check_same_thread=False, isolation_level=None, uri=not migrate
+            )
             self._db.row_factory = sqlite3.Row
             self._db.execute("PRAGMA foreign_keys = ON")
-            if self.path is not None:
+            if self.path is not None and migrate:
                 self._db.execute("PRAGMA journal_mode = WAL")
                 self._db.execute("PRAGMA synchronous = FULL")
-            self._migrate()
+            if migrate:
+                self._migrate()
+            else:
+                self._check_version()
             # Reads go through a second connection: in WAL mode they never wait for a writer, this process's or
             # another's, so a locked file stalls writes only.
             self._reader = self._db
             self._read_lock = self._lock
             if self.path is not None:
                 self._reader = sqlite3.connect(
-                    str(path), timeout=busy_timeout, check_same_thread=False, isolation_level=None
+                    target, timeout=busy_timeout, check_same_thread=False, isolation_level=None, uri=not migrate
                 )
                 self._reader.row_factory = sqlite3.Row
                 self._read_lock = threading.RLock()
@@ -276,6 +287,14 @@ class SqliteBackend:
             with contextlib.suppress(Exception):
                 self._db.close()
             raise DataFileError(path, f"not a usable hredm database: {exc}") from exc
+
+    def _check_version(self) -> None:
+        version = int(self._db.execute("PRAGMA user_version").fetchone()[0])
+        if version > SCHEMA_VERSION:
+            raise DataFileError(self.name, f"schema version {version} is newer than this hredm's {SCHEMA_VERSION}")
+        if version < SCHEMA_VERSION:
+            what = "not an hredm database" if version == 0 else f"schema version {version}, older than {SCHEMA_VERSION}"
+            raise DataFileError(self.name, f"{what}: start hredm serve on it once to create or migrate it")
 
     def _migrate(self) -> None:
         version = int(self._db.execute("PRAGMA user_version").fetchone()[0])

@@ -237,6 +237,9 @@ class InteractionEngine:
             # Paused or stopped while the proposal was open: a yes given then lapses (the caregiver stepped in;
             # the situation may have changed by the time the loop resumes). The next proposal asks again.
             consent, via = Consent.TIMEOUT, "paused" if self.paused else "stopped"
+        if consent is Consent.TIMEOUT and (self.paused or self.stopped.is_set()):
+            # No answer came because the caregiver paused or stopped: the proposal lapsed, it was not declined.
+            consent, via = Consent.TIMEOUT, "paused" if self.paused else "stopped"
         self._emit("consent", behavior=behavior.id, consent=consent.value, via=via)
         if consent is not Consent.ACCEPTED:
             if consent is Consent.TIMEOUT and via not in ("paused", "stopped"):

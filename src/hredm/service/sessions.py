@@ -50,6 +50,7 @@ from hredm.studies.store import StudyStore
 log = logging.getLogger(__name__)
 LEASE_MARGIN = 0.8  # of the lease after a renewal, this process trusts it holds the session (clocks differ a little)
 
+LAPSED = ("paused", "stopped")  # a proposal no one answered because the caregiver stepped in: not a proposal made
 QUEUE_SIZE = 256  # events waiting for one slow watcher; the oldest are dropped beyond it
 
 
@@ -207,7 +208,7 @@ class Session:
         try:
             while not self.engine.stopped.is_set():
                 record = self.engine.step()
-                if record is not None and self.study is not None:
+                if record is not None and self.study is not None and record.consent_via not in LAPSED:
                     self._count_episode(record.emotion_after)
         except Exception as exc:  # the loop must end visibly, whatever killed it
             self.failure = (
@@ -432,6 +433,9 @@ class SessionManager:
             raise ConflictError(f"participant {participant.pseudonym} has taken part in every condition")
         if step.completed:
             raise ConflictError(f"condition {step.label} ran all its episodes: its questionnaire comes next")
+        running = [s.id for s in self.live() if s.user_id == user_id]
+        if running:  # a second click must not silently restart the condition's episodes
+            raise ConflictError(f"condition {step.label} runs in session {running[0]}; stop it first to run it again")
         catalog = load_catalog(study.catalog)
         run = StudyRun(
             self.studies,
@@ -682,6 +686,18 @@ class SessionManager:
             self.memory.user(user_id)
             self.stop_user(user_id)
             self.memory.delete_user(user_id)
+
+    def delete_study(self, study_id: str) -> None:
+        """Stop the live sessions of a study's participants and delete the study with all their data, with no
+        session start between.
+
+        Raises:
+            NotFoundError: If there is no such study.
+        """
+        with self._lock:
+            for participant in self.studies.participants(study_id):
+                self.stop_user(participant.user_id)
+            self.studies.delete(study_id)
 
     def change_user(self, user_id: str, **changes: Any) -> Any:
         """Change a user's settings (``Memory.update_user``); withdrawing consent also stops their live session,

@@ -71,13 +71,20 @@ class Questionnaire:
                 continue
             if item.scale is not None:
                 low, high = item.scale
+                if isinstance(value, float) and value.is_integer():  # JSON's 3.0 is the whole number 3
+                    value = int(value)
                 if isinstance(value, bool) or not isinstance(value, int) or not low <= value <= high:
-                    raise ConfigError(f"item {item.id!r}: expected a whole number from {low} to {high}, got {value!r}")
+                    shown = repr(value)[:40]
+                    raise ConfigError(f"item {item.id!r}: expected a whole number from {low} to {high}, got {shown}")
                 clean[item.id] = value
             else:
                 assert item.free_text is not None
-                if not isinstance(value, str) or len(value) > item.free_text:
+                if not isinstance(value, str):
+                    raise ConfigError(f"item {item.id!r}: expected a text, got {type(value).__name__}")
+                if len(value) > item.free_text:
                     raise ConfigError(f"item {item.id!r}: expected a text of at most {item.free_text} characters")
+                if any((ord(c) < 32 and c not in "\n\t") or ord(c) == 127 for c in value):
+                    raise ConfigError(f"item {item.id!r}: the text must not contain control characters")
                 clean[item.id] = value.strip()
         return clean
 
@@ -112,6 +119,20 @@ def load_questionnaire(path: str | Path) -> Questionnaire:
     return parse_questionnaire(raw, path)
 
 
+MAX_ITEMS = 100  # as many as an answer sheet of the API may hold
+MAX_TEXT = 500
+
+
+def _text(value: Any, longest: int, empty: bool = False) -> bool:
+    """A text of at most ``longest`` characters (not blank unless ``empty``), with no control character."""
+    return (
+        isinstance(value, str)
+        and (empty or bool(value.strip()))
+        and len(value) <= longest
+        and not any(ord(c) < 32 or ord(c) == 127 for c in value)
+    )
+
+
 def parse_questionnaire(raw: Any, source: str | Path = "<questionnaire>") -> Questionnaire:
     """A questionnaire from its parsed YAML (or JSON) document.
 
@@ -120,11 +141,16 @@ def parse_questionnaire(raw: Any, source: str | Path = "<questionnaire>") -> Que
     """
     if not isinstance(raw, dict) or not isinstance(raw.get("items"), list) or not raw["items"]:
         raise DataFileError(source, "expected a mapping with a non-empty list 'items'")
+    unknown = set(raw) - {"name", "version", "items"}
+    if unknown:
+        raise DataFileError(source, f"unknown field(s) {', '.join(sorted(map(str, unknown)))[:80]}")
+    if len(raw["items"]) > MAX_ITEMS:
+        raise DataFileError(source, f"at most {MAX_ITEMS} items, got {len(raw['items'])}")
     name, version = raw.get("name"), raw.get("version", 1)
-    if not isinstance(name, str) or not name.strip():
-        raise DataFileError(source, "'name' must be a non-empty text")
-    if isinstance(version, bool) or not isinstance(version, int):
-        raise DataFileError(source, "'version' must be a whole number")
+    if not _text(name, 80):
+        raise DataFileError(source, "'name' must be a text of 1 to 80 characters without control characters")
+    if isinstance(version, bool) or not isinstance(version, int) or not 1 <= version <= 1_000_000:
+        raise DataFileError(source, "'version' must be a whole number from 1 to 1000000")
     items, seen = [], set()
     for n, entry in enumerate(raw["items"]):
         where = f"item {n + 1}"
@@ -140,22 +166,31 @@ def parse_questionnaire(raw: Any, source: str | Path = "<questionnaire>") -> Que
         if item_id in seen:
             raise DataFileError(source, f"{where}: the id is used twice")
         seen.add(item_id)
-        if not isinstance(text, str) or not text.strip():
-            raise DataFileError(source, f"{where}: 'text' must be a non-empty text")
+        if not _text(text, MAX_TEXT):
+            raise DataFileError(
+                source, f"{where}: 'text' must be a text of 1 to {MAX_TEXT} characters without control characters"
+            )
         scale, free = entry.get("scale"), entry.get("free_text")
         if (scale is None) == (free is None):
             raise DataFileError(source, f"{where}: give exactly one of 'scale' and 'free_text'")
         if scale is not None and not (
-            isinstance(scale, list) and len(scale) == 2 and all(type(v) is int for v in scale) and scale[0] < scale[1]
+            isinstance(scale, list)
+            and len(scale) == 2
+            and all(type(v) is int and -100 <= v <= 100 for v in scale)
+            and scale[0] < scale[1]
         ):
-            raise DataFileError(source, f"{where}: 'scale' must be [lowest, highest], two whole numbers, got {scale!r}")
+            raise DataFileError(
+                source,
+                f"{where}: 'scale' must be [lowest, highest], two whole numbers from -100 to 100, got "
+                f"{str(scale)[:40]}",
+            )
         if free is not None and (type(free) is not int or not 1 <= free <= 10_000):
             raise DataFileError(source, f"{where}: 'free_text' must be a length from 1 to 10000, got {free!r}")
         anchors = entry.get("anchors")
         if anchors is not None and not (
-            isinstance(anchors, list) and len(anchors) == 2 and all(isinstance(a, str) for a in anchors)
+            isinstance(anchors, list) and len(anchors) == 2 and all(_text(a, 80, empty=True) for a in anchors)
         ):
-            raise DataFileError(source, f"{where}: 'anchors' must be two texts, got {anchors!r}")
+            raise DataFileError(source, f"{where}: 'anchors' must be two texts of at most 80 characters")
         required = entry.get("required", True)
         if not isinstance(required, bool):
             raise DataFileError(source, f"{where}: 'required' must be true or false")

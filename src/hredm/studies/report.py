@@ -44,12 +44,17 @@ def primary_item(study: Study) -> str:
     return "satisfaction" if "satisfaction" in scales else scales[0]
 
 
+LAPSED = ("paused", "stopped")  # proposals nobody answered because the caregiver stepped in (not declines)
+
+
 def episodes_of(interactions: list[dict[str, Any]], max_proposals: int) -> list[tuple[int, bool]]:
     """A session's interactions cut into episodes as the session counted them: (proposals, ended happy) each,
     an episode ending when the participant is happy or after ``max_proposals`` proposals (a last, unfinished one
-    is left out)."""
+    is left out; a proposal that lapsed because the caregiver paused or stopped is no proposal)."""
     episodes, count = [], 0
     for interaction in interactions:
+        if interaction.get("consent_via") in LAPSED:
+            continue
         count += 1
         happy = interaction["emotion_after"] == GOAL.label
         if happy or count >= max_proposals:
@@ -66,7 +71,8 @@ def build_report(store: StudyStore, study_id: str, seed: int = 0) -> dict[str, A
     sheets = store.answers(study_id)
     scores: dict[str, dict[str, float]] = {c: {} for c in study.conditions}  # condition -> participant -> score
     for sheet in sheets:
-        scores[sheet["condition"]][sheet["participant"]] = float(sheet["answers"][item])
+        if item in sheet["answers"]:  # required at creation; an older or hand-made study may lack it
+            scores[sheet["condition"]][sheet["participant"]] = float(sheet["answers"][item])
     subscales: dict[str, dict[str, list[float]]] = {g: {c: [] for c in study.conditions} for g in groups}
     for sheet in sheets:
         for group in groups:
@@ -78,13 +84,16 @@ def build_report(store: StudyStore, study_id: str, seed: int = 0) -> dict[str, A
             if values:
                 subscales[group][sheet["condition"]].append(float(np.mean(values)))
     logs: dict[str, dict[str, Any]] = {}
+    session_logs = store.session_logs(study_id)
     for condition in study.conditions:
-        sessions = [s for s in store.session_logs(study_id) if s["condition"] == condition]
+        # The figures of a condition come from its completed sessions: one stopped before its episodes ran (and
+        # then run again) is counted apart, so that its proposals do not weigh twice.
+        sessions = [s for s in session_logs if s["condition"] == condition and s["completed"]]
         episodes = [e for s in sessions for e in episodes_of(s["interactions"], study.max_proposals)]
-        interactions = [i for s in sessions for i in s["interactions"]]
+        interactions = [i for s in sessions for i in s["interactions"] if i["consent_via"] not in LAPSED]
         logs[condition] = {
             "sessions": len(sessions),
-            "completed": sum(s["completed"] for s in sessions),
+            "stopped_early": sum(s["condition"] == condition and not s["completed"] for s in session_logs),
             "episodes": len(episodes),
             "episodes_happy": sum(happy for _, happy in episodes),
             "proposals_per_episode": round(float(np.mean([n for n, _ in episodes])), 3) if episodes else None,
@@ -103,11 +112,19 @@ def build_report(store: StudyStore, study_id: str, seed: int = 0) -> dict[str, A
         "participants": len({s["participant"] for s in sheets}),
         "sheets": len(sheets),
         "scores": {c: dict(sorted(v.items())) for c, v in scores.items()},
+        "scale": _scale(study, item),
         "summary": summaries,
         "subscales": subscale_summaries,
         "tests": tests,
         "logs": logs,
     }
+
+
+def _scale(study: Study, item: str) -> list[int]:
+    for entry in study.questionnaire.items:
+        if entry.id == item and entry.scale is not None:
+            return list(entry.scale)
+    return [1, 5]
 
 
 def _tests(study: Study, scores: dict[str, dict[str, float]]) -> list[dict[str, Any]]:
@@ -162,9 +179,17 @@ def _answers_csv(report: dict[str, Any], sheets: list[dict[str, Any]]) -> str:
         for item, value in sheet["answers"].items():
             label = report["labels"][sheet["condition"]]
             writer.writerow(
-                [sheet["participant"], sheet["position"], label, sheet["condition"], item, value, sheet["time"]]
+                [sheet["participant"], sheet["position"], label, sheet["condition"], item, _cell(value), sheet["time"]]
             )
     return buffer.getvalue()
+
+
+def _cell(value: Any) -> Any:
+    """A participant's text as a spreadsheet shows it, never as a formula it would run (OWASP's CSV injection
+    advice: a leading ``'``)."""
+    if isinstance(value, str) and value[:1] in ("=", "+", "-", "@", "\t", "\r"):
+        return "'" + value
+    return value
 
 
 def _sessions_csv(report: dict[str, Any], store: StudyStore, study_id: str) -> str:
@@ -192,20 +217,26 @@ def report_text(report: dict[str, Any]) -> str:
         "",
         f"## {report['item']} (mean, SD, bootstrap 95 % interval)",
         "",
-        "| condition | label | n | mean | SD | 95 % interval | proposals per episode | episodes happy | declines |",
-        "|---|---|---|---|---|---|---|---|---|",
+        "Proposals, episodes and declines come from the sessions that ran all their episodes; a session stopped "
+        "before (and its condition run again) is only counted in the last column.",
+        "",
+        "| condition | label | n | mean | SD | 95 % interval | proposals per episode | episodes happy | declines "
+        "| sessions stopped early |",
+        "|---|---|---|---|---|---|---|---|---|---|",
     ]
     for c in study["conditions"]:
         s, log = report["summary"][c], report["logs"][c]
         per = "–" if log["proposals_per_episode"] is None else f"{log['proposals_per_episode']:.2f}"
         happy = f"{log['episodes_happy']} of {log['episodes']}"
         if s is None:
-            lines.append(f"| {c} | {labels[c]} | 0 | – | – | – | {per} | {happy} | {log['declines']} |")
+            lines.append(
+                f"| {c} | {labels[c]} | 0 | – | – | – | {per} | {happy} | {log['declines']} | {log['stopped_early']} |"
+            )
         else:
             interval = f"{s['low']:.2f}–{s['high']:.2f}"
             lines.append(
                 f"| {c} | {labels[c]} | {s['n']} | {s['mean']:.2f} | {s['sd']:.2f} | {interval} | {per} | {happy} "
-                f"| {log['declines']} |"
+                f"| {log['declines']} | {log['stopped_early']} |"
             )
     for group, by in report["subscales"].items():
         cells = ", ".join(f"{c} {v['mean']:.2f} (SD {v['sd']:.2f})" for c, v in by.items() if v is not None)
@@ -251,7 +282,8 @@ def _plot(report: dict[str, Any], path: Path) -> None:
     ax.set_xticks(range(len(conditions)))
     ax.set_xticklabels([f"{c} ({report['labels'][c]})" for c in conditions])
     ax.set_xlim(-0.5, len(conditions) - 0.5)
-    ax.set_ylim(0.5, 5.5)
+    low, high = report["scale"]
+    ax.set_ylim(low - 0.5, high + 0.5)
     ax.set_ylabel(report["item"])
     ax.set_title(f"{report['participants']} participants: each one's score, mean and 95 % interval (red)", fontsize=9)
     save_figure(fig, path)

@@ -15,11 +15,12 @@ from __future__ import annotations
 
 import json
 import secrets
+import unicodedata
 from collections.abc import Mapping
 from dataclasses import dataclass
 from typing import Any
 
-from hredm.errors import ConfigError, ConflictError, NotFoundError
+from hredm.errors import CapacityError, ConfigError, ConflictError, NotFoundError
 from hredm.interaction.memory import Memory, now
 from hredm.studies.conditions import check_conditions
 from hredm.studies.design import between_group, blind_labels, within_order
@@ -118,8 +119,12 @@ class StudyStore:
                 out of range.
         """
         name = name.strip()
-        if not 1 <= len(name) <= 80 or any(ord(c) < 32 or ord(c) == 127 for c in name):
-            raise ConfigError("a study's name must have 1 to 80 characters and no control characters")
+        if not 1 <= len(name) <= 80 or any(
+            ord(c) < 32 or ord(c) == 127 or unicodedata.category(c) == "Cf" for c in name
+        ):
+            raise ConfigError(
+                "a study's name must have 1 to 80 characters and no control or format characters (bidi, zero-width)"
+            )
         if design not in DESIGNS:
             raise ConfigError(f"unknown design {design[:20]!r}; expected within or between")
         check_conditions(list(conditions))
@@ -131,6 +136,13 @@ class StudyStore:
         if not 0 <= seed < 2**63:
             raise ConfigError(f"the seed must be 0 to 2**63 - 1, got {seed}")
         questionnaire = questionnaire or default_questionnaire()
+        scales = [i for i in questionnaire.items if i.scale is not None]
+        primary = next((i for i in scales if i.id == "satisfaction"), scales[0] if scales else None)
+        if primary is None or not primary.required:
+            raise ConfigError(
+                "the questionnaire needs a required scale item to compare the conditions by ('satisfaction', or its "
+                "first scale item)"
+            )
         study = Study(
             f"s-{secrets.token_hex(4)}",
             name,
@@ -184,18 +196,23 @@ class StudyStore:
 
     # -- participants --------------------------------------------------------------------------------------
 
-    def enroll(self, study_id: str, *, consent: bool) -> Participant:
+    def enroll(self, study_id: str, *, consent: bool, max_users: int | None = None) -> Participant:
         """A new participant with the next number, their order (within: the next row of the balanced Latin square)
         or group (between: balanced in blocks), and their consent recorded now.
 
         Raises:
             ConfigError: Without consent (nobody takes part without it; nothing is stored).
+            CapacityError: If ``max_users`` users are stored already (a participant is a user).
         """
         if consent is not True:
             raise ConfigError("a participant takes part only after consenting; record their consent first")
         study = self.study(study_id)
         user_id = f"u-{secrets.token_hex(5)}"
         with self.backend.transaction() as tx:
+            if max_users is not None:  # counted and inserted one at a time, as Memory.create_user does
+                self.backend.lock_name(tx, "users")
+                if tx.execute("SELECT COUNT(*) AS n FROM users").fetchone()["n"] >= max_users:
+                    raise CapacityError(f"{max_users} users are stored, the most this service keeps")
             self.backend.lock_name(tx, f"study {study.id}")  # numbers are given one at a time, across replicas
             row = tx.execute("SELECT COALESCE(MAX(number), 0) AS n FROM participants WHERE study_id = ?", (study.id,))
             number = int(row.fetchone()["n"]) + 1
@@ -326,7 +343,8 @@ class StudyStore:
         out = []
         for s in sessions:
             rows = self.backend.rows(
-                "SELECT emotion_before, behavior, accepted, emotion_after FROM interactions WHERE session_id = ?"
+                "SELECT emotion_before, behavior, accepted, consent_via, emotion_after FROM interactions"
+                " WHERE session_id = ?"
                 " ORDER BY time, id",
                 (s["id"],),
             )

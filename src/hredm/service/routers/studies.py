@@ -87,15 +87,16 @@ def get_study(study_id: UserId, services: ServicesDep) -> StudyOut:
 @router.delete("/studies/{study_id}", status_code=204, response_class=Response)
 def delete_study(study_id: UserId, services: ServicesDep) -> Response:
     """The study, its participants and all their data."""
-    for participant in services.sessions.studies.participants(study_id):
-        services.sessions.stop_user(participant.user_id)
-    services.sessions.studies.delete(study_id)
+    services.sessions.delete_study(study_id)
     return Response(status_code=204)
 
 
 @router.post("/studies/{study_id}/participants", status_code=201, responses=error_responses(422))
 def enroll(study_id: UserId, body: NewParticipant, services: ServicesDep) -> ParticipantOut:
-    return _participant(services, services.sessions.studies.enroll(study_id, consent=body.consent))
+    participant = services.sessions.studies.enroll(
+        study_id, consent=body.consent, max_users=services.settings.max_users
+    )
+    return _participant(services, participant)
 
 
 @router.get("/studies/{study_id}/participants/{user_id}")
