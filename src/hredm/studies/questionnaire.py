@@ -200,7 +200,7 @@ def parse_questionnaire(raw: Any, source: str | Path = "<questionnaire>") -> Que
         items.append(
             Item(
                 item_id,
-                text.strip(),
+                str(text).strip(),  # a text: _text checked it
                 tuple(scale) if scale else None,
                 tuple(anchors) if anchors else None,
                 free,
@@ -208,4 +208,4 @@ def parse_questionnaire(raw: Any, source: str | Path = "<questionnaire>") -> Que
                 group,
             )
         )
-    return Questionnaire(name.strip(), version, tuple(items))
+    return Questionnaire(str(name).strip(), version, tuple(items))
