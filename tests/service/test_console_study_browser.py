@@ -107,6 +107,8 @@ def test_an_experimenter_runs_a_blinded_study_from_the_console(service, tmp_path
             wait_for(page, "document.getElementById('status').textContent === 'connected'")
             # the experimenter creates the study: two conditions, one episode each, at most three proposals
             wait_for(page, "document.querySelectorAll('#study-conditions input').length >= 2")
+            assert not page.is_visible("#study-name")  # folded away: it names the conditions
+            page.click("#study-new-box summary")
             page.fill("#study-name", "Pilot")
             page.check("#study-conditions input[value='hredm']")
             page.check("#study-conditions input[value='random']")
@@ -116,6 +118,8 @@ def test_an_experimenter_runs_a_blinded_study_from_the_console(service, tmp_path
             page.click("#study-create")
             wait_for(page, "document.querySelectorAll('#study-select option').length === 1")
             study_id = page.input_value("#study-select")
+            assert not page.is_visible("#study-conditions")  # folded again, nothing left ticked
+            assert page.locator("#study-conditions input:checked").count() == 0
             study = stored(service, study_id)
             assert study["labels"] == ["A", "B"] and study["episodes"] == 1 and study["max_proposals"] == 3
             assert_blinded(page)
@@ -126,7 +130,7 @@ def test_an_experimenter_runs_a_blinded_study_from_the_console(service, tmp_path
             assert stored(service, study_id)["participants"] == []
             for n in (1, 2):
                 page.check("#study-consent")
-                page.click("#study-enroll")
+                page.dblclick("#study-enroll")  # one tick is one participant, however often it is clicked
                 wait_for(page, f"document.querySelectorAll('#study-participants tbody tr').length === {n}")
                 assert not page.is_checked("#study-consent")  # each participant consents for themselves
             participants = stored(service, study_id)["participants"]
@@ -142,7 +146,7 @@ def test_an_experimenter_runs_a_blinded_study_from_the_console(service, tmp_path
                     page.select_option("#study-mode", "camera" if camera else "simulation")
                     run = page.locator(f"[data-testid='run-{pseudonym}']")
                     assert run.text_content() == f"Run condition {label}"
-                    run.click()
+                    run.dblclick()  # a second click never restarts the condition
                     wait_for(page, "document.getElementById('study-progress').textContent.includes('— episode')")
                     progress = page.text_content("#study-progress")
                     assert f"Condition {label} — episode 1 of 1" in progress, progress
@@ -193,6 +197,8 @@ def test_an_experimenter_runs_a_blinded_study_from_the_console(service, tmp_path
     assert result.returncode == 0, result.stderr
     for name in ("answers.csv", "summary.json", "report.md", "scores.png"):
         assert (out / name).is_file(), name
+    logs = json.loads((out / "summary.json").read_text())["logs"]
+    assert all(log["sessions"] == 2 and log["stopped_early"] == 0 for log in logs.values()), logs
     with (out / "answers.csv").open(newline="") as file:
         rows = list(csv.DictReader(file))
     sheets = {(r["participant"], r["label"], r["condition"]) for r in rows}

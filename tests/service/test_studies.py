@@ -160,6 +160,7 @@ def test_a_second_start_does_not_restart_a_running_condition_and_a_stop_is_no_de
         ws.receive_json()
         ws.send_json({"type": "emotion", "emotion": "sadness"})
         until(ws, "proposal")
+        assert client.get(base, headers=AUTH).json()["running_session"] == session["id"]
         twice = client.post(f"{base}/session", json={}, headers=AUTH)
         assert twice.status_code == 409 and f"runs in session {session['id']}" in twice.json()["detail"]
         ws.send_json({"type": "control", "action": "stop"})  # the experimenter stops while the proposal is open
@@ -167,6 +168,7 @@ def test_a_second_start_does_not_restart_a_running_condition_and_a_stop_is_no_de
         assert consent["via"] == "stopped"
     records = client.get(f"/api/interactions?user_id={participant['user_id']}", headers=AUTH).json()
     assert [r["consent_via"] for r in records] == ["stopped"]
+    assert client.get(base, headers=AUTH).json()["running_session"] is None
     rerun = client.post(f"{base}/session", json={}, headers=AUTH)  # the condition runs again, from its start
     assert rerun.status_code == 201 and rerun.json()["study"]["episodes_done"] == 0
 

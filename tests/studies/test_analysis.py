@@ -21,12 +21,16 @@ def test_the_paired_test_matches_the_hand_computed_wilcoxon():
     hredm = [5, 4, 4, 3, 5, 4, 2, 5, 4, 3]
     random = [3, 3, 4, 2, 2, 3, 2, 4, 3, 3]
     # Differences 2,1,0,1,3,1,0,1,1,0: seven non-zero, all positive; |d| ranks 3,3,3,3,3 (five ties), 6, 7.
-    # W- = 0. Normal approximation with the tie correction: var = 7*8*15/24 - (5**3 - 5)/48 = 32.5,
-    # z = (0 - 14) / sqrt(32.5), p = 2 * Phi(z).
+    # W- = 0, and with ties the exact conditional test: of the 2**7 sign patterns of these ranks only all-positive
+    # and all-negative reach a W as extreme, p = 2 / 128.
     result = paired(hredm, random)
-    expected_p = math.erfc(14 / math.sqrt(32.5) / math.sqrt(2))
     assert result.statistic == 0 and result.effect == 1.0 and result.n == 10
-    assert result.p == pytest.approx(expected_p, rel=1e-6)
+    assert result.p == pytest.approx(2 / 128)
+    # Beyond 13 differences with ties: the normal approximation with the tie and continuity corrections. Fourteen
+    # positive differences, seven 1s (ranks 1-7, 4 each) and seven 2s (ranks 8-14, 11 each): mean 14*15/4 = 52.5,
+    # var = 14*15*29/24 - 2*(7**3 - 7)/48 = 239.75, z = (|0 - 52.5| - 0.5) / sqrt(239.75).
+    many = paired([3] * 7 + [4] * 7, [2] * 14)
+    assert many.p == pytest.approx(math.erfc(52 / math.sqrt(239.75) / math.sqrt(2)), rel=1e-6)
     untied = paired([6, 7, 8, 9, 10], [5, 5, 5, 5, 5])  # differences 1-5, no ties: exact, p = 2 / 2**5
     assert untied.p == pytest.approx(0.0625) and untied.effect == 1.0
     with pytest.raises(ConfigError, match="one score per participant"):

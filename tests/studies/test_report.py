@@ -4,7 +4,7 @@ import csv
 import json
 
 import pytest
-from scipy.stats import wilcoxon
+from scipy.stats import PermutationMethod, wilcoxon
 
 from hredm.interaction.memory import Interaction, Memory
 from hredm.studies.report import FILES, build_report, episodes_of, write_report
@@ -70,7 +70,8 @@ def test_the_report_holds_the_hand_made_numbers(memory, tmp_path):
     assert hredm["mean"] == pytest.approx(23 / 6) and random_["mean"] == pytest.approx(15 / 6)
     assert hredm["low"] <= hredm["mean"] <= hredm["high"]
     (test,) = report["tests"]
-    expected = wilcoxon(SATISFACTION["hredm"], SATISFACTION["random"], method="approx")  # tied differences
+    # tied differences, six of them: the exact conditional test
+    expected = wilcoxon(SATISFACTION["hredm"], SATISFACTION["random"], method=PermutationMethod(n_resamples=2**13))
     assert test["test"] == "Wilcoxon signed-rank" and test["p"] == pytest.approx(expected.pvalue)
     assert test["effect"] > 0 and test["n"] == 6
     assert report["subscales"]["likeability"]["hredm"]["mean"] == 3.0

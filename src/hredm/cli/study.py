@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import json
 import secrets
+import signal
 import tempfile
 from pathlib import Path
 from typing import TYPE_CHECKING
@@ -61,20 +62,26 @@ def study(
     from hredm.studies.conditions import check_conditions
     from hredm.studies.questionnaire import load_questionnaire
     from hredm.studies.report import build_report, report_text, write_report
-    from hredm.studies.store import StudyStore
+    from hredm.studies.store import StudyStore, check_questionnaire
     from hredm.studies.volunteers import Client, local_service, run_volunteers
 
     if volunteers < 1 or episodes < 1:
         raise ConfigError(f"--volunteers and --episodes must be at least 1, got {volunteers} and {episodes}")
     names = [c.strip() for c in conditions.split(",") if c.strip()]
     check_conditions(names)
+    sheet = load_questionnaire(questionnaire) if questionnaire is not None else None
+    if sheet is not None:
+        check_questionnaire(sheet)
     if design not in ("within", "between"):
         raise ConfigError(f"--design must be within or between, got {design[:20]!r}")
     if episodes > 50:
         raise ConfigError(f"--episodes must be at most 50, got {episodes}")
-    document = load_questionnaire(questionnaire).to_dict() if questionnaire is not None else None
+    document = sheet.to_dict() if sheet is not None else None
     if out is not None:
         check_output_dir(out, force=force)
+    # A terminate or hang-up ends the run as Ctrl-C does: the service stops, the temporary folder goes.
+    for sig in (signal.SIGTERM, signal.SIGHUP):
+        signal.signal(sig, _interrupt)
     with tempfile.TemporaryDirectory(prefix="hredm-study-") as folder:
         db, prior = Path(folder) / "study.db", Path(folder) / "prior.json"
         population_prior(load_catalog("simulation"), seed).save(prior)
@@ -98,6 +105,10 @@ def study(
     typer.echo(report_text(report))
     if out is not None:
         typer.echo(f"wrote the report and the study's memory (study.db, study {study_id}) into {out}")
+
+
+def _interrupt(signum: int, _frame: object) -> None:
+    raise KeyboardInterrupt(f"signal {signum}")
 
 
 @app.command("report")

@@ -66,6 +66,8 @@ def model_metadata(state: dict[str, Any], calibration: Calibration | None = None
         if history
         else {}
     )
+    if "epoch" in state:  # a checkpoint that names the epoch its weights are from (another than the best one)
+        best = next((h for h in history if h.get("epoch") == state["epoch"]), {"epoch": state["epoch"]})
     return {
         "format": MODEL_FORMAT,
         "version": MODEL_VERSION,

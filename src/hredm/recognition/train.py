@@ -415,6 +415,7 @@ def train(
                     "ema": None,
                     "optimizer": None,
                     "weights": "ema" if use_ema else "raw",
+                    "epoch": epoch + 1,
                     "val_size": size,
                     "val_report": chosen.to_dict(),
                 },

@@ -256,6 +256,9 @@ class ParticipantOut(BaseModel):
     consented: str
     steps: list[StepOut]
     current: str | None = Field(description="The label of the condition to run or answer next; null when done.")
+    running_session: int | None = Field(
+        None, description="The participant's session that is open now (stop it to run the condition again)."
+    )
 
 
 class StudyOut(BaseModel):

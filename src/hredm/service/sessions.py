@@ -426,29 +426,32 @@ class SessionManager:
             ConflictError: If they answered every condition, or the current one ran all its episodes already (its
                 questionnaire comes next); as :meth:`start`.
         """
-        participant = self.studies.participant(user_id)
-        study = self.studies.study(participant.study_id)
-        step = self.studies.current(user_id)
-        if step is None:
-            raise ConflictError(f"participant {participant.pseudonym} has taken part in every condition")
-        if step.completed:
-            raise ConflictError(f"condition {step.label} ran all its episodes: its questionnaire comes next")
-        running = [s.id for s in self.live() if s.user_id == user_id]
-        if running:  # a second click must not silently restart the condition's episodes
-            raise ConflictError(f"condition {step.label} runs in session {running[0]}; stop it first to run it again")
-        catalog = load_catalog(study.catalog)
-        run = StudyRun(
-            self.studies,
-            study.id,
-            participant.pseudonym,
-            step.condition,
-            step.label,
-            step.position,
-            len(participant.conditions),
-            study.episodes,
-            study.max_proposals,
-        )
-        return self._start(user_id, mode, catalog, robot_name, run)
+        with self._lock:  # the check and the start at once: two clicks never restart the condition
+            participant = self.studies.participant(user_id)
+            study = self.studies.study(participant.study_id)
+            step = self.studies.current(user_id)
+            if step is None:
+                raise ConflictError(f"participant {participant.pseudonym} has taken part in every condition")
+            if step.completed:
+                raise ConflictError(f"condition {step.label} ran all its episodes: its questionnaire comes next")
+            running = [s.id for s in self.live() if s.user_id == user_id]
+            if running:  # a second click must not silently restart the condition's episodes
+                raise ConflictError(
+                    f"condition {step.label} runs in session {running[0]}; stop it first to run it again"
+                )
+            catalog = load_catalog(study.catalog)
+            run = StudyRun(
+                self.studies,
+                study.id,
+                participant.pseudonym,
+                step.condition,
+                step.label,
+                step.position,
+                len(participant.conditions),
+                study.episodes,
+                study.max_proposals,
+            )
+            return self._start(user_id, mode, catalog, robot_name, run)
 
     def _start(
         self, user_id: str, mode: str, catalog: Catalog, robot_name: str | None, study: StudyRun | None = None

@@ -49,13 +49,13 @@ def summarise(scores: Sequence[float], seed: int = 0, resamples: int = 10_000) -
 
 def paired(first: Sequence[float], second: Sequence[float]) -> Comparison:
     """Wilcoxon signed-rank test of each participant's two scores (zero differences dropped, as Wilcoxon's; exact
-    for up to 50 differences without ties, else the normal approximation with the tie correction), with the
-    matched-pairs rank-biserial correlation.
+    for up to 50 differences without ties, the exact conditional test for up to 13 with ties, else the normal
+    approximation with the tie and continuity corrections), with the matched-pairs rank-biserial correlation.
 
     Raises:
         ConfigError: If the lists differ in length, or every difference is zero.
     """
-    from scipy.stats import rankdata, wilcoxon
+    from scipy.stats import PermutationMethod, rankdata, wilcoxon
 
     a, b = np.asarray(first, dtype=float), np.asarray(second, dtype=float)
     if a.shape != b.shape or a.ndim != 1:
@@ -64,10 +64,17 @@ def paired(first: Sequence[float], second: Sequence[float]) -> Comparison:
     d = d[d != 0]
     if d.size == 0:
         raise ConfigError("every participant gave both conditions the same score: nothing to test")
-    # Exact for few differences without ties; with tied differences the exact table does not hold, so the normal
-    # approximation with the tie correction (as textbooks and most statistics packages do).
-    exact = d.size <= 50 and np.unique(np.abs(d)).size == d.size
-    result = wilcoxon(a, b, zero_method="wilcox", method="exact" if exact else "approx")
+    # Exact for few differences without ties. With tied differences (the rule on a 5-point scale) the exact table
+    # does not hold: for up to 13 differences the exact conditional test, every one of the 2**n sign flips of
+    # these ranks (scipy's permutation method, enumerated, no randomness); beyond, the normal approximation with
+    # the tie and continuity corrections (as R's default). Without the continuity correction the approximation is
+    # anti-conservative for the samples of an HRI study (p 0.042 where the exact test says 0.0625).
+    if d.size <= 50 and np.unique(np.abs(d)).size == d.size:
+        result = wilcoxon(a, b, zero_method="wilcox", method="exact")
+    elif d.size <= 13:
+        result = wilcoxon(a, b, zero_method="wilcox", method=PermutationMethod(n_resamples=2**13))
+    else:
+        result = wilcoxon(a, b, zero_method="wilcox", method="approx", correction=True)
     ranks = rankdata(np.abs(d))
     effect = float((ranks[d > 0].sum() - ranks[d < 0].sum()) / ranks.sum())
     return Comparison("Wilcoxon signed-rank", float(result.statistic), float(result.pvalue), effect, int(a.size))

@@ -16,6 +16,7 @@ An item has either ``scale`` (two integers, lowest and highest point) or ``free_
 from __future__ import annotations
 
 import re
+import unicodedata
 from dataclasses import dataclass
 from importlib import resources
 from pathlib import Path
@@ -124,12 +125,13 @@ MAX_TEXT = 500
 
 
 def _text(value: Any, longest: int, empty: bool = False) -> bool:
-    """A text of at most ``longest`` characters (not blank unless ``empty``), with no control character."""
+    """A text of at most ``longest`` characters (not blank unless ``empty``), with no control or format character
+    (bidi overrides and zero-width ones would let an item read otherwise than it is stored)."""
     return (
         isinstance(value, str)
         and (empty or bool(value.strip()))
         and len(value) <= longest
-        and not any(ord(c) < 32 or ord(c) == 127 for c in value)
+        and not any(ord(c) < 32 or ord(c) == 127 or unicodedata.category(c) == "Cf" for c in value)
     )
 
 

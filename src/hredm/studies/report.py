@@ -141,11 +141,14 @@ def _tests(study: Study, scores: dict[str, dict[str, float]]) -> list[dict[str, 
         except ConfigError as exc:  # too few answers, or no difference at all: said, not a crash
             entry["note"] = str(exc)
         tests.append(entry)
-    ranked = sorted((t for t in tests if "p" in t), key=lambda t: t["p"])
+    # Holm's step-down adjustment over every pair of the study, a pair that could not be tested counting as p = 1
+    # (leaving it out would correct over fewer tests than were planned).
+    ranked = sorted(tests, key=lambda t: t.get("p", 1.0))
     running = 0.0
-    for k, test in enumerate(ranked):  # Holm's step-down adjustment, monotone
-        running = max(running, min(1.0, (len(ranked) - k) * test["p"]))
-        test["p_holm"] = running
+    for k, test in enumerate(ranked):
+        running = max(running, min(1.0, (len(ranked) - k) * test.get("p", 1.0)))
+        if "p" in test:
+            test["p_holm"] = running
     return tests
 
 

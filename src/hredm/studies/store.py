@@ -91,6 +91,20 @@ class Step:
     answered: bool
 
 
+def check_questionnaire(questionnaire: Questionnaire) -> None:
+    """Raises:
+    ConfigError: If the questionnaire has no required scale item to compare the conditions by (``satisfaction``,
+        or its first scale item: the report's).
+    """
+    scales = [i for i in questionnaire.items if i.scale is not None]
+    primary = next((i for i in scales if i.id == "satisfaction"), scales[0] if scales else None)
+    if primary is None or not primary.required:
+        raise ConfigError(
+            "the questionnaire needs a required scale item to compare the conditions by ('satisfaction', or its "
+            "first scale item)"
+        )
+
+
 class StudyStore:
     """Studies in ``memory`` (either backend)."""
 
@@ -136,13 +150,7 @@ class StudyStore:
         if not 0 <= seed < 2**63:
             raise ConfigError(f"the seed must be 0 to 2**63 - 1, got {seed}")
         questionnaire = questionnaire or default_questionnaire()
-        scales = [i for i in questionnaire.items if i.scale is not None]
-        primary = next((i for i in scales if i.id == "satisfaction"), scales[0] if scales else None)
-        if primary is None or not primary.required:
-            raise ConfigError(
-                "the questionnaire needs a required scale item to compare the conditions by ('satisfaction', or its "
-                "first scale item)"
-            )
+        check_questionnaire(questionnaire)
         study = Study(
             f"s-{secrets.token_hex(4)}",
             name,
@@ -308,7 +316,9 @@ class StudyStore:
                     "INSERT INTO answers (user_id, study_condition, answers, created) VALUES (?, ?, ?, ?)",
                     (user_id, step.condition, json.dumps(clean), now()),
                 )
-        except ConflictError:  # answered a moment ago (another tab, another replica)
+        except ConflictError:  # answered a moment ago (another tab, another replica), or the participant deleted
+            if not self.is_participant(user_id):
+                raise NotFoundError(f"no participant {user_id[:40]!r}") from None
             raise ConflictError(f"condition {step.label} was answered already") from None
         return clean
 

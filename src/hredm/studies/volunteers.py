@@ -150,6 +150,18 @@ def run_volunteers(
 def _run_condition(
     client: Client, session_id: int, person: Any, catalog: Any, rng: np.random.Generator, max_proposals: int
 ) -> list[int]:
+    """:func:`_drive`, with the socket's own failures (a timeout, a closed connection) as hredm's."""
+    from websockets.exceptions import WebSocketException
+
+    try:
+        return _drive(client, session_id, person, catalog, rng, max_proposals)
+    except (TimeoutError, OSError, WebSocketException) as exc:
+        raise HredmError(f"session {session_id}: the service's socket failed ({type(exc).__name__}: {exc})") from exc
+
+
+def _drive(
+    client: Client, session_id: int, person: Any, catalog: Any, rng: np.random.Generator, max_proposals: int
+) -> list[int]:
     """One study session: the volunteer's proposals per episode until the session says the condition is done."""
     transitions, acceptance = person.transition_matrix(catalog), person.acceptance(catalog)
     moods = [e for e in EMOTIONS if e is not GOAL]

@@ -29,6 +29,7 @@ router = APIRouter(tags=["studies"], responses=error_responses(404))
 def _participant(services: Services, participant: Participant) -> ParticipantOut:
     steps = services.sessions.studies.steps(participant.user_id)
     current = next((s.label for s in steps if not s.answered), None)
+    running = next((sid for sid, uid in services.memory.open_sessions() if uid == participant.user_id), None)
     return ParticipantOut(
         user_id=participant.user_id,
         pseudonym=participant.pseudonym,
@@ -36,6 +37,7 @@ def _participant(services: Services, participant: Participant) -> ParticipantOut
         consented=participant.consented,
         steps=[StepOut(position=s.position, label=s.label, completed=s.completed, answered=s.answered) for s in steps],
         current=current,
+        running_session=running,
     )
 
 

@@ -6,7 +6,7 @@ const EMOTIONS = ["anger", "happiness", "neutral", "sadness", "surprise"];
 const state = { token: "", user: null, session: null, socket: null, house: null, houseImage: null,
                 robot: null, rewards: [], camera: null, sending: false,
                 // the chosen study, the condition running, the questionnaire shown
-                study: null, studyRun: null, sheet: null };
+                study: null, studyRun: null, sheet: null, starting: false };
 
 function setStatus(text) { $("status").textContent = text; }
 
@@ -82,6 +82,7 @@ async function createUser() {
 
 async function startSession() {
   if (!state.user) { setStatus("choose or create a user first"); return; }
+  if (state.studyRun) { setStatus("a study condition is running: stop it first"); return; }
   try {
     const mode = $("mode").value;
     const session = await api("POST", "/api/sessions", { user_id: state.user, mode });

@@ -30,20 +30,25 @@ async function selectStudy(studyId) {
 
 async function createStudy() {
   const name = $("study-name").value.trim();
-  const conditions = [...document.querySelectorAll("#study-conditions input:checked")].map((box) => box.value);
+  const boxes = [...document.querySelectorAll("#study-conditions input:checked")];
+  const conditions = boxes.map((box) => box.value);
   if (!name || !conditions.length) {
     $("study-new-message").textContent = "give the study a name and its conditions";
     return;
   }
+  $("study-create").disabled = true;  // before the request: a double click makes one study
   try {
     const study = await api("POST", "/api/studies", {
       name, conditions, design: $("study-design").value,
       episodes: Number($("study-episodes").value), max_proposals: Number($("study-max-proposals").value),
     });
     $("study-name").value = "";
+    for (const box of boxes) box.checked = false;  // what was chosen is not left on screen for participants
+    $("study-new-box").open = false;
     await loadStudies(study.id);
     $("study-new-message").textContent = `created ${study.name}: conditions ${study.labels.join(", ")}`;
   } catch (error) { $("study-new-message").textContent = error.message; }
+  finally { $("study-create").disabled = false; }
 }
 
 function drawStudy() {
@@ -66,7 +71,12 @@ function participantRow(participant) {
   const step = participant.steps.find((s) => s.label === current);
   let next = "—";
   if (state.studyRun && state.studyRun.userId === participant.user_id) next = `condition ${current} running`;
-  else if (step && !step.completed) {
+  else if (participant.running_session !== null && participant.running_session !== undefined) {
+    // Left running by another tab or a reload: this console can stop it, and then run the condition again.
+    const id = participant.running_session;
+    next = el("button", { textContent: `Stop session ${id}`, dataset: { testid: `stop-${pseudonym}` },
+                          onclick: () => stopOrphan(id) });
+  } else if (step && !step.completed) {
     next = el("button", { textContent: `Run condition ${current}`, dataset: { testid: `run-${pseudonym}` },
                           disabled: Boolean(state.studyRun), onclick: () => runCondition(participant) });
   } else if (step) {
@@ -86,12 +96,23 @@ async function enroll() {
     studyMessage("nobody takes part without informed consent: tick the consent box once the participant gave it");
     return;
   }
+  // Before the request: one tick is one participant's consent, however often the button is clicked.
+  $("study-consent").checked = false;
+  $("study-enroll").disabled = true;
   try {
     const participant = await api("POST", `/api/studies/${state.study.id}/participants`, { consent: true });
-    $("study-consent").checked = false;  // each participant consents for themselves
     await selectStudy(state.study.id);
     studyMessage(`enrolled ${participant.pseudonym}: conditions ${participant.steps.map((s) => s.label).join(", ")}`);
   } catch (error) { studyMessage(error.message); }
+  finally { $("study-enroll").disabled = !state.study; }
+}
+
+async function stopOrphan(sessionId) {
+  try {
+    await api("POST", `/api/sessions/${sessionId}/control`, { action: "stop" });
+    studyMessage(`session ${sessionId} stopped: its condition can run again from its start`);
+  } catch (error) { studyMessage(error.message); }
+  if (state.study) await selectStudy(state.study.id).catch((error) => studyMessage(error.message));
 }
 
 async function deleteParticipant(participant) {
@@ -106,7 +127,10 @@ async function deleteParticipant(participant) {
 }
 
 async function runCondition(participant) {
+  if (state.starting) return;  // a second click while the first start is on its way
   const mode = $("study-mode").value, studyId = state.study.id;
+  state.starting = true;
+  for (const button of document.querySelectorAll("[data-testid^='run-']")) button.disabled = true;
   try {
     const session = await api("POST", `/api/studies/${studyId}/participants/${participant.user_id}/session`, { mode });
     state.studyRun = { ...session.study, userId: participant.user_id, studyId };
@@ -120,7 +144,10 @@ async function runCondition(participant) {
     drawRun("enter how the participant feels (or let the camera see them)");
     drawStudy();
     setStatus(`session ${session.id} (${mode}): ${participant.pseudonym}, condition ${state.studyRun.label}`);
-  } catch (error) { studyMessage(error.message); }
+  } catch (error) {
+    studyMessage(error.message);
+    drawStudy();
+  } finally { state.starting = false; }
 }
 
 function drawRun(hint) {
