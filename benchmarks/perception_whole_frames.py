@@ -13,7 +13,7 @@ so a box there is the crop's. The share found by overlap alone (the first criter
 recognition is read from the hit that overlaps the crop best.
 
 Run: .venv/bin/python benchmarks/perception_whole_frames.py [--data ../shared/data/fer2013/val] [--limit 1000]
-     [--detector retinaface|haar] [--detect-width 960] [--no-align] [--max-tilt 10]
+     [--detector retinaface|haar] [--detect-width 960] [--no-align] [--max-tilt 10] [--model M] [--flip-average]
 """
 
 from __future__ import annotations
@@ -69,6 +69,7 @@ def main() -> None:
     parser.add_argument("--no-align", action="store_true", help="square crops around the box, even with landmarks")
     parser.add_argument("--max-tilt", type=float, default=AlignedFraming().max_tilt, help="tilt kept in aligned crops")
     parser.add_argument("--model", type=Path, help="ONNX emotion model (default: the shipped one)")
+    parser.add_argument("--flip-average", action="store_true", help="classify each crop and its mirror image")
     args = parser.parse_args()
     data = load_image_folder(args.data, 48, dedupe=False)
     rng = np.random.default_rng(args.seed)
@@ -76,7 +77,8 @@ def main() -> None:
     framing = AlignedFraming(max_tilt=args.max_tilt)
     config = PerceptionConfig(detector=args.detector, align=not args.no_align, framing=framing)
     detector = RetinaFaceDetector(detect_width=args.detect_width) if args.detector == "retinaface" else None
-    pipeline = PerceptionPipeline(EmotionRecognizer(args.model), config=config, detector=detector)
+    recognizer = EmotionRecognizer(args.model, flip_average=args.flip_average)
+    pipeline = PerceptionPipeline(recognizer, config=config, detector=detector)
     crop_predictions = pipeline.recognizer.predict([data.images[i] for i in order]).argmax(1)
     found, found_by_overlap, whole_correct, found_correct, found_crop_correct, cut_correct = 0, 0, 0, 0, 0, 0
     rescaled_correct = 0
@@ -103,7 +105,8 @@ def main() -> None:
     crops = "square crops" if args.no_align else f"aligned crops with landmarks (tilt kept: {args.max_tilt:g}°)"
     print(f"{total} FER2013 validation faces from {args.data}, placed into 640x480 frames (seed {args.seed})")
     width = f" (scans {args.detect_width} px wide)" if args.detector == "retinaface" else ""
-    print(f"  detector {args.detector}{width}, {crops}, model {pipeline.recognizer.path.name}")
+    flip = ", crop and mirror averaged" if args.flip_average else ""
+    print(f"  detector {args.detector}{width}, {crops}, model {pipeline.recognizer.path.name}{flip}")
     print(f"  face found (a box over the placed crop, or inside it):      {found / total:.4f}")
     print(f"  face found (IoU > 0.3 with the placed crop alone):          {found_by_overlap / total:.4f}")
     print(f"  five-class accuracy, whole frames (missed = wrong): {whole_correct / total:.4f}")

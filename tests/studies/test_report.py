@@ -207,3 +207,11 @@ def test_a_condition_stopped_early_is_counted_apart_and_texts_stay_texts(memory,
     out = write_report(report, store, tmp_path / "r")
     comments = [r["answer"] for r in csv.DictReader((out / "answers.csv").open()) if r["item"] == "comment"]
     assert "'" + formula in comments  # a spreadsheet shows it, never runs it
+
+
+def test_the_same_seed_gives_the_same_simulated_study(cli):
+    args = ("study", "--volunteers", "1", "--episodes", "2", "--conditions", "hredm,random", "--seed", "3", "--json")
+    first, second = cli(*args), cli(*args)
+    assert first.exit_code == 0 and second.exit_code == 0, first.output
+    one, two = json.loads(first.stdout), json.loads(second.stdout)
+    assert one["scores"] == two["scores"] and one["logs"] == two["logs"]  # the service's choices are seeded too

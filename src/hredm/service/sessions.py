@@ -116,6 +116,9 @@ class StudyRun:
     of: int
     episodes: int
     max_proposals: int
+    seed: tuple[int, ...] = ()
+    """Of the condition's randomness (its model's and the loop's): the study's seed, the participant's number and
+    the position, so that a study run again with its seed (simulated volunteers) makes the same choices."""
     done: int = 0
     proposals: int = 0  # in the episode under way
 
@@ -156,6 +159,7 @@ class Session:
         robot_name: str | None = None,
         model: DecisionModel | None = None,
         study: StudyRun | None = None,
+        rng: np.random.Generator | None = None,
     ) -> None:
         self.user_id, self.catalog, self.mode, self.memory = user_id, catalog, mode, memory
         self.study = study
@@ -180,6 +184,7 @@ class Session:
             robot_name=robot_name,
             model=model,
             study_condition=study.condition if study is not None else None,
+            rng=rng,
         )
         self.id = self.engine.session_id
         events.session_id = self.id
@@ -399,7 +404,6 @@ class SessionManager:
         self._renewer: threading.Thread | None = None
         self._closing = threading.Event()
         self._rng = random.Random()
-        self._np_rng = np.random.default_rng()
         self.studies = StudyStore(memory)
 
     def start(self, user_id: str, mode: str, catalog: Catalog, robot_name: str | None = None) -> Session:
@@ -450,6 +454,7 @@ class SessionManager:
                 len(participant.conditions),
                 study.episodes,
                 study.max_proposals,
+                (study.seed, participant.number, step.position),
             )
             return self._start(user_id, mode, catalog, robot_name, run)
 
@@ -502,9 +507,10 @@ class SessionManager:
         study: StudyRun | None = None,
     ) -> Session:
         events = EventHub()
-        model = None
+        model, rng = None, None
         if study is not None:  # fresh for the condition: nothing learned in another one carries over
-            model = condition_model(study.condition, catalog, get_preset(self.config.preset), self._np_rng, self.prior)
+            rng = np.random.default_rng(list(study.seed))
+            model = condition_model(study.condition, catalog, get_preset(self.config.preset), rng, self.prior)
         if robot_name is not None:
             assert self.fleet is not None
             navigator: BusNavigator | None = self.fleet.navigator(robot_name)
@@ -544,6 +550,7 @@ class SessionManager:
                 robot_name=robot_name,
                 model=model,
                 study=study,
+                rng=rng,
             )
         except BaseException:
             if navigator is not None and robot_name is not None:
