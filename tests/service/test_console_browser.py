@@ -85,10 +85,8 @@ def service(tmp_path):
     process.wait(10)
 
 
-def test_console_sees_the_face_proposes_and_the_robot_acts_on_accept(service, tmp_path):
-    sync_api = pytest.importorskip("playwright.sync_api")
-    video = write_y4m(tmp_path / "face.y4m")
-    ARTIFACTS.mkdir(parents=True, exist_ok=True)
+def launch(playwright, video):
+    """Debian's Chromium, headless, offline, its camera the fake one that plays ``video``."""
     args = [
         "--no-sandbox",
         "--disable-gpu",
@@ -101,8 +99,15 @@ def test_console_sees_the_face_proposes_and_the_robot_acts_on_accept(service, tm
         "--use-fake-device-for-media-stream",
         f"--use-file-for-fake-video-capture={video}",
     ]
+    return playwright.chromium.launch(executable_path=CHROMIUM, args=args, headless=True)
+
+
+def test_console_sees_the_face_proposes_and_the_robot_acts_on_accept(service, tmp_path):
+    sync_api = pytest.importorskip("playwright.sync_api")
+    video = write_y4m(tmp_path / "face.y4m")
+    ARTIFACTS.mkdir(parents=True, exist_ok=True)
     with sync_api.sync_playwright() as playwright:
-        browser = playwright.chromium.launch(executable_path=CHROMIUM, args=args, headless=True)
+        browser = launch(playwright, video)
         try:
             page = browser.new_page(viewport={"width": 1400, "height": 1100})
             violations = []  # the console must work under its own Content-Security-Policy

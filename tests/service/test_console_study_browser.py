@@ -18,7 +18,7 @@ from pathlib import Path
 import pytest
 
 from tests.service import test_console_browser as console
-from tests.service.test_console_browser import ARTIFACTS, CHROMIUM, TOKEN, wait_for, write_y4m
+from tests.service.test_console_browser import ARTIFACTS, CHROMIUM, TOKEN, launch, wait_for, write_y4m
 
 service = console.service  # the fixture: a real service process on loopback, its memory in tmp_path / "memory.db"
 
@@ -84,20 +84,8 @@ def test_an_experimenter_runs_a_blinded_study_from_the_console(service, tmp_path
     sync_api = pytest.importorskip("playwright.sync_api")
     video = write_y4m(tmp_path / "face.y4m")
     ARTIFACTS.mkdir(parents=True, exist_ok=True)
-    args = [
-        "--no-sandbox",
-        "--disable-gpu",
-        "--disable-quic",
-        "--no-first-run",
-        "--disable-background-networking",
-        "--disable-component-update",
-        "--disable-sync",
-        "--use-fake-ui-for-media-stream",
-        "--use-fake-device-for-media-stream",
-        f"--use-file-for-fake-video-capture={video}",
-    ]
     with sync_api.sync_playwright() as playwright:
-        browser = playwright.chromium.launch(executable_path=CHROMIUM, args=args, headless=True)
+        browser = launch(playwright, video)
         try:
             page = browser.new_page(viewport={"width": 1400, "height": 1100})
             violations, frames = [], []

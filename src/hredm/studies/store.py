@@ -66,6 +66,11 @@ class Study:
         }
 
 
+def pseudonym(number: int) -> str:
+    """How a participant is shown: their number in the order of enrolment (``P01``)."""
+    return f"P{number:02d}"
+
+
 @dataclass(frozen=True)
 class Participant:
     user_id: str
@@ -77,7 +82,7 @@ class Participant:
 
     @property
     def pseudonym(self) -> str:
-        return f"P{self.number:02d}"
+        return pseudonym(self.number)
 
 
 @dataclass(frozen=True)
@@ -232,7 +237,7 @@ class StudyStore:
             tx.execute(
                 "INSERT INTO users (id, display_name, consent, store_frames, created, learner)"
                 " VALUES (?, ?, ?, ?, ?, ?)",
-                (user_id, f"{study.id} P{number:02d}", True, False, consented, "paper_q"),
+                (user_id, f"{study.id} {pseudonym(number)}", True, False, consented, "paper_q"),
             )
             tx.execute(
                 "INSERT INTO participants (user_id, study_id, number, conditions, consented) VALUES (?, ?, ?, ?, ?)",
@@ -331,7 +336,7 @@ class StudyStore:
         )
         return [
             {
-                "participant": f"P{int(r['number']):02d}",
+                "participant": pseudonym(int(r["number"])),
                 "user_id": r["user_id"],
                 "condition": r["study_condition"],
                 "position": json.loads(r["conditions"]).index(r["study_condition"]) + 1,
@@ -360,7 +365,7 @@ class StudyStore:
             )
             out.append(
                 {
-                    "participant": f"P{int(s['number']):02d}",
+                    "participant": pseudonym(int(s["number"])),
                     "session": int(s["id"]),
                     "condition": s["study_condition"],
                     "completed": s["completed"] is not None,
