@@ -215,3 +215,17 @@ def test_the_same_seed_gives_the_same_simulated_study(cli):
     assert first.exit_code == 0 and second.exit_code == 0, first.output
     one, two = json.loads(first.stdout), json.loads(second.stdout)
     assert one["scores"] == two["scores"] and one["logs"] == two["logs"]  # the service's choices are seeded too
+
+
+def test_the_report_command_reads_a_postgresql_memory(cli, tmp_path, postgres_cluster):
+    url = postgres_cluster.new_database()
+    memory = Memory(url)
+    try:
+        _, study = make_study(memory)
+    finally:
+        memory.close()
+    result = cli("study", "report", "--db", url, "--study", study.id, "--out", tmp_path / "r")
+    assert result.exit_code == 0, result.output
+    assert json.loads((tmp_path / "r" / "summary.json").read_text())["sheets"] == 12
+    listed = cli("study", "list", "--db", url)
+    assert listed.exit_code == 0 and study.id in listed.stdout

@@ -26,13 +26,16 @@ app = typer.Typer(
 )
 
 
-def _memory(db: Path) -> Memory:
+def _memory(db: str) -> Memory:
+    """The memory at ``db``, read-only (a file or a URL; never created or migrated by these commands)."""
     from hredm.interaction.backends import is_postgres_url
     from hredm.interaction.memory import Memory
 
-    if not is_postgres_url(str(db)) and not Path(db).is_file():
+    if is_postgres_url(db):
+        return Memory(db, migrate=False)
+    if not Path(db).is_file():
         raise ConfigError(f"{db}: no such memory file")
-    return Memory(str(db) if is_postgres_url(str(db)) else db, migrate=False)
+    return Memory(Path(db), migrate=False)
 
 
 @app.callback()
@@ -114,7 +117,7 @@ def _interrupt(signum: int, _frame: object) -> None:
 @app.command("report")
 @reports_errors
 def report(
-    db: Path = typer.Option(..., "--db", help="The memory (an SQLite file or a postgresql:// URL)."),
+    db: str = typer.Option(..., "--db", help="The memory (an SQLite file or a postgresql:// URL)."),
     study_id: str = typer.Option(..., "--study", help="The study's id (hredm study list)."),
     out: Path = typer.Option(
         ..., "--out", help="Folder for answers.csv, sessions.csv, summary.json, report.md, scores.png."
@@ -143,7 +146,7 @@ def report(
 @app.command("list")
 @reports_errors
 def list_studies(
-    db: Path = typer.Option(..., "--db", help="The memory (an SQLite file or a postgresql:// URL)."),
+    db: str = typer.Option(..., "--db", help="The memory (an SQLite file or a postgresql:// URL)."),
 ) -> None:
     """The studies in a memory, with their participants and answer sheets."""
     from hredm.studies.store import StudyStore
