@@ -2,6 +2,7 @@
 after each, and deleting them deletes their data."""
 
 import json
+import time
 
 import pytest
 
@@ -112,10 +113,12 @@ def test_orders_are_counterbalanced_and_consent_is_required(client):
         ({"conditions": ["hredm", "telepathy"]}, "unknown condition 'telepathy'"),
         ({"conditions": ["hredm", "hredm"]}, "distinct"),
         ({"conditions": []}, "at least 1"),
-        ({"design": "between", "conditions": ["random"]}, "at least two conditions"),
         ({"episodes": 0}, "greater than or equal to 1"),
         ({"catalog": "nope"}, "no catalog 'nope'"),
-        ({"questionnaire": {"name": "q", "version": 1, "items": []}}, "items"),
+        ({"questionnaire": "godspeed-full"}, "no questionnaire 'godspeed-full'; expected one of hredm-default"),
+        ({"questionnaire": {"name": "q", "items": []}}, "valid string"),  # a name, never a document
+        ({"name": "S\u202egnp.exe"}, "should match pattern"),
+        ({"name": "   "}, "should match pattern"),
         ({"name": ""}, "at least 1 character"),
     ],
 )
@@ -168,7 +171,10 @@ def test_a_second_start_does_not_restart_a_running_condition_and_a_stop_is_no_de
         assert consent["via"] == "stopped"
     records = client.get(f"/api/interactions?user_id={participant['user_id']}", headers=AUTH).json()
     assert [r["consent_via"] for r in records] == ["stopped"]
-    assert client.get(base, headers=AUTH).json()["running_session"] is None
+    deadline = time.monotonic() + 10  # the stopped session's end is written once its loop has finished
+    while client.get(base, headers=AUTH).json()["running_session"] is not None:
+        assert time.monotonic() < deadline, "the stopped session stayed open"
+        time.sleep(0.05)
     rerun = client.post(f"{base}/session", json={}, headers=AUTH)  # the condition runs again, from its start
     assert rerun.status_code == 201 and rerun.json()["study"]["episodes_done"] == 0
 
@@ -186,3 +192,25 @@ def test_enrolment_keeps_the_user_limit(tmp_path):
         enroll(client, study)
         full = client.post(f"/api/studies/{study['id']}/participants", json={"consent": True}, headers=AUTH)
         assert full.status_code == 503 and "1 users are stored" in full.json()["detail"]
+
+
+def test_a_study_names_a_questionnaire_the_service_was_given(tmp_path):
+    from fastapi.testclient import TestClient
+
+    from hredm.errors import DataFileError
+    from hredm.service.app import create_app
+    from hredm.service.settings import Settings
+    from tests.service.conftest import TOKEN
+
+    calm = tmp_path / "calm.yaml"
+    calm.write_text("name: calm\nitems:\n  - {id: calm, text: 'How calm were you?', scale: [1, 7]}\n")
+    settings = Settings(db=tmp_path / "m.db", api_token=TOKEN, questionnaires=[calm])
+    with TestClient(create_app(settings)) as client:
+        assert client.get("/api/studies/questionnaires", headers=AUTH).json() == ["hredm-default", "calm"]
+        study = new_study(client, questionnaire="calm")
+        assert [i["id"] for i in study["questionnaire"]["items"]] == ["calm"]
+    texts = tmp_path / "texts.yaml"
+    texts.write_text("name: hredm-default\nitems:\n  - {id: why, text: 'Why?', free_text: 10}\n")
+    with pytest.raises(DataFileError, match="a questionnaire named 'hredm-default' is known already"):
+        create_app(Settings(db=tmp_path / "n.db", api_token=TOKEN, questionnaires=[texts]))
+    assert not (tmp_path / "n.db").exists()  # refused before anything opens

@@ -116,7 +116,6 @@ def test_deleting_a_participant_or_a_study_deletes_their_data(store):
         ({"conditions": ["random"] * 2}, "distinct"),
         ({"conditions": ["hredm"] * 7}, "1 to 6 conditions"),
         ({"design": "crossover"}, "unknown design 'crossover'"),
-        ({"design": "between", "conditions": ["random"]}, "at least two"),
         ({"episodes": 0}, "episodes must be 1 to 50"),
         ({"max_proposals": 101}, "proposals 1 to 100"),
         ({"name": " \t"}, "1 to 80 characters"),

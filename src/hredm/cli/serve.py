@@ -40,6 +40,9 @@ def serve(
     detect_width: int | None = typer.Option(
         None, "--detect-width", help="Width of the frame the detector scans [its own, or HREDM_DETECT_WIDTH]."
     ),
+    questionnaires: list[Path] | None = typer.Option(
+        None, "--questionnaire", help="A questionnaire file studies may name (repeat for more; docs/study.md)."
+    ),
 ) -> None:
     """Run the HREDM service: REST API, a WebSocket per session, and the console at http://HOST:PORT/.
 
@@ -67,6 +70,7 @@ def serve(
         "allow_insecure_remote": allow_insecure_remote or None,
         "detector": detector,
         "detect_width": detect_width,
+        "questionnaires": questionnaires or None,
     }
     try:
         settings = Settings(**{k: v for k, v in given.items() if v is not None})

@@ -79,7 +79,6 @@ def study(
         raise ConfigError(f"--design must be within or between, got {design[:20]!r}")
     if episodes > 50:
         raise ConfigError(f"--episodes must be at most 50, got {episodes}")
-    document = sheet.to_dict() if sheet is not None else None
     if out is not None:
         check_output_dir(out, force=force)
     # A terminate or hang-up ends the run as Ctrl-C does: the service stops, the temporary folder goes.
@@ -89,10 +88,17 @@ def study(
         db, prior = Path(folder) / "study.db", Path(folder) / "prior.json"
         population_prior(load_catalog("simulation"), seed).save(prior)
         token = secrets.token_urlsafe(24)
-        with local_service(db, token, prior=prior) as url:
+        files = [questionnaire] if questionnaire is not None else []
+        with local_service(db, token, prior=prior, questionnaires=files) as url:
             client = Client(url, token)
             study_id = run_volunteers(
-                client, names, volunteers, episodes, seed=seed, design=design, questionnaire=document
+                client,
+                names,
+                volunteers,
+                episodes,
+                seed=seed,
+                design=design,
+                questionnaire=sheet.name if sheet else None,
             )
         memory = Memory(db)
         try:

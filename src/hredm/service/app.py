@@ -44,6 +44,7 @@ from hredm.service.schemas import Health
 from hredm.service.security import BodyLimit, FailedAuth, SecurityHeaders, Tickets
 from hredm.service.sessions import RobotFleet, SessionManager
 from hredm.service.settings import Settings, resolve_token
+from hredm.studies.questionnaire import load_questionnaires
 
 STATIC = resources.files("hredm.service") / "static"
 log = logging.getLogger(__name__)
@@ -55,6 +56,7 @@ def create_app(settings: Settings | None = None) -> FastAPI:
     token_digest, new_token = resolve_token(settings)
     if settings.prior is not None:  # a bad prior is a start-up error, before anything listens
         PopulationPrior.load(settings.prior)
+    questionnaires = load_questionnaires(settings.questionnaires)  # so is a bad questionnaire
 
     @contextlib.asynccontextmanager
     async def lifespan(app: FastAPI) -> AsyncIterator[None]:
@@ -108,7 +110,9 @@ def create_app(settings: Settings | None = None) -> FastAPI:
                 fleet=fleet,
             )
             stack.callback(sessions.stop_all)  # first out: every last interaction is written before the file closes
-            app.state.services = Services(settings, memory, house, sessions, Tickets(settings.ticket_ttl), prior)
+            app.state.services = Services(
+                settings, memory, house, sessions, Tickets(settings.ticket_ttl), prior, questionnaires
+            )
             try:
                 yield
             finally:

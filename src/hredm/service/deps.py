@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from typing import Annotated
 
 from fastapi import Depends, HTTPException, Request, status
@@ -15,6 +15,7 @@ from hredm.interaction.memory import Memory
 from hredm.service.security import FailedAuth, Tickets
 from hredm.service.sessions import SessionManager
 from hredm.service.settings import Settings, token_matches
+from hredm.studies.questionnaire import DEFAULT_QUESTIONNAIRE, Questionnaire
 
 
 @dataclass
@@ -27,6 +28,8 @@ class Services:
     sessions: SessionManager
     tickets: Tickets
     prior: PopulationPrior | None
+    questionnaires: dict[str, Questionnaire] = field(default_factory=dict)
+    """By name: the shipped one and those of ``settings.questionnaires``."""
 
     def catalog(self, name: str | None = None) -> Catalog:
         """A shipped catalog by name (the API takes no file paths), the service's default without one.
@@ -38,6 +41,18 @@ class Services:
         if name not in available_catalogs():
             raise NotFoundError(f"no catalog {name!r}; expected one of {', '.join(available_catalogs())}")
         return load_catalog(name)
+
+    def questionnaire(self, name: str | None = None) -> Questionnaire:
+        """A questionnaire the service knows by name (the API takes no documents or paths), the shipped one without
+        one.
+
+        Raises:
+            NotFoundError: If there is none of that name.
+        """
+        name = name or DEFAULT_QUESTIONNAIRE
+        if name not in self.questionnaires:
+            raise NotFoundError(f"no questionnaire {name[:40]!r}; expected one of {', '.join(self.questionnaires)}")
+        return self.questionnaires[name]
 
 
 def get_services(request: Request) -> Services:

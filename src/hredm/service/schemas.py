@@ -26,6 +26,8 @@ from pydantic import (
 from hredm.decision.models import LEARNERS
 from hredm.emotions import Emotion, emotion_names
 from hredm.errors import ConfigError
+from hredm.studies.conditions import condition_names
+from hredm.studies.store import STUDY_NAME
 
 
 def _known_learner(name: str) -> str:
@@ -39,6 +41,20 @@ def _learner_schema(schema: dict[str, Any]) -> None:
 
 
 Learner = Annotated[str, AfterValidator(_known_learner), Field(json_schema_extra=_learner_schema)]
+
+
+def _known_condition(name: str) -> str:
+    if name not in condition_names():
+        raise ValueError(f"unknown condition {name!r}; expected one of {', '.join(condition_names())}")
+    return name
+
+
+def _condition_schema(schema: dict[str, Any]) -> None:
+    schema["enum"] = condition_names()
+
+
+Condition = Annotated[str, AfterValidator(_known_condition), Field(json_schema_extra=_condition_schema)]
+"""A study condition's name (:func:`~hredm.studies.conditions.condition_names`)."""
 """A registered learner's name (:data:`~hredm.decision.models.LEARNERS`)."""
 EMOTION_NAMES: list[JsonValue] = list(emotion_names())
 
@@ -63,7 +79,7 @@ class Strict(BaseModel):
 
 
 class NewUser(Strict):
-    display_name: str = Field(min_length=1, max_length=80, pattern=r"^[^\x00-\x1f\x7f]*$")
+    display_name: str = Field(min_length=1, max_length=80, pattern=r"^\s*[^\s\x00-\x1f\x7f][^\x00-\x1f\x7f]*$")
     consent: StrictBool = True
     store_frames: StrictBool = False
     learner: Learner = "paper_q"
@@ -86,23 +102,59 @@ class NewSession(Strict):
     )
 
 
+# What a study's name may not hold: control characters, and the format characters that make a text read otherwise
+# than it is (bidi overrides and isolates, zero-width ones, the soft hyphen, the byte-order mark). The store refuses
+# the same (``STUDY_NAME``), so a name the schema allows is never refused.
+STUDY_NAME_PATTERN = STUDY_NAME.pattern
+
+
 class NewStudy(Strict):
-    name: str = Field(min_length=1, max_length=80, pattern=r"^[^\x00-\x1f\x7f]*$")
-    conditions: list[str] = Field(
-        min_length=1, max_length=6, description="Decision models to compare (GET /api/studies/conditions)."
+    name: str = Field(min_length=1, max_length=80, pattern=STUDY_NAME_PATTERN)
+    conditions: list[Condition] = Field(
+        min_length=1,
+        max_length=6,
+        json_schema_extra={"uniqueItems": True},
+        description="Decision models to compare (GET /api/studies/conditions), each once.",
     )
     design: Literal["within", "between"] = "within"
     episodes: JsonInt = Field(3, ge=1, le=50, description="Episodes per condition, each until happy.")
     max_proposals: JsonInt = Field(10, ge=1, le=100, description="Proposals at most per episode.")
     catalog: str = Field("simulation", min_length=1, max_length=40)
-    questionnaire: dict[str, JsonValue] | None = Field(
-        None, description="A questionnaire document (the YAML file's fields as JSON); default: hredm's."
+    questionnaire: str | None = Field(
+        None,
+        min_length=1,
+        max_length=80,
+        description="A questionnaire the service knows by name (GET /api/studies/questionnaires); default: hredm's.",
     )
-    seed: JsonInt | None = Field(None, ge=0, le=2**63 - 1)
+    seed: JsonInt | None = Field(
+        None,
+        ge=0,
+        le=2**63 - 1,
+        json_schema_extra={"anyOf": [{"type": "integer", "minimum": 0, "maximum": 2**63 - 1}, {"type": "null"}]},
+    )
+
+    @field_validator("conditions")
+    @classmethod
+    def _distinct(cls, conditions: list[str]) -> list[str]:
+        if len(set(conditions)) != len(conditions):
+            raise ValueError("conditions must be distinct")
+        return conditions
+
+
+def _consented(consent: bool) -> bool:
+    if consent is not True:
+        raise ValueError("a participant takes part only after consenting; record their consent first")
+    return consent
+
+
+def _true_schema(schema: dict[str, Any]) -> None:
+    schema["const"] = True
 
 
 class NewParticipant(Strict):
-    consent: StrictBool = Field(description="The participant's informed consent: only the JSON literal true enrols.")
+    consent: Annotated[StrictBool, AfterValidator(_consented), Field(json_schema_extra=_true_schema)] = Field(
+        description="The participant's informed consent: only the JSON literal true enrols."
+    )
 
 
 class StudySession(Strict):

@@ -66,6 +66,8 @@ class Settings(BaseSettings):
     auth_failure_delay: Seconds added to the answer of each further recent failure of a client (at most 2 s).
     detector: The face detector of camera sessions: ``retinaface`` (learned, with landmarks) or ``haar``.
     detect_width: Width of the frame the detector scans (``None``: the detector's own, 960 or 400 pixels).
+    questionnaires: Questionnaire files (YAML, docs/study.md) a study may name, beside the shipped one; read at
+        start-up (a bad one is a start-up error).
     """
 
     model_config = SettingsConfigDict(env_prefix="HREDM_")
@@ -102,6 +104,7 @@ class Settings(BaseSettings):
     auth_failure_delay: Annotated[float, Field(ge=0, le=1)] = 0.1
     detector: Literal["retinaface", "haar"] = "retinaface"
     detect_width: Annotated[int, Field(ge=32, le=4096)] | None = None
+    questionnaires: list[Path] = []
 
     @field_validator("api_token")
     @classmethod

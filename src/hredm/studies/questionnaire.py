@@ -97,6 +97,25 @@ class Questionnaire:
         }
 
 
+DEFAULT_QUESTIONNAIRE = "hredm-default"
+"""The shipped questionnaire's name."""
+
+
+def load_questionnaires(paths: list[Path]) -> dict[str, Questionnaire]:
+    """The shipped questionnaire and those of ``paths``, by name.
+
+    Raises:
+        DataFileError: If a file is not a questionnaire, or two have one name.
+    """
+    found = {DEFAULT_QUESTIONNAIRE: default_questionnaire()}
+    for path in paths:
+        questionnaire = load_questionnaire(path)
+        if questionnaire.name in found:
+            raise DataFileError(path, f"a questionnaire named {questionnaire.name!r} is known already; rename it")
+        found[questionnaire.name] = questionnaire
+    return found
+
+
 def default_questionnaire() -> Questionnaire:
     """The shipped one: the paper's satisfaction item, Godspeed's likeability and perceived intelligence, a
     comment."""

@@ -14,8 +14,8 @@ labels (A, B, …), which :class:`Study` maps.
 from __future__ import annotations
 
 import json
+import re
 import secrets
-import unicodedata
 from collections.abc import Mapping
 from dataclasses import dataclass
 from typing import Any
@@ -27,6 +27,11 @@ from hredm.studies.design import between_group, blind_labels, within_order
 from hredm.studies.questionnaire import Questionnaire, default_questionnaire, parse_questionnaire
 
 DESIGNS = ("within", "between")
+STUDY_NAME = re.compile(
+    r"^\s*[^\s\x00-\x1f\x7f\u00ad\u061c\u180e\u200b-\u200f\u202a-\u202e\u2060-\u2064\u2066-\u206f\ufeff][^\x00-\x1f\x7f\u00ad\u061c\u180e\u200b-\u200f\u202a-\u202e\u2060-\u2064\u2066-\u206f\ufeff]*$"
+)
+"""A study's name: something visible first, no control characters, none of the format characters that make a text
+read otherwise than it is (bidi overrides and isolates, zero-width ones, the soft hyphen, the byte-order mark)."""
 
 
 @dataclass(frozen=True)
@@ -138,17 +143,13 @@ class StudyStore:
                 out of range.
         """
         name = name.strip()
-        if not 1 <= len(name) <= 80 or any(
-            ord(c) < 32 or ord(c) == 127 or unicodedata.category(c) == "Cf" for c in name
-        ):
+        if not 1 <= len(name) <= 80 or not STUDY_NAME.fullmatch(name):
             raise ConfigError(
                 "a study's name must have 1 to 80 characters and no control or format characters (bidi, zero-width)"
             )
         if design not in DESIGNS:
             raise ConfigError(f"unknown design {design[:20]!r}; expected within or between")
         check_conditions(list(conditions))
-        if design == "between" and len(conditions) < 2:
-            raise ConfigError("a between-subject study needs at least two conditions")
         if not 1 <= episodes <= 50 or not 1 <= max_proposals <= 100:
             raise ConfigError(f"episodes must be 1 to 50 and proposals 1 to 100, got {episodes} and {max_proposals}")
         seed = secrets.randbelow(2**31) if seed is None else seed

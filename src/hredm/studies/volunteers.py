@@ -35,9 +35,11 @@ from hredm.studies.questionnaire import parse_questionnaire
 
 
 @contextlib.contextmanager
-def local_service(db: Path, token: str, speedup: float = 1000.0, prior: Path | None = None) -> Iterator[str]:
+def local_service(
+    db: Path, token: str, speedup: float = 1000.0, prior: Path | None = None, questionnaires: list[Path] | None = None
+) -> Iterator[str]:
     """The service on ``127.0.0.1`` at a free port, its memory in ``db`` (new ``bayes`` models start from
-    ``prior``); yields its base URL."""
+    ``prior``; studies may name the ``questionnaires``); yields its base URL."""
     import uvicorn
     from pydantic import SecretStr
 
@@ -47,7 +49,14 @@ def local_service(db: Path, token: str, speedup: float = 1000.0, prior: Path | N
 
     port = free_port()
     settings = Settings(
-        db=db, api_token=SecretStr(token), host="127.0.0.1", port=port, speedup=speedup, max_sessions=4, prior=prior
+        db=db,
+        api_token=SecretStr(token),
+        host="127.0.0.1",
+        port=port,
+        speedup=speedup,
+        max_sessions=4,
+        prior=prior,
+        questionnaires=questionnaires or [],
     )
     server = uvicorn.Server(
         uvicorn.Config(create_app(settings), host="127.0.0.1", port=port, log_level="warning", access_log=False)
@@ -100,10 +109,10 @@ def run_volunteers(
     max_proposals: int = 20,
     seed: int = 0,
     design: str = "within",
-    questionnaire: dict[str, Any] | None = None,
+    questionnaire: str | None = None,
 ) -> str:
-    """A study of ``conditions`` with simulated volunteers through the API (the questionnaire document given, or
-    the service's default); the study's id. Scale items get the rating model's answers, free-text ones none."""
+    """A study of ``conditions`` with simulated volunteers through the API (the questionnaire the service knows by
+    that name, or its default); the study's id. Scale items get the rating model's answers, free-text ones none."""
     if volunteers < 1:
         raise ConfigError(f"a study needs at least one volunteer, got {volunteers}")
     study = client.call(

@@ -20,7 +20,6 @@ from hredm.service.schemas import (
     error_responses,
 )
 from hredm.studies.conditions import condition_names
-from hredm.studies.questionnaire import parse_questionnaire
 from hredm.studies.store import Participant, Study
 
 router = APIRouter(tags=["studies"], responses=error_responses(404))
@@ -59,6 +58,13 @@ def list_conditions() -> list[str]:
     return condition_names()
 
 
+@router.get("/studies/questionnaires")
+def list_questionnaires(services: ServicesDep) -> list[str]:
+    """The questionnaires a study can use, by name (the shipped one first; more with ``hredm serve
+    --questionnaire FILE``)."""
+    return list(services.questionnaires)
+
+
 @router.get("/studies")
 def list_studies(services: ServicesDep) -> list[StudyOut]:
     return [_study(services, s, with_participants=False) for s in services.sessions.studies.studies()]
@@ -67,7 +73,7 @@ def list_studies(services: ServicesDep) -> list[StudyOut]:
 @router.post("/studies", status_code=201, responses=error_responses(422))
 def create_study(body: NewStudy, services: ServicesDep) -> StudyOut:
     services.catalog(body.catalog)  # a shipped catalog
-    questionnaire = parse_questionnaire(body.questionnaire, "the questionnaire") if body.questionnaire else None
+    questionnaire = services.questionnaire(body.questionnaire)
     study = services.sessions.studies.create(
         body.name,
         body.conditions,

@@ -11,6 +11,8 @@ async function loadConditions() {
   const names = await api("GET", "/api/studies/conditions");
   $("study-conditions").replaceChildren(el("legend", {}, "Conditions"), ...names.map((name) =>
     el("label", {}, el("input", { type: "checkbox", value: name }), name)));
+  const questionnaires = await api("GET", "/api/studies/questionnaires");
+  $("study-questionnaire").replaceChildren(...questionnaires.map((name) => el("option", { value: name }, name)));
 }
 
 async function loadStudies(selectId) {
@@ -39,7 +41,7 @@ async function createStudy() {
   $("study-create").disabled = true;  // before the request: a double click makes one study
   try {
     const study = await api("POST", "/api/studies", {
-      name, conditions, design: $("study-design").value,
+      name, conditions, design: $("study-design").value, questionnaire: $("study-questionnaire").value,
       episodes: Number($("study-episodes").value), max_proposals: Number($("study-max-proposals").value),
     });
     $("study-name").value = "";
