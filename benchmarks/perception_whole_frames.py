@@ -13,7 +13,8 @@ so a box there is the crop's. The share found by overlap alone (the first criter
 recognition is read from the hit that overlaps the crop best.
 
 Run: .venv/bin/python benchmarks/perception_whole_frames.py [--data ../shared/data/fer2013/val] [--limit 1000]
-     [--detector retinaface|haar] [--detect-width 960] [--no-align] [--max-tilt 10] [--model M] [--flip-average]
+     [--detector retinaface|haar] [--detect-width 960] [--no-align] [--max-tilt 10] [--zooms 1,1.08,1.16]
+     [--model M] [--flip-average]
 """
 
 from __future__ import annotations
@@ -59,6 +60,13 @@ def is_the_placed_face(box: Box, placed: Box) -> tuple[bool, bool]:
     return overlap or inside, overlap
 
 
+def _zooms(text: str) -> tuple[float, ...]:
+    try:
+        return tuple(float(z) for z in text.split(","))
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"zooms are numbers separated by commas, got {text!r}") from None
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--data", type=Path, default=Path("../shared/data/fer2013/val"))
@@ -68,13 +76,16 @@ def main() -> None:
     parser.add_argument("--detect-width", type=int, default=960, help="RetinaFace's whole-frame scan width")
     parser.add_argument("--no-align", action="store_true", help="square crops around the box, even with landmarks")
     parser.add_argument("--max-tilt", type=float, default=AlignedFraming().max_tilt, help="tilt kept in aligned crops")
+    parser.add_argument(
+        "--zooms", type=_zooms, default=AlignedFraming().zooms, help="aligned crops per face, e.g. 1,1.08,1.16 or 1"
+    )
     parser.add_argument("--model", type=Path, help="ONNX emotion model (default: the shipped one)")
     parser.add_argument("--flip-average", action="store_true", help="classify each crop and its mirror image")
     args = parser.parse_args()
     data = load_image_folder(args.data, 48, dedupe=False)
     rng = np.random.default_rng(args.seed)
     order = rng.permutation(len(data))[: args.limit or None]
-    framing = AlignedFraming(max_tilt=args.max_tilt)
+    framing = AlignedFraming(max_tilt=args.max_tilt, zooms=args.zooms)
     config = PerceptionConfig(detector=args.detector, align=not args.no_align, framing=framing)
     detector = RetinaFaceDetector(detect_width=args.detect_width) if args.detector == "retinaface" else None
     recognizer = EmotionRecognizer(args.model, flip_average=args.flip_average)
@@ -102,7 +113,9 @@ def main() -> None:
             found_crop_correct += crop_predictions[n] == data.labels[index]
     total = len(order)
     crop_accuracy = float(np.mean(crop_predictions == data.labels[order]))
-    crops = "square crops" if args.no_align else f"aligned crops with landmarks (tilt kept: {args.max_tilt:g}°)"
+    zooms = ", ".join(f"{z:g}" for z in framing.zooms)
+    aligned = f"aligned crops with landmarks (tilt kept: {args.max_tilt:g}°, zooms {zooms}, readings averaged)"
+    crops = "square crops" if args.no_align else aligned
     print(f"{total} FER2013 validation faces from {args.data}, placed into 640x480 frames (seed {args.seed})")
     width = f" (scans {args.detect_width} px wide)" if args.detector == "retinaface" else ""
     flip = ", crop and mirror averaged" if args.flip_average else ""

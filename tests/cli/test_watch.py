@@ -64,3 +64,29 @@ def test_bad_sources(cli, tiny_onnx, tmp_path):
     assert detector.stderr.strip() == "error: unknown face detector 'yolo'; expected one of retinaface, haar"
     narrow = cli("watch", "--source", "0", "--model", tiny_onnx, "--detect-width", "8")  # refused before the camera
     assert narrow.exit_code == 1 and narrow.stderr.strip() == "error: detect width must be at least 32 pixels, got 8"
+    for wrong, message in (
+        ("1,x", "error: zooms are numbers separated by commas (e.g. 1,1.08,1.16), got '1,x'"),
+        ("3", "error: zooms must be 1 to 8 numbers in [0.5, 2], got (3.0,)"),
+    ):
+        zoomed = cli("watch", "--source", "0", "--model", tiny_onnx, "--zooms", wrong)  # refused before the camera
+        assert zoomed.exit_code == 1 and zoomed.stderr.strip() == message
+
+
+def test_zooms_choose_the_crops_each_face_is_read_from(cli, tmp_path):
+    from hredm.perception.faces import AlignedFraming
+    from hredm.perception.pipeline import PerceptionConfig, PerceptionPipeline
+    from hredm.perception.sources import Frame
+
+    photo = tmp_path / "astronaut.png"
+    Image.fromarray(data.astronaut()).save(photo)
+
+    def read(*zooms):
+        result = cli("watch", "--source", photo, "--json", *zooms)
+        assert result.exit_code == 0, result.output
+        return json.loads(result.stdout.splitlines()[0])["faces"][0]["probabilities"]
+
+    one, three = read("--zooms", "1"), read()
+    config = PerceptionConfig(framing=AlignedFraming(zooms=(1.0,)))
+    (face,) = PerceptionPipeline(config=config).process(Frame(data.astronaut(), 0.0, 0, "photo")).faces
+    assert one == pytest.approx(face.probabilities, abs=1e-4)
+    assert three != pytest.approx(one, abs=1e-4)  # the default averages three crops

@@ -12,6 +12,7 @@ from hredm.perception.faces import (
     Box,
     HaarFaceDetector,
     aligned_crop,
+    aligned_crops,
     make_detector,
     to_gray,
 )
@@ -129,6 +130,64 @@ def test_a_tilt_within_max_tilt_is_kept_and_only_the_excess_is_rotated_away():
     assert np.array_equal(aligned_crop(gray, landmarks(-6)), aligned_crop(gray, landmarks(-6), never))
     beyond, kept = aligned_crop(gray, landmarks(25)), aligned_crop(gray, landmarks(25), never)
     assert beyond.shape == kept.shape and np.abs(beyond.astype(int) - kept).mean() > 20  # same framing, turned
+
+
+def level_landmarks(centre=(160.0, 110.0), eyes=40.0):
+    cx, cy = centre
+    half = eyes / 2
+    return ((cx - half, cy), (cx + half, cy), (cx, cy + 11), (cx - 10, cy + 22), (cx + 10, cy + 22))
+
+
+def test_a_zoom_cuts_the_face_larger_around_the_same_eye_position():
+    gray = np.zeros((240, 320), np.uint8)
+    gray[108:113, 158:163] = 255  # a mark on the eyes' midpoint
+    framing = AlignedFraming()
+    crops = aligned_crops(gray, level_landmarks(), framing)
+    assert framing.zooms == (1.0, 1.08, 1.16) and len(crops) == 3
+    assert np.array_equal(crops[0], aligned_crop(gray, level_landmarks()))
+    side = crops[0].shape[0]
+    for zoom, crop in zip(framing.zooms, crops, strict=True):
+        assert np.array_equal(crop, aligned_crop(gray, level_landmarks(), framing, zoom))
+        assert crop.shape[0] == crop.shape[1] and abs(crop.shape[0] - side / zoom) <= 1
+        ys, xs = np.nonzero(crop > 127)
+        # The mark stays where FER2013 puts the eyes, as a fraction of the (shorter) side.
+        assert xs.mean() / crop.shape[1] == pytest.approx(framing.eye_x, abs=0.02)
+        assert ys.mean() / crop.shape[0] == pytest.approx(framing.eye_y, abs=0.02)
+
+
+@pytest.mark.parametrize(
+    "zooms", [(), (0.4,), (2.5,), (float("nan"),), (True,), ("1.0",), 1.0, "1,1.08", (1.0,) * 9, None]
+)
+def test_zooms_that_are_not_one_to_eight_numbers_in_range_are_refused(zooms):
+    with pytest.raises(ConfigError, match=r"zooms must be 1 to 8 numbers in \[0.5, 2\]"):
+        AlignedFraming(zooms=zooms)
+    for wrong in (0.4, float("inf"), True):
+        with pytest.raises(ConfigError, match=r"a zoom must be in \[0.5, 2\]"):
+            aligned_crop(np.zeros((240, 320), np.uint8), level_landmarks(), zoom=wrong)
+
+
+def test_the_zooms_given_as_a_list_or_integers_are_kept_as_a_tuple_of_floats():
+    assert AlignedFraming(zooms=[1, 1.5]).zooms == (1.0, 1.5)
+    assert AlignedFraming(zooms=(np.float32(1.1),)).zooms == (pytest.approx(1.1),)
+
+
+def test_the_pipeline_averages_its_readings_of_the_zoomed_crops(still):
+    from hredm.perception.pipeline import PerceptionConfig, PerceptionPipeline
+    from hredm.perception.sources import Frame
+    from hredm.recognition.recognizer import EmotionRecognizer
+
+    recognizer = EmotionRecognizer()  # the shipped model: its readings of the three crops differ
+    frame = np.repeat(still[:, :, None], 3, axis=2)
+    pipeline = PerceptionPipeline(recognizer)
+    (face,) = pipeline.process(Frame(frame, 0.0, 0, "camera")).faces
+    assert face.box is not None and face.box.landmarks is not None
+    readings = recognizer.predict(aligned_crops(still, face.box.landmarks))
+    assert not np.allclose(readings[0], readings[1], atol=1e-4)
+    expected = readings.mean(axis=0)
+    assert [face.probabilities[e] for e in face.probabilities] == pytest.approx(list(expected), abs=1e-5)
+    one = PerceptionPipeline(recognizer, config=PerceptionConfig(framing=AlignedFraming(zooms=(1.0,))))
+    (single,) = one.process(Frame(frame, 0.0, 0, "camera")).faces
+    assert [single.probabilities[e] for e in single.probabilities] == pytest.approx(list(readings[0]), abs=1e-5)
 
 
 def test_the_aligned_crop_frames_the_face_like_fer2013(detector, still):

@@ -358,3 +358,25 @@ def test_the_face_detector_of_camera_sessions_is_a_setting(tmp_path, monkeypatch
         (live,) = app.state.services.sessions.live()
         assert isinstance(live.pipeline.tracker.detector, HaarFaceDetector)
         assert live.pipeline.tracker.detector.detect_width == 320
+
+
+def test_the_zooms_of_camera_sessions_are_a_setting(tmp_path, monkeypatch):
+    from fastapi.testclient import TestClient
+    from pydantic import ValidationError
+
+    assert Settings().zooms == "1,1.08,1.16"
+    for wrong in ("", "1,,2", "big", "0.1", "1," * 9 + "1", "nan"):
+        with pytest.raises(ValidationError, match="zoom"):
+            Settings(zooms=wrong)
+    monkeypatch.setenv("HREDM_ZOOMS", " 1 ")
+    app = create_app(Settings(db=tmp_path / "m.db", api_token=TOKEN))
+    with TestClient(app) as c:
+        user = c.post("/api/users", json={"display_name": "Ann"}, headers=AUTH).json()
+        session = c.post("/api/sessions", json={"user_id": user["id"], "mode": "camera"}, headers=AUTH).json()
+        with c.websocket_connect(ws_url(c, session["id"])) as ws:
+            ws.receive_json()
+            ws.send_bytes(jpeg(data.astronaut()))
+            faces, _ = until(ws, "faces")
+            assert len(faces["faces"]) == 1
+        (live,) = app.state.services.sessions.live()
+        assert live.pipeline.config.framing.zooms == (1.0,)

@@ -40,6 +40,9 @@ def serve(
     detect_width: int | None = typer.Option(
         None, "--detect-width", help="Width of the frame the detector scans [its own, or HREDM_DETECT_WIDTH]."
     ),
+    zooms: str | None = typer.Option(
+        None, "--zooms", help="Crops per face, their readings averaged [1,1.08,1.16, or HREDM_ZOOMS]; 1: one crop."
+    ),
     questionnaires: list[Path] | None = typer.Option(
         None, "--questionnaire", help="A questionnaire file studies may name (repeat for more; docs/study.md)."
     ),
@@ -70,6 +73,7 @@ def serve(
         "allow_insecure_remote": allow_insecure_remote or None,
         "detector": detector,
         "detect_width": detect_width,
+        "zooms": zooms,
         "questionnaires": questionnaires or None,
     }
     try:

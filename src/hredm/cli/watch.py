@@ -24,6 +24,9 @@ def watch(
     detect_width: int | None = typer.Option(
         None, "--detect-width", help="Width of the frame the detector scans [retinaface 960, haar 400]."
     ),
+    zooms: str | None = typer.Option(
+        None, "--zooms", help="Crops per face, their readings averaged (faces with landmarks) [1,1.08,1.16]; 1: one."
+    ),
 ) -> None:
     """Detect, track and recognise faces, and read nods (yes) and shakes (no) of the target user.
 
@@ -31,16 +34,18 @@ def watch(
     """
     from hredm.errors import ConfigError
     from hredm.perception.annotate import AnnotatedOutput, annotate
-    from hredm.perception.faces import make_detector
-    from hredm.perception.pipeline import PerceptionPipeline
+    from hredm.perception.faces import AlignedFraming, make_detector, parse_zooms
+    from hredm.perception.pipeline import PerceptionConfig, PerceptionPipeline
     from hredm.perception.sources import CameraSource, FolderSource, open_source
     from hredm.recognition.recognizer import EmotionRecognizer
 
     if out is not None and out.suffix.lower() not in (".mp4", ".avi", ".png", ".jpg"):
         raise ConfigError(f"--out must end in .mp4, .avi, .png or .jpg, got {out}")
     face_detector = make_detector(detector, detect_width)  # before the source opens: a wrong name opens no camera
+    framing = AlignedFraming(zooms=parse_zooms(zooms)) if zooms is not None else AlignedFraming()
     stream = open_source(source)
-    pipeline = PerceptionPipeline(EmotionRecognizer(model), face_detector)
+    config = PerceptionConfig(detector=detector, framing=framing)
+    pipeline = PerceptionPipeline(EmotionRecognizer(model), face_detector, config=config)
     writer = AnnotatedOutput(out, getattr(stream, "fps", 30.0), stream.independent) if out is not None else None
     frames, frames_in = 0, iter(stream)
     try:

@@ -4,6 +4,7 @@ and FER2013-like crops: aligned by the eyes where landmarks are known, else squa
 from __future__ import annotations
 
 from dataclasses import dataclass, replace
+from numbers import Real
 from pathlib import Path
 from typing import Any, Protocol
 
@@ -206,6 +207,10 @@ def face_crop(gray: np.ndarray, box: Box, margin: float = -0.05) -> np.ndarray:
     return gray[y0:y1, x0:x1]
 
 
+MAX_ZOOMS = 8
+"""Most crops per face (each is one more run of the recogniser)."""
+
+
 @dataclass(frozen=True)
 class AlignedFraming:
     """Where FER2013 puts a face, as fractions of the crop's side (medians over its validation crops, measured with
@@ -218,6 +223,10 @@ class AlignedFraming:
         eye_y: Vertical position of the eyes' midpoint (from the top).
         max_tilt: The eye line keeps a tilt of up to this many degrees; only what is beyond is rotated away (0:
             eyes always level).
+        zooms: The face is cut once per zoom (1: the measured framing; 1.08: the face 8 % larger in its crop)
+            and the recogniser's readings of the crops are averaged. FER2013's own framing varies (its eye distance
+            spans 0.26–0.44 of the side, 10th–90th percentile), and one fixed framing reads worse than a few
+            (docs/perception.md: on the whole-frame proxy 1.0, 1.08 and 1.16 close the gap to the crops).
     """
 
     eye_distance: float = 0.360
@@ -225,13 +234,46 @@ class AlignedFraming:
     eye_x: float = 0.503
     eye_y: float = 0.389
     max_tilt: float = 10.0
+    zooms: tuple[float, ...] = (1.0, 1.08, 1.16)
 
     def __post_init__(self) -> None:
         if not 0 <= self.max_tilt <= 90:  # also refuses NaN
             raise ConfigError(f"the kept tilt must be in [0, 90] degrees, got {self.max_tilt}")
+        zooms = tuple(self.zooms) if isinstance(self.zooms, tuple | list) else ()
+        if not 1 <= len(zooms) <= MAX_ZOOMS or not all(_is_zoom(z) for z in zooms):
+            raise ConfigError(f"zooms must be 1 to {MAX_ZOOMS} numbers in [0.5, 2], got {self.zooms!r}")
+        object.__setattr__(self, "zooms", tuple(float(z) for z in zooms))
 
 
-def aligned_crop(gray: np.ndarray, landmarks: tuple[Point, ...], framing: AlignedFraming | None = None) -> np.ndarray:
+def _is_zoom(value: object) -> bool:
+    """A real number (not a bool) in [0.5, 2]; NaN is not."""
+    return isinstance(value, Real) and not isinstance(value, bool) and 0.5 <= float(value) <= 2
+
+
+def parse_zooms(text: str) -> tuple[float, ...]:
+    """Zooms written as numbers separated by commas (``"1,1.08,1.16"``), checked as :class:`AlignedFraming` does.
+
+    Raises:
+        ConfigError: If an item is not a number, or the zooms are not 1 to :data:`MAX_ZOOMS` numbers in [0.5, 2].
+    """
+    try:
+        zooms = tuple(float(item) for item in text.split(","))
+    except ValueError:
+        raise ConfigError(f"zooms are numbers separated by commas (e.g. 1,1.08,1.16), got {text!r}") from None
+    return AlignedFraming(zooms=zooms).zooms
+
+
+def aligned_crops(
+    gray: np.ndarray, landmarks: tuple[Point, ...], framing: AlignedFraming | None = None
+) -> list[np.ndarray]:
+    """One :func:`aligned_crop` per zoom of ``framing.zooms``, in that order."""
+    framing = framing or AlignedFraming()
+    return [aligned_crop(gray, landmarks, framing, zoom) for zoom in framing.zooms]
+
+
+def aligned_crop(
+    gray: np.ndarray, landmarks: tuple[Point, ...], framing: AlignedFraming | None = None, zoom: float = 1.0
+) -> np.ndarray:
     """A square crop with the eyes level (within ``framing.max_tilt``), framed like FER2013, at the frame's own
     resolution.
 
@@ -241,7 +283,8 @@ def aligned_crop(gray: np.ndarray, landmarks: tuple[Point, ...], framing: Aligne
     no rotation at all (docs/perception.md).
 
     The side follows from the eye distance or, when that is the larger estimate, from the eyes-to-mouth distance (a
-    head turned sideways narrows the first, one tilted back shortens the second). Outside the frame the border
+    head turned sideways narrows the first, one tilted back shortens the second). ``zoom`` above 1 makes the face
+    that much larger in its crop (the side shorter), around the same eye position. Outside the frame the border
     pixels are repeated.
 
     Raises:
@@ -256,7 +299,9 @@ def aligned_crop(gray: np.ndarray, landmarks: tuple[Point, ...], framing: Aligne
     cx, cy = (lx + rx) / 2, (ly + ry) / 2
     eyes = float(np.hypot(rx - lx, ry - ly))
     mouth = float(np.hypot((mlx + mrx) / 2 - cx, (mly + mry) / 2 - cy))
-    side = max(eyes / framing.eye_distance, mouth / framing.eyes_to_mouth, 8.0)
+    if not _is_zoom(zoom):
+        raise ConfigError(f"a zoom must be in [0.5, 2], got {zoom!r}")
+    side = max(eyes / framing.eye_distance, mouth / framing.eyes_to_mouth, 8.0 * zoom) / zoom
     if side > 2 * max(gray.shape[:2]):
         raise ConfigError(f"landmarks {eyes:.0f} px apart make a crop larger than twice the frame {gray.shape[:2]}")
     tilt = float(np.degrees(np.arctan2(ry - ly, rx - lx)))

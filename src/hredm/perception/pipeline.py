@@ -8,7 +8,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from hredm.perception.faces import AlignedFraming, FaceDetector, aligned_crop, face_crop, make_detector, to_gray
+from hredm.perception.faces import AlignedFraming, FaceDetector, aligned_crops, face_crop, make_detector, to_gray
 from hredm.perception.gestures import GestureConfig, GestureEvent, HeadGestureDetector
 from hredm.perception.observations import EmotionObservation, EmotionSmoother
 from hredm.perception.pose import head_pose
@@ -39,7 +39,8 @@ class PerceptionConfig:
             (:attr:`EmotionRecognizer.threshold`, derived from its calibrated probabilities), else 0.45.
         crop_margin: Margin around the face box, as a fraction of its side (negative: inside it), for faces
             without landmarks.
-        align: Crop faces with landmarks by their eyes (:func:`~hredm.perception.faces.aligned_crop`).
+        align: Crop faces with landmarks by their eyes (:func:`~hredm.perception.faces.aligned_crop`), once per zoom of
+            ``framing.zooms``, the readings averaged.
         min_pose_eye_distance: Head pose (and so a nod or a shake) is read only from faces whose eyes are at least
             this many pixels apart and whose box lies inside the frame: on smaller faces a pixel of landmark noise is
             two degrees, and landmarks of a face cut by the frame's edge are guesses (a still head at the edge read
@@ -137,7 +138,10 @@ class PerceptionPipeline:
                 if estimate is not None:
                     by_id[track.id] = estimate
         due = [t for t in visible if t.id not in by_id]
-        probabilities = self.recognizer.predict([self._crop(gray, t) for t in due])
+        crops = [self._crops(gray, t) for t in due]
+        readings = self.recognizer.predict([crop for face in crops for crop in face])
+        ends = np.cumsum([len(face) for face in crops])
+        probabilities = [part.mean(axis=0) for part in np.split(readings, ends[:-1])] if due else []
         clock = _lap(timings, "recognise", clock)
         for track, p in zip(due, probabilities, strict=True):
             by_id[track.id] = self.smoother.update(track.id, track.box, p, frame.timestamp)
@@ -158,10 +162,11 @@ class PerceptionPipeline:
         self.frames += 1
         return PerceptionResult(frame, faces, target, events, timings)
 
-    def _crop(self, gray: np.ndarray, track: Track) -> np.ndarray:
+    def _crops(self, gray: np.ndarray, track: Track) -> list[np.ndarray]:
+        """The face's crops: one per zoom when it has landmarks (and alignment is on), else one square crop."""
         if self.config.align and track.box.landmarks is not None:
-            return aligned_crop(gray, track.box.landmarks, self.config.framing)
-        return face_crop(gray, track.box, self.config.crop_margin)
+            return aligned_crops(gray, track.box.landmarks, self.config.framing)
+        return [face_crop(gray, track.box, self.config.crop_margin)]
 
     def _gesture(self, track: Track, shape: tuple[int, ...], timestamp: float) -> GestureEvent | None:
         """Pose of a face with landmarks where the detector saw it this frame; else optical-flow motion."""

@@ -36,6 +36,7 @@ from hredm.execution.bus import BusConfig, BusNavigator, open_session
 from hredm.execution.house import load_house
 from hredm.interaction.engine import LoopConfig
 from hredm.interaction.memory import SCHEMA_VERSION, Memory
+from hredm.perception.faces import AlignedFraming, parse_zooms
 from hredm.perception.pipeline import PerceptionConfig
 from hredm.service.deps import Services
 from hredm.service.routers import api
@@ -97,7 +98,10 @@ def create_app(settings: Settings | None = None) -> FastAPI:
 
             prior = PopulationPrior.load(settings.prior) if settings.prior is not None else None
             config = LoopConfig(consent_timeout=settings.consent_timeout, observe_timeout=1.0, after_timeout=120.0)
-            perception = PerceptionConfig(detector=settings.detector, detect_width=settings.detect_width)
+            framing = AlignedFraming(zooms=parse_zooms(settings.zooms))
+            perception = PerceptionConfig(
+                detector=settings.detector, detect_width=settings.detect_width, framing=framing
+            )
             sessions = SessionManager(
                 memory,
                 house,

@@ -66,6 +66,8 @@ class Settings(BaseSettings):
     auth_failure_delay: Seconds added to the answer of each further recent failure of a client (at most 2 s).
     detector: The face detector of camera sessions: ``retinaface`` (learned, with landmarks) or ``haar``.
     detect_width: Width of the frame the detector scans (``None``: the detector's own, 960 or 400 pixels).
+    zooms: Crops per face with landmarks, their readings averaged, as numbers separated by commas (``"1"``: one
+        crop, faster; docs/perception.md).
     questionnaires: Questionnaire files (YAML, docs/study.md) a study may name, beside the shipped one; read at
         start-up (a bad one is a start-up error).
     """
@@ -104,7 +106,19 @@ class Settings(BaseSettings):
     auth_failure_delay: Annotated[float, Field(ge=0, le=1)] = 0.1
     detector: Literal["retinaface", "haar"] = "retinaface"
     detect_width: Annotated[int, Field(ge=32, le=4096)] | None = None
+    zooms: str = "1,1.08,1.16"
     questionnaires: list[Path] = []
+
+    @field_validator("zooms")
+    @classmethod
+    def _zooms(cls, text: str) -> str:
+        from hredm.errors import ConfigError
+        from hredm.perception.faces import parse_zooms
+
+        try:
+            return ",".join(f"{z:g}" for z in parse_zooms(text))
+        except ConfigError as exc:
+            raise ValueError(str(exc)) from None
 
     @field_validator("api_token")
     @classmethod
