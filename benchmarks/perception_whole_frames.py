@@ -24,7 +24,8 @@ from pathlib import Path
 
 import numpy as np
 
-from hredm.perception.faces import AlignedFraming, Box
+from hredm.errors import ConfigError
+from hredm.perception.faces import AlignedFraming, Box, parse_zooms
 from hredm.perception.pipeline import PerceptionConfig, PerceptionPipeline
 from hredm.perception.retinaface import RetinaFaceDetector
 from hredm.perception.sources import Frame
@@ -62,9 +63,9 @@ def is_the_placed_face(box: Box, placed: Box) -> tuple[bool, bool]:
 
 def _zooms(text: str) -> tuple[float, ...]:
     try:
-        return tuple(float(z) for z in text.split(","))
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"zooms are numbers separated by commas, got {text!r}") from None
+        return parse_zooms(text)
+    except ConfigError as exc:
+        raise argparse.ArgumentTypeError(str(exc)) from None
 
 
 def main() -> None:

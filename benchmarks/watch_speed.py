@@ -5,7 +5,7 @@ Writes an MP4 of a real face (scikit-image's astronaut) turning its head in 3D, 
 models) and once for the whole clip. Frames per second = (frames − 1) / (whole − start-up), each the median of
 ``--repeat`` runs. The command's own per-stage timings (its last line) are printed too.
 
-Run: .venv/bin/python benchmarks/watch_speed.py [--frames 600] [--detector retinaface] [--repeat 3]
+Run: .venv/bin/python benchmarks/watch_speed.py [--frames 600] [--detector retinaface] [--repeat 3] [--zooms 1]
 """
 
 from __future__ import annotations
@@ -44,12 +44,14 @@ def main() -> None:
     parser.add_argument("--frames", type=int, default=600)
     parser.add_argument("--detector", default="retinaface")
     parser.add_argument("--repeat", type=int, default=3)
+    parser.add_argument("--zooms", help="hredm watch --zooms (default: the command's own, 1,1.08,1.16)")
     args = parser.parse_args()
     hredm = str(Path(sys.executable).with_name("hredm"))
     with tempfile.TemporaryDirectory() as folder:
         clip = Path(folder) / "clip.mp4"
         write_clip(clip, args.frames)
         base = [hredm, "watch", "--source", str(clip), "--detector", args.detector]
+        base += ["--zooms", args.zooms] if args.zooms else []
         startup = statistics.median(timed([*base, "--max-frames", "1"])[0] for _ in range(args.repeat))
         runs = [timed(base) for _ in range(args.repeat)]
     whole = statistics.median(seconds for seconds, _ in runs)

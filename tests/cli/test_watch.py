@@ -66,7 +66,7 @@ def test_bad_sources(cli, tiny_onnx, tmp_path):
     assert narrow.exit_code == 1 and narrow.stderr.strip() == "error: detect width must be at least 32 pixels, got 8"
     for wrong, message in (
         ("1,x", "error: zooms are numbers separated by commas (e.g. 1,1.08,1.16), got '1,x'"),
-        ("3", "error: zooms must be 1 to 8 numbers in [0.5, 2], got (3.0,)"),
+        ("3", "error: zooms must be 1 to 8 numbers in [0.8, 2], got '3'"),
     ):
         zoomed = cli("watch", "--source", "0", "--model", tiny_onnx, "--zooms", wrong)  # refused before the camera
         assert zoomed.exit_code == 1 and zoomed.stderr.strip() == message

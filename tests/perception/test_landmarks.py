@@ -14,6 +14,7 @@ from hredm.perception.faces import (
     aligned_crop,
     aligned_crops,
     make_detector,
+    parse_zooms,
     to_gray,
 )
 from hredm.perception.pose import head_pose
@@ -156,19 +157,44 @@ def test_a_zoom_cuts_the_face_larger_around_the_same_eye_position():
 
 
 @pytest.mark.parametrize(
-    "zooms", [(), (0.4,), (2.5,), (float("nan"),), (True,), ("1.0",), 1.0, "1,1.08", (1.0,) * 9, None]
+    "zooms",
+    [(), (0.7,), (2.5,), (float("nan"),), (True,), ("1.0",), 1.0, "1,1.08", (1.0,) * 9, None, (10**400,), (1.0, 1.0)],
 )
-def test_zooms_that_are_not_one_to_eight_numbers_in_range_are_refused(zooms):
-    with pytest.raises(ConfigError, match=r"zooms must be 1 to 8 numbers in \[0.5, 2\]"):
+def test_zooms_that_are_not_one_to_eight_distinct_numbers_in_range_are_refused(zooms):
+    with pytest.raises(ConfigError, match=r"zooms must be 1 to 8 numbers in \[0.8, 2\]|each zoom once"):
         AlignedFraming(zooms=zooms)
-    for wrong in (0.4, float("inf"), True):
-        with pytest.raises(ConfigError, match=r"a zoom must be in \[0.5, 2\]"):
+    for wrong in (0.7, float("inf"), True, 10**400):
+        with pytest.raises(ConfigError, match=r"a zoom must be in \[0.8, 2\]"):
             aligned_crop(np.zeros((240, 320), np.uint8), level_landmarks(), zoom=wrong)
 
 
-def test_the_zooms_given_as_a_list_or_integers_are_kept_as_a_tuple_of_floats():
+def test_written_zooms_are_parsed_and_a_wrong_one_is_named_as_written():
+    assert parse_zooms(" 1 , 1.08,1.16") == (1.0, 1.08, 1.16) and parse_zooms("1e0") == (1.0,)
+    with pytest.raises(ConfigError, match=r"^zooms are numbers separated by commas \(e.g. 1,1.08,1.16\), got '1;2'$"):
+        parse_zooms("1;2")
+    with pytest.raises(ConfigError, match=r"^zooms must be 1 to 8 numbers in \[0.8, 2\], got '1_0'$"):
+        parse_zooms("1_0")  # Python reads it as 10
+    with pytest.raises(ConfigError, match=r"^each zoom once .*, got '1,1'$"):
+        parse_zooms("1,1")
+    long = "1," * 5000 + "1"
+    with pytest.raises(ConfigError) as refused:
+        parse_zooms(long)
+    assert len(str(refused.value)) < 200  # not a 10 kB message
+
+
+def test_the_zooms_given_as_a_list_an_array_or_integers_are_kept_as_a_tuple_of_floats():
     assert AlignedFraming(zooms=[1, 1.5]).zooms == (1.0, 1.5)
+    assert AlignedFraming(zooms=np.array([1.0, 1.2])).zooms == (1.0, 1.2)
     assert AlignedFraming(zooms=(np.float32(1.1),)).zooms == (pytest.approx(1.1),)
+
+
+def test_a_close_up_face_is_cut_at_a_zoom_below_one_too():
+    # Eyes 250 px apart in a 640×480 frame: the zoom-1 crop is under twice the frame, the 0.8 one (1.25× larger)
+    # past it; the check is on the landmarks, so both are cut (found by the hostile review with 0.5).
+    gray = np.zeros((480, 640), np.uint8)
+    close = level_landmarks(centre=(320.0, 200.0), eyes=250.0)
+    small, large = aligned_crops(gray, close, AlignedFraming(zooms=(0.8, 1.0)))
+    assert small.shape[0] == pytest.approx(1.25 * large.shape[0], abs=1)
 
 
 def test_the_pipeline_averages_its_readings_of_the_zoomed_crops(still):

@@ -368,6 +368,7 @@ def test_the_zooms_of_camera_sessions_are_a_setting(tmp_path, monkeypatch):
     for wrong in ("", "1,,2", "big", "0.1", "1," * 9 + "1", "nan"):
         with pytest.raises(ValidationError, match="zoom"):
             Settings(zooms=wrong)
+    assert Settings(zooms="1.1234567, 2").zooms == "1.1234567,2"  # kept exactly
     monkeypatch.setenv("HREDM_ZOOMS", " 1 ")
     app = create_app(Settings(db=tmp_path / "m.db", api_token=TOKEN))
     with TestClient(app) as c:

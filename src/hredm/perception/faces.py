@@ -209,6 +209,9 @@ def face_crop(gray: np.ndarray, box: Box, margin: float = -0.05) -> np.ndarray:
 
 MAX_ZOOMS = 8
 """Most crops per face (each is one more run of the recogniser)."""
+MIN_ZOOM, MAX_ZOOM = 0.8, 2.0
+"""The range of a zoom: below 0.8 the face is small in its crop and reads far worse (docs/perception.md), and the
+crop grows past the frame."""
 
 
 @dataclass(frozen=True)
@@ -239,28 +242,50 @@ class AlignedFraming:
     def __post_init__(self) -> None:
         if not 0 <= self.max_tilt <= 90:  # also refuses NaN
             raise ConfigError(f"the kept tilt must be in [0, 90] degrees, got {self.max_tilt}")
-        zooms = tuple(self.zooms) if isinstance(self.zooms, tuple | list) else ()
+        given = self.zooms.tolist() if isinstance(self.zooms, np.ndarray) and self.zooms.ndim == 1 else self.zooms
+        zooms = tuple(given) if isinstance(given, tuple | list) else ()
         if not 1 <= len(zooms) <= MAX_ZOOMS or not all(_is_zoom(z) for z in zooms):
-            raise ConfigError(f"zooms must be 1 to {MAX_ZOOMS} numbers in [0.5, 2], got {self.zooms!r}")
+            raise ConfigError(
+                f"zooms must be 1 to {MAX_ZOOMS} numbers in [{MIN_ZOOM:g}, {MAX_ZOOM:g}], got {_short(self.zooms)}"
+            )
+        if len({float(z) for z in zooms}) < len(zooms):
+            raise ConfigError(
+                f"each zoom once (a repeated one costs a crop and changes nothing), got {_short(self.zooms)}"
+            )
         object.__setattr__(self, "zooms", tuple(float(z) for z in zooms))
 
 
 def _is_zoom(value: object) -> bool:
-    """A real number (not a bool) in [0.5, 2]; NaN is not."""
-    return isinstance(value, Real) and not isinstance(value, bool) and 0.5 <= float(value) <= 2
+    """A real number (not a bool) in [MIN_ZOOM, MAX_ZOOM]; NaN and numbers too large for a float are not."""
+    if not isinstance(value, Real) or isinstance(value, bool):
+        return False
+    try:
+        return MIN_ZOOM <= float(value) <= MAX_ZOOM
+    except OverflowError:
+        return False
+
+
+def _short(value: object, limit: int = 60) -> str:
+    """``repr(value)``, cut to ``limit`` characters (an error message must not echo a megabyte)."""
+    text = repr(value)
+    return text if len(text) <= limit else text[: limit - 3] + "..."
 
 
 def parse_zooms(text: str) -> tuple[float, ...]:
     """Zooms written as numbers separated by commas (``"1,1.08,1.16"``), checked as :class:`AlignedFraming` does.
 
     Raises:
-        ConfigError: If an item is not a number, or the zooms are not 1 to :data:`MAX_ZOOMS` numbers in [0.5, 2].
+        ConfigError: If an item is not a number, or the zooms are not 1 to :data:`MAX_ZOOMS` distinct numbers in
+            [:data:`MIN_ZOOM`, :data:`MAX_ZOOM`].
     """
     try:
         zooms = tuple(float(item) for item in text.split(","))
     except ValueError:
-        raise ConfigError(f"zooms are numbers separated by commas (e.g. 1,1.08,1.16), got {text!r}") from None
-    return AlignedFraming(zooms=zooms).zooms
+        raise ConfigError(f"zooms are numbers separated by commas (e.g. 1,1.08,1.16), got {_short(text)}") from None
+    try:
+        return AlignedFraming(zooms=zooms).zooms
+    except ConfigError as exc:  # name what was written, not what it was read as
+        raise ConfigError(str(exc).rsplit(", got ", 1)[0] + f", got {_short(text)}") from None
 
 
 def aligned_crops(
@@ -300,9 +325,9 @@ def aligned_crop(
     eyes = float(np.hypot(rx - lx, ry - ly))
     mouth = float(np.hypot((mlx + mrx) / 2 - cx, (mly + mry) / 2 - cy))
     if not _is_zoom(zoom):
-        raise ConfigError(f"a zoom must be in [0.5, 2], got {zoom!r}")
+        raise ConfigError(f"a zoom must be in [{MIN_ZOOM:g}, {MAX_ZOOM:g}], got {_short(zoom)}")
     side = max(eyes / framing.eye_distance, mouth / framing.eyes_to_mouth, 8.0 * zoom) / zoom
-    if side > 2 * max(gray.shape[:2]):
+    if side * min(zoom, 1.0) > 2 * max(gray.shape[:2]):  # the landmarks' check: a zoom below 1 may go up to 2.5×
         raise ConfigError(f"landmarks {eyes:.0f} px apart make a crop larger than twice the frame {gray.shape[:2]}")
     tilt = float(np.degrees(np.arctan2(ry - ly, rx - lx)))
     rotation = tilt - float(np.clip(tilt, -framing.max_tilt, framing.max_tilt))

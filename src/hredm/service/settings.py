@@ -116,7 +116,7 @@ class Settings(BaseSettings):
         from hredm.perception.faces import parse_zooms
 
         try:
-            return ",".join(f"{z:g}" for z in parse_zooms(text))
+            return ",".join(f"{z:g}" if float(f"{z:g}") == z else repr(z) for z in parse_zooms(text))
         except ConfigError as exc:
             raise ValueError(str(exc)) from None
 
