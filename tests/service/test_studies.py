@@ -169,9 +169,11 @@ def test_a_second_start_does_not_restart_a_running_condition_and_a_stop_is_no_de
         ws.send_json({"type": "control", "action": "stop"})  # the experimenter stops while the proposal is open
         consent, _ = until(ws, "consent")
         assert consent["via"] == "stopped"
-    records = client.get(f"/api/interactions?user_id={participant['user_id']}", headers=AUTH).json()
+    deadline = time.monotonic() + 10  # the stopped interaction and the session's end are written as its loop ends
+    while not (records := client.get(f"/api/interactions?user_id={participant['user_id']}", headers=AUTH).json()):
+        assert time.monotonic() < deadline, "the stopped interaction was never written"
+        time.sleep(0.05)
     assert [r["consent_via"] for r in records] == ["stopped"]
-    deadline = time.monotonic() + 10  # the stopped session's end is written once its loop has finished
     while client.get(base, headers=AUTH).json()["running_session"] is not None:
         assert time.monotonic() < deadline, "the stopped session stayed open"
         time.sleep(0.05)
@@ -214,3 +216,13 @@ def test_a_study_names_a_questionnaire_the_service_was_given(tmp_path):
     with pytest.raises(DataFileError, match="a questionnaire named 'hredm-default' is known already"):
         create_app(Settings(db=tmp_path / "n.db", api_token=TOKEN, questionnaires=[texts]))
     assert not (tmp_path / "n.db").exists()  # refused before anything opens
+
+
+def test_a_seed_is_a_whole_number_json_holds_exactly(client):
+    # Found by the API fuzzer: 2**63 - 1 was the schema's maximum, and written as a JSON number (9.223372036854776e18)
+    # it arrives as 2**63, over it; seeds now stop at 2**53 - 1, the largest integer a double holds exactly.
+    new_study(client, seed=2**53 - 1)
+    body = {"name": "Pilot", "conditions": ["hredm"], "seed": 2**53}
+    refused = client.post("/api/studies", json=body, headers=AUTH)
+    assert refused.status_code == 422 and "less than or equal to 9007199254740991" in refused.text
+    assert client.post("/api/studies", json={**body, "seed": 2.0**63}, headers=AUTH).status_code == 422

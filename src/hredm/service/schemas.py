@@ -106,6 +106,9 @@ class NewSession(Strict):
 # than it is (bidi overrides and isolates, zero-width ones, the soft hyphen, the byte-order mark). The store refuses
 # the same (``STUDY_NAME``), so a name the schema allows is never refused.
 STUDY_NAME_PATTERN = STUDY_NAME.pattern
+MAX_JSON_SEED = 2**53 - 1
+"""The largest study seed over the API: a larger integer written as a JSON number (as a fuzzer or a browser may
+write it, 9.223372036854776e18) is rounded before it arrives."""
 
 
 class NewStudy(Strict):
@@ -129,8 +132,9 @@ class NewStudy(Strict):
     seed: JsonInt | None = Field(
         None,
         ge=0,
-        le=2**63 - 1,
-        json_schema_extra={"anyOf": [{"type": "integer", "minimum": 0, "maximum": 2**63 - 1}, {"type": "null"}]},
+        le=MAX_JSON_SEED,
+        description="0 to 2**53 - 1: the whole numbers a JSON number (and the browser) holds exactly.",
+        json_schema_extra={"anyOf": [{"type": "integer", "minimum": 0, "maximum": MAX_JSON_SEED}, {"type": "null"}]},
     )
 
     @field_validator("conditions")
