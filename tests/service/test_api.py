@@ -330,8 +330,24 @@ def test_house_and_session_state(client, user):
     assert client.get("/api/users/u-none/model/export", headers=AUTH).status_code == 404
 
 
-def test_the_face_detector_of_camera_sessions_is_a_setting(tmp_path, monkeypatch):
+def camera_pipeline_after_one_face(settings):
+    """The perception pipeline of a camera session of a service with ``settings``, once it has seen one face."""
     from fastapi.testclient import TestClient
+
+    app = create_app(settings)
+    with TestClient(app) as c:
+        user = c.post("/api/users", json={"display_name": "Ann"}, headers=AUTH).json()
+        session = c.post("/api/sessions", json={"user_id": user["id"], "mode": "camera"}, headers=AUTH).json()
+        with c.websocket_connect(ws_url(c, session["id"])) as ws:
+            ws.receive_json()
+            ws.send_bytes(jpeg(data.astronaut()))
+            faces, _ = until(ws, "faces")
+            assert len(faces["faces"]) == 1
+        (live,) = app.state.services.sessions.live()
+        return live.pipeline
+
+
+def test_the_face_detector_of_camera_sessions_is_a_setting(tmp_path, monkeypatch):
     from pydantic import ValidationError
 
     from hredm.perception.faces import HaarFaceDetector
@@ -346,22 +362,12 @@ def test_the_face_detector_of_camera_sessions_is_a_setting(tmp_path, monkeypatch
     monkeypatch.setenv("HREDM_DETECT_WIDTH", "320")
     settings = Settings(db=tmp_path / "m.db", api_token=TOKEN)
     assert settings.detector == "haar" and settings.detect_width == 320
-    app = create_app(settings)
-    with TestClient(app) as c:
-        user = c.post("/api/users", json={"display_name": "Ann"}, headers=AUTH).json()
-        session = c.post("/api/sessions", json={"user_id": user["id"], "mode": "camera"}, headers=AUTH).json()
-        with c.websocket_connect(ws_url(c, session["id"])) as ws:
-            ws.receive_json()
-            ws.send_bytes(jpeg(data.astronaut()))
-            faces, _ = until(ws, "faces")
-            assert len(faces["faces"]) == 1
-        (live,) = app.state.services.sessions.live()
-        assert isinstance(live.pipeline.tracker.detector, HaarFaceDetector)
-        assert live.pipeline.tracker.detector.detect_width == 320
+    pipeline = camera_pipeline_after_one_face(settings)
+    assert isinstance(pipeline.tracker.detector, HaarFaceDetector)
+    assert pipeline.tracker.detector.detect_width == 320
 
 
 def test_the_zooms_of_camera_sessions_are_a_setting(tmp_path, monkeypatch):
-    from fastapi.testclient import TestClient
     from pydantic import ValidationError
 
     assert Settings().zooms == "1,1.08,1.16"
@@ -370,14 +376,5 @@ def test_the_zooms_of_camera_sessions_are_a_setting(tmp_path, monkeypatch):
             Settings(zooms=wrong)
     assert Settings(zooms="1.1234567, 2").zooms == "1.1234567,2"  # kept exactly
     monkeypatch.setenv("HREDM_ZOOMS", " 1 ")
-    app = create_app(Settings(db=tmp_path / "m.db", api_token=TOKEN))
-    with TestClient(app) as c:
-        user = c.post("/api/users", json={"display_name": "Ann"}, headers=AUTH).json()
-        session = c.post("/api/sessions", json={"user_id": user["id"], "mode": "camera"}, headers=AUTH).json()
-        with c.websocket_connect(ws_url(c, session["id"])) as ws:
-            ws.receive_json()
-            ws.send_bytes(jpeg(data.astronaut()))
-            faces, _ = until(ws, "faces")
-            assert len(faces["faces"]) == 1
-        (live,) = app.state.services.sessions.live()
-        assert live.pipeline.config.framing.zooms == (1.0,)
+    pipeline = camera_pipeline_after_one_face(Settings(db=tmp_path / "m.db", api_token=TOKEN))
+    assert pipeline.config.framing.zooms == (1.0,)
