@@ -19,11 +19,19 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
 from tests.perception.videos import FPS, head_frames
 
+from hredm.errors import ConfigError
 from hredm.perception.faces import AlignedFraming, parse_zooms
 from hredm.perception.pipeline import PerceptionConfig, PerceptionPipeline
 from hredm.perception.retinaface import RetinaFaceDetector
 from hredm.perception.sources import Frame
 from hredm.recognition.recognizer import EmotionRecognizer
+
+
+def _zooms(text: str) -> tuple[float, ...]:
+    try:
+        return parse_zooms(text)
+    except ConfigError as exc:
+        raise argparse.ArgumentTypeError(str(exc)) from None
 
 
 def main() -> None:
@@ -33,11 +41,11 @@ def main() -> None:
     parser.add_argument("--detector", default="retinaface", help="retinaface or haar")
     parser.add_argument("--detect-width", type=int, default=960, help="RetinaFace's whole-frame scan width")
     parser.add_argument("--recognise-every", type=int, default=1)
-    parser.add_argument("--zooms", default="1,1.08,1.16", help="crops per face with landmarks (1: one)")
+    parser.add_argument("--zooms", type=_zooms, default="1,1.08,1.16", help="crops per face with landmarks (1: one)")
     args = parser.parse_args()
     cycle = list(head_frames("nod")) + list(head_frames("still")) + list(head_frames("shake"))
     clip = [cycle[i % len(cycle)] for i in range(args.frames)]
-    framing = AlignedFraming(zooms=parse_zooms(args.zooms))
+    framing = AlignedFraming(zooms=args.zooms)
     config = PerceptionConfig(detector=args.detector, recognise_every=args.recognise_every, framing=framing)
     detector = RetinaFaceDetector(detect_width=args.detect_width) if args.detector == "retinaface" else None
     pipeline = PerceptionPipeline(EmotionRecognizer(args.model), config=config, detector=detector)
@@ -49,7 +57,8 @@ def main() -> None:
         pipeline.process(Frame(image, i / FPS, i, "clip"))
     elapsed = time.perf_counter() - start
     width = f" (scans {args.detect_width} px wide)" if args.detector == "retinaface" else ""
-    print(f"detector {args.detector}{width}, zooms {args.zooms}, recognition every {args.recognise_every} frame(s)")
+    zooms = ",".join(f"{z:g}" for z in framing.zooms)
+    print(f"detector {args.detector}{width}, zooms {zooms}, recognition every {args.recognise_every} frame(s)")
     print(f"{len(clip)} frames of 640x480 in {elapsed:.2f} s: {len(clip) / elapsed:.1f} frames/s")
     for stage, seconds in pipeline.totals.items():
         print(f"  {stage:16} {seconds / len(clip) * 1000:6.2f} ms/frame  ({seconds / elapsed:5.1%})")

@@ -39,19 +39,29 @@ def timed(command: list[str]) -> tuple[float, str]:
     return time.perf_counter() - start, done.stdout.strip().splitlines()[-1]
 
 
+def _zooms(text: str) -> tuple[float, ...]:
+    from hredm.errors import ConfigError
+    from hredm.perception.faces import parse_zooms
+
+    try:
+        return parse_zooms(text)  # checked before the clip is written
+    except ConfigError as exc:
+        raise argparse.ArgumentTypeError(str(exc)) from None
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--frames", type=int, default=600)
     parser.add_argument("--detector", default="retinaface")
     parser.add_argument("--repeat", type=int, default=3)
-    parser.add_argument("--zooms", help="hredm watch --zooms (default: the command's own, 1,1.08,1.16)")
+    parser.add_argument("--zooms", type=_zooms, help="hredm watch --zooms (default: the command's own, 1,1.08,1.16)")
     args = parser.parse_args()
     hredm = str(Path(sys.executable).with_name("hredm"))
     with tempfile.TemporaryDirectory() as folder:
         clip = Path(folder) / "clip.mp4"
         write_clip(clip, args.frames)
         base = [hredm, "watch", "--source", str(clip), "--detector", args.detector]
-        base += ["--zooms", args.zooms] if args.zooms else []
+        base += ["--zooms", ",".join(map(repr, args.zooms))] if args.zooms is not None else []
         startup = statistics.median(timed([*base, "--max-frames", "1"])[0] for _ in range(args.repeat))
         runs = [timed(base) for _ in range(args.repeat)]
     whole = statistics.median(seconds for seconds, _ in runs)

@@ -182,6 +182,21 @@ def test_written_zooms_are_parsed_and_a_wrong_one_is_named_as_written():
     assert len(str(refused.value)) < 200  # not a 10 kB message
 
 
+def test_a_refused_zoom_is_named_on_one_line():
+    with pytest.raises(ConfigError) as refused:
+        AlignedFraming(zooms=np.array([[1.0, 1.08], [1.16, 1.2]]))  # a 2-D array: its repr spans lines
+    assert "\n" not in str(refused.value) and "got array([[1." in str(refused.value)
+
+
+def test_whether_a_face_is_cut_does_not_depend_on_the_zoom():
+    # Found by the second review: the size check on the zoomed side let a zoom of 2 cut landmarks refused at 1.
+    gray = np.zeros((240, 320), np.uint8)
+    far = level_landmarks(centre=(160.0, 110.0), eyes=0.36 * 2 * 320 * 1.1)  # a zoom-1 crop 2.2× the frame
+    for zoom in (0.8, 1.0, 1.5, 2.0):
+        with pytest.raises(ConfigError, match="make a crop larger than twice the frame"):
+            aligned_crop(gray, far, zoom=zoom)
+
+
 def test_the_zooms_given_as_a_list_an_array_or_integers_are_kept_as_a_tuple_of_floats():
     assert AlignedFraming(zooms=[1, 1.5]).zooms == (1.0, 1.5)
     assert AlignedFraming(zooms=np.array([1.0, 1.2])).zooms == (1.0, 1.2)

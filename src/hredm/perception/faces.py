@@ -266,8 +266,8 @@ def _is_zoom(value: object) -> bool:
 
 
 def _short(value: object, limit: int = 60) -> str:
-    """``repr(value)``, cut to ``limit`` characters (an error message must not echo a megabyte)."""
-    text = repr(value)
+    """``repr(value)`` on one line, cut to ``limit`` characters (an error message must not echo a megabyte)."""
+    text = " ".join(repr(value).split())  # one line, whatever the value's repr spans
     return text if len(text) <= limit else text[: limit - 3] + "..."
 
 
@@ -326,9 +326,10 @@ def aligned_crop(
     mouth = float(np.hypot((mlx + mrx) / 2 - cx, (mly + mry) / 2 - cy))
     if not _is_zoom(zoom):
         raise ConfigError(f"a zoom must be in [{MIN_ZOOM:g}, {MAX_ZOOM:g}], got {_short(zoom)}")
-    side = max(eyes / framing.eye_distance, mouth / framing.eyes_to_mouth, 8.0 * zoom) / zoom
-    if side * min(zoom, 1.0) > 2 * max(gray.shape[:2]):  # the landmarks' check: a zoom below 1 may go up to 2.5×
+    face = max(eyes / framing.eye_distance, mouth / framing.eyes_to_mouth)
+    if max(face, 8.0) > 2 * max(gray.shape[:2]):  # the landmarks' check, whatever the zoom (below 1: up to 2.5×)
         raise ConfigError(f"landmarks {eyes:.0f} px apart make a crop larger than twice the frame {gray.shape[:2]}")
+    side = max(face, 8.0 * zoom) / zoom
     tilt = float(np.degrees(np.arctan2(ry - ly, rx - lx)))
     rotation = tilt - float(np.clip(tilt, -framing.max_tilt, framing.max_tilt))
     matrix = cv2.getRotationMatrix2D((cx, cy), rotation, 1.0)
