@@ -270,3 +270,18 @@ def test_after_a_failed_behavior_a_reading_from_before_it_is_not_taken_for_the_r
     channel.answer(True, "click", channel.proposal)
     worker.join(5)
     assert results[0].outcome == "failed" and results[0].emotion_after is None  # not the stale "happiness"
+
+
+def test_an_entered_emotion_is_not_undone_by_the_next_camera_frame():
+    # The console's browser test: a confident camera reading happiness every frame replaced the caregiver's
+    # "sadness" before the loop saw it, so the robot never proposed.
+    channel = ConsoleUser()
+    channel.push_reading(Reading(Emotion.HAPPINESS, 0.95))
+    channel.set_emotion(Emotion.SADNESS)
+    channel.push_reading(Reading(Emotion.HAPPINESS, 0.95))  # the next frame
+    assert channel.observe(0.1) == Reading(Emotion.SADNESS, 1.0, "entered")
+    channel.push_reading(Reading(Emotion.HAPPINESS, 0.95))  # once seen, the camera speaks again
+    assert channel.observe(0.1).emotion is Emotion.HAPPINESS
+    channel.set_emotion(Emotion.SADNESS)
+    channel.set_emotion(Emotion.ANGER)  # a second click replaces the first
+    assert channel.observe(0.1).emotion is Emotion.ANGER

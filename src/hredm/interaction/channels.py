@@ -14,6 +14,9 @@ from hredm.emotions import EMOTIONS, GOAL, Emotion
 from hredm.errors import ConfigError
 from hredm.interaction.engine import Consent, Reading
 
+ENTERED = "entered"
+"""The reason of a reading a person entered (a button, a simulated user's emotion), not perceived."""
+
 
 class SimulatedUser:
     """A :class:`~hredm.decision.users.UserModel` answering the robot: it "inputs its current emotion" (the
@@ -38,7 +41,7 @@ class SimulatedUser:
         if self._seen_happy and self.emotion is GOAL:  # the loop has seen the goal: a new mood
             self.emotion = Emotion(int(self.rng.integers(len(EMOTIONS))))
         self._seen_happy = self.emotion is GOAL
-        return Reading(self.emotion, 1.0, "entered")
+        return Reading(self.emotion, 1.0, ENTERED)
 
     def ask(self, behavior: Behavior, timeout: float) -> tuple[Consent, str]:
         p = self.acceptance[self.emotion, self.catalog.index(behavior.id)]
@@ -64,13 +67,18 @@ class ConsoleUser:
         self._closed = False
 
     def push_reading(self, reading: Reading) -> None:
-        """A new emotion reading (a perception result, or an emotion button)."""
+        """A new emotion reading (a perception result, or an emotion button). An emotion the caregiver entered
+        that the loop has not seen yet is not replaced by a perception reading: the camera's next frame must not
+        undo a click (the browser test lost it to a confident camera one time in a few)."""
         with self._cond:
+            entered_unseen = self._fresh and self._reading is not None and self._reading.reason == ENTERED
+            if entered_unseen and reading.reason != ENTERED:
+                return
             self._reading, self._fresh = reading, True
             self._cond.notify_all()
 
     def set_emotion(self, emotion: Emotion) -> None:
-        self.push_reading(Reading(emotion, 1.0, "entered"))
+        self.push_reading(Reading(emotion, 1.0, ENTERED))
 
     def answer(self, accept: bool, via: str, proposal: int | None = None) -> bool:
         """The user's yes or no to the proposal being asked; False if nothing is being asked, or if ``proposal``
