@@ -17,21 +17,14 @@ from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
+from benchmarks.perception_whole_frames import zooms_argument
 from tests.perception.videos import FPS, head_frames
 
-from hredm.errors import ConfigError
-from hredm.perception.faces import AlignedFraming, parse_zooms
+from hredm.perception.faces import AlignedFraming
 from hredm.perception.pipeline import PerceptionConfig, PerceptionPipeline
 from hredm.perception.retinaface import RetinaFaceDetector
 from hredm.perception.sources import Frame
 from hredm.recognition.recognizer import EmotionRecognizer
-
-
-def _zooms(text: str) -> tuple[float, ...]:
-    try:
-        return parse_zooms(text)
-    except ConfigError as exc:
-        raise argparse.ArgumentTypeError(str(exc)) from None
 
 
 def main() -> None:
@@ -41,7 +34,9 @@ def main() -> None:
     parser.add_argument("--detector", default="retinaface", help="retinaface or haar")
     parser.add_argument("--detect-width", type=int, default=960, help="RetinaFace's whole-frame scan width")
     parser.add_argument("--recognise-every", type=int, default=1)
-    parser.add_argument("--zooms", type=_zooms, default="1,1.08,1.16", help="crops per face with landmarks (1: one)")
+    parser.add_argument(
+        "--zooms", type=zooms_argument, default="1,1.08,1.16", help="crops per face with landmarks (1: one)"
+    )
     args = parser.parse_args()
     cycle = list(head_frames("nod")) + list(head_frames("still")) + list(head_frames("shake"))
     clip = [cycle[i % len(cycle)] for i in range(args.frames)]

@@ -61,7 +61,8 @@ def is_the_placed_face(box: Box, placed: Box) -> tuple[bool, bool]:
     return overlap or inside, overlap
 
 
-def _zooms(text: str) -> tuple[float, ...]:
+def zooms_argument(text: str) -> tuple[float, ...]:
+    """``--zooms`` of the perception benchmarks: :func:`parse_zooms`, its error an argparse error (no traceback)."""
     try:
         return parse_zooms(text)
     except ConfigError as exc:
@@ -78,7 +79,10 @@ def main() -> None:
     parser.add_argument("--no-align", action="store_true", help="square crops around the box, even with landmarks")
     parser.add_argument("--max-tilt", type=float, default=AlignedFraming().max_tilt, help="tilt kept in aligned crops")
     parser.add_argument(
-        "--zooms", type=_zooms, default=AlignedFraming().zooms, help="aligned crops per face, e.g. 1,1.08,1.16 or 1"
+        "--zooms",
+        type=zooms_argument,
+        default=AlignedFraming().zooms,
+        help="aligned crops per face, e.g. 1,1.08,1.16 or 1",
     )
     parser.add_argument("--model", type=Path, help="ONNX emotion model (default: the shipped one)")
     parser.add_argument("--flip-average", action="store_true", help="classify each crop and its mirror image")

@@ -20,6 +20,7 @@ from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
+from benchmarks.perception_whole_frames import zooms_argument
 from tests.perception.videos import FPS, head_frames
 
 
@@ -39,22 +40,14 @@ def timed(command: list[str]) -> tuple[float, str]:
     return time.perf_counter() - start, done.stdout.strip().splitlines()[-1]
 
 
-def _zooms(text: str) -> tuple[float, ...]:
-    from hredm.errors import ConfigError
-    from hredm.perception.faces import parse_zooms
-
-    try:
-        return parse_zooms(text)  # checked before the clip is written
-    except ConfigError as exc:
-        raise argparse.ArgumentTypeError(str(exc)) from None
-
-
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--frames", type=int, default=600)
     parser.add_argument("--detector", default="retinaface")
     parser.add_argument("--repeat", type=int, default=3)
-    parser.add_argument("--zooms", type=_zooms, help="hredm watch --zooms (default: the command's own, 1,1.08,1.16)")
+    parser.add_argument(
+        "--zooms", type=zooms_argument, help="hredm watch --zooms (default: the command's own, 1,1.08,1.16)"
+    )
     args = parser.parse_args()
     hredm = str(Path(sys.executable).with_name("hredm"))
     with tempfile.TemporaryDirectory() as folder:
