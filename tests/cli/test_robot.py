@@ -21,7 +21,7 @@ def robot_process():
         text=True,
     )
     line = process.stderr.readline()
-    assert "robot serving on" in line, line
+    assert "robot serving NavigateToPose on" in line, line
     yield endpoint, process
     process.send_signal(signal.SIGTERM)
     assert process.wait(10) == 0
@@ -56,7 +56,8 @@ def test_goto_without_a_robot_times_out_with_a_clear_error():
     result = goto("kitchen", "--connect", f"tcp/127.0.0.1:{free_port()}", "--timeout", "1")
     assert result.returncode == 1
     assert result.stderr.strip().endswith(
-        "error: goal kitchen not accepted: no robot answered on 'goal_pose' within 1 s"
+        "error: goal kitchen not accepted: the robot did not answer the goal: nothing on the bus answered "
+        "'navigate_to_pose/_action/send_goal' within 1 s"
     )
 
 

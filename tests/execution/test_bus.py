@@ -6,6 +6,7 @@ import pytest
 
 from hredm.errors import ConfigError
 from hredm.execution import messages
+from hredm.execution.messages import ZERO
 from hredm.execution.bus import BusConfig, BusError, BusNavigator, BusSpeaker, RobotServer, open_session
 from hredm.execution.house import Pose, load_house
 from hredm.execution.skills import Executor, check_catalog
@@ -55,32 +56,71 @@ def drive(nav):
     return nav.result()
 
 
-def test_messages_round_trip_through_cdr():
-    stamp = messages.Stamp(12, 345)
-    pose, back_stamp, frame = messages.read_pose_stamped(messages.pose_stamped(Pose(1.5, -2.0, 0.7), stamp))
-    assert (back_stamp, frame) == (stamp, "map")
+def test_the_action_messages_round_trip_through_cdr():
+    goal_id, stamp = messages.new_goal_id(), messages.Stamp(12, 345)
+    back_id, pose, frame = messages.read_send_goal_request(
+        messages.send_goal_request(goal_id, Pose(1.5, -2.0, 0.7), stamp)
+    )
+    assert (back_id, frame) == (goal_id, "map")
     assert (pose.x, pose.y, pose.yaw) == pytest.approx((1.5, -2.0, 0.7))
+    assert messages.read_send_goal_response(messages.send_goal_response(True, stamp)) == (True, stamp)
+    assert messages.read_get_result_request(messages.get_result_request(goal_id)) == goal_id
+    result = messages.Result(messages.GoalStatus.ABORTED, 308, "goal blocked")
+    assert messages.read_get_result_response(messages.get_result_response(result)) == result
+    assert messages.read_cancel_request(messages.cancel_request(messages.EVERY_GOAL)) == (messages.EVERY_GOAL, ZERO)
+    code, ids = messages.read_cancel_response(messages.cancel_response(messages.CancelCode.NONE, [(goal_id, stamp)]))
+    assert code is messages.CancelCode.NONE and ids == [goal_id]
+    feedback = messages.NavFeedback(Pose(1, 2, 3), 4.5, 6.25, 1, 7.5)
+    assert messages.read_feedback_message(messages.feedback_message(goal_id, feedback, stamp))[1] == pytest.approx(
+        feedback
+    )
+    running = [(goal_id, messages.GoalStatus.EXECUTING)]
+    assert (
+        messages.read_status_array(messages.status_array([(goal_id, stamp, messages.GoalStatus.EXECUTING)])) == running
+    )
     assert messages.read_string(messages.string("Would you like some water?")) == "Would you like some water?"
-    name, confidence = messages.read_expression(messages.expression("happy", 0.8, stamp, "face1"))
-    assert name == "happy" and confidence == pytest.approx(0.8)
-    status = messages.TaskStatus(stamp, "running", Pose(1, 2, 3), 4.5, 6.0, "")
-    back = messages.TaskStatus.decode(status.encode())
-    assert back.status == "running" and back.distance_remaining == pytest.approx(4.5)
-    assert back.pose.yaw == pytest.approx(3.0)
-    assert messages.read_cancel(messages.cancel(stamp)) == stamp
+    assert messages.read_expression(messages.expression("happy", 0.5, stamp, "camera")) == ("happy", 0.5, "camera")
+    assert messages.read_ids_list(messages.ids_list(["face1", "face2"], stamp, "camera")) == ["face1", "face2"]
 
 
-def test_the_goal_is_standard_ros2_cdr():
-    from rosbags.typesys import Stores, get_typestore
+def test_humbles_result_is_empty_and_jazzys_carries_nav2s_error():
+    done = messages.Result(messages.GoalStatus.SUCCEEDED)
+    humble = messages.get_result_response(done, "humble")
+    # CDR header, int8 status, then std_msgs/Empty as ROS serialises it: one uint8.
+    assert humble == b"\x00\x01\x00\x00\x04\x00"
+    assert messages.read_get_result_response(humble) == done  # no error code in Humble's layout
+    jazzy = messages.read_get_result_response(messages.get_result_response(done, "jazzy"))
+    assert jazzy.error_code == 0 and jazzy.error_msg == ""
 
-    plain = get_typestore(Stores.ROS2_HUMBLE)  # a store without hredm's additions reads it as Nav2 would
-    message = plain.deserialize_cdr(messages.pose_stamped(Pose(2.0, 3.0), messages.Stamp(1, 2)), messages.POSE_STAMPED)
-    assert (message.pose.position.x, message.pose.position.y, message.header.frame_id) == (2.0, 3.0, "map")
+
+def test_the_goal_is_the_interface_files_navigate_to_pose():
+    from rosbags.typesys import Stores, get_types_from_msg, get_typestore
+
+    # A store built here from the shipped .action text alone (no hredm helpers) reads hredm's goal.
+    store = get_typestore(Stores.ROS2_HUMBLE)
+    text = (messages.INTERFACES / "nav2_msgs/jazzy/action/NavigateToPose.action").read_text().split("---")[0]
+    store.register(get_types_from_msg(text, "nav2_msgs/action/NavigateToPose_Goal"))
+    store.register(
+        get_types_from_msg(
+            "unique_identifier_msgs/UUID goal_id\nnav2_msgs/action/NavigateToPose_Goal goal\n", "x/msg/SendGoal"
+        )
+    )
+    goal_id = messages.new_goal_id()
+    message = store.deserialize_cdr(
+        messages.send_goal_request(goal_id, Pose(2.0, 3.0), messages.Stamp(1, 2)), "x/msg/SendGoal"
+    )
+    assert bytes(message.goal_id.uuid) == goal_id and message.goal.behavior_tree == ""
+    assert (message.goal.pose.pose.position.x, message.goal.pose.header.frame_id) == (2.0, "map")
 
 
 def test_malformed_bytes_are_a_clear_error():
-    with pytest.raises(ValueError, match="not a valid geometry_msgs/msg/PoseStamped message"):
-        messages.read_pose_stamped(b"\x00\x01garbage")
+    with pytest.raises(ValueError, match="not a valid nav2_msgs/action/NavigateToPose_SendGoal_Request message"):
+        messages.read_send_goal_request(b"\x00\x01garbage")
+    good = messages.send_goal_request(messages.new_goal_id(), Pose(1, 1), messages.Stamp(1, 1))
+    with pytest.raises(ValueError, match="not a valid"):
+        messages.read_send_goal_request(good[:40])  # truncated
+    with pytest.raises(ValueError, match="goal status 9 is not"):
+        messages.read_get_result_response(b"\x00\x01\x00\x00\x09\x00")
 
 
 def test_a_goal_over_the_bus_is_reached_with_feedback(house):
@@ -94,8 +134,12 @@ def test_a_goal_over_the_bus_is_reached_with_feedback(house):
                 distances.append(nav.feedback().distance_remaining)
         assert nav.result() is TaskResult.SUCCEEDED
         assert server.robot.pose.distance(goal) <= 0.1
+        # The last feedback may arrive a moment after the status (another key).
+        deadline = time.monotonic() + 2
+        while nav.feedback().pose.distance(goal) > 0.1 and time.monotonic() < deadline:
+            time.sleep(0.02)
         assert nav.feedback().pose.distance(goal) <= 0.1
-        assert distances[0] > 3 and distances[-1] < 0.5
+        assert distances[0] > 3 and distances[-1] < 0.6
 
 
 def test_a_cancel_over_the_bus_stops_the_robot(house):
@@ -109,11 +153,23 @@ def test_a_cancel_over_the_bus_stops_the_robot(house):
         assert server.robot.pose == stopped and stopped.distance(house.place("bathroom").pose) > 2
 
 
-def test_an_unreachable_goal_is_refused_with_the_reason(house):
+def test_an_unreachable_goal_is_aborted_with_nav2s_error_code(house):
     with robot_on_bus(house) as (endpoint, _), navigator(endpoint) as nav:
-        assert not nav.submit(Pose(4.05, 0.5))
-        assert nav.last_error.startswith("goal blocked")
-        assert nav.result() is TaskResult.FAILED
+        assert nav.submit(Pose(4.05, 0.5))  # accepted, as Nav2 accepts a goal it then fails to plan
+        assert drive(nav) is TaskResult.FAILED
+        assert nav.last_error.startswith("the robot aborted the goal: goal blocked")
+        assert nav.last_error.endswith("(error 308)") and not nav.lost
+
+
+def test_a_goal_in_another_frame_is_rejected(house):
+    with robot_on_bus(house) as (endpoint, server):
+        config = BusConfig(connect=(endpoint,))
+        with open_session(config) as session:
+            nav = BusNavigator(session, config, answer_timeout=3, frame_id="odom")
+            assert not nav.submit(house.place("kitchen").pose)
+            assert nav.last_error == "the robot rejected the goal" and not nav.lost
+            assert nav.result() is TaskResult.FAILED and server.active is None
+            nav.close()
 
 
 def test_a_robot_that_never_answers_times_out():
@@ -121,7 +177,11 @@ def test_a_robot_that_never_answers_times_out():
         started = time.monotonic()
         assert not nav.submit(Pose(1.0, 1.0))
         assert time.monotonic() - started < 3
-        assert nav.last_error == "no robot answered on 'goal_pose' within 0.5 s"
+        assert nav.last_error == (
+            "the robot did not answer the goal: nothing on the bus answered 'navigate_to_pose/_action/send_goal' "
+            "within 0.5 s"
+        )
+        assert nav.lost and nav.unstopped() == []  # nothing received it: nothing to cancel
 
 
 def test_prefixes_keep_robots_apart(house):

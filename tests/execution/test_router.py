@@ -13,8 +13,10 @@ import pytest
 from hredm.errors import ConfigError
 from hredm.execution import messages
 from hredm.execution.bus import (
+    KEPT_GOALS,
     KNOWN_FACES,
-    SEEN_GOALS,
+    SEND_GOAL,
+    STATUS,
     BusConfig,
     BusNavigator,
     RobotDirectory,
@@ -54,7 +56,7 @@ def named_robot(house, endpoint, name, speedup=40.0):
 
     def serve():
         with open_session(config) as session:
-            server = holder["server"] = RobotServer(session, config, house, LogSpeaker(), speedup=speedup)
+            server = holder["server"] = RobotServer(session, config, house, LogSpeaker(), speedup=speedup, name=name)
             ready.set()
             try:
                 server.serve(stop)
@@ -145,27 +147,49 @@ def test_a_robots_memory_of_goals_and_faces_is_bounded(house):
     config = BusConfig(listen=(endpoint,))
     with open_session(config) as session:
         server = RobotServer(session, config, house, LogSpeaker())
-        for i in range(SEEN_GOALS + 50):
-            server._handle("goal_pose", messages.pose_stamped(house.place("kitchen").pose, messages.Stamp(i, 0)))
+        first = messages.new_goal_id()
+        for i in range(KEPT_GOALS + 50):
+            goal_id = first if i == 0 else messages.new_goal_id()
+            request = messages.send_goal_request(goal_id, house.place("kitchen").pose, messages.Stamp(i, 0))
+            query = FakeQuery(request)
+            server._handle(SEND_GOAL, query)
+            assert messages.read_send_goal_response(query.replies[0])[0]  # each accepted, pre-empting the last
         for i in range(KNOWN_FACES + 20):
-            data = messages.expression("happy", 0.9, messages.Stamp(i, 0), f"f{i}")
-            server._handle(f"humans/faces/f{i}/expression", data)
-        assert len(server._seen) == SEEN_GOALS and messages.Stamp(0, 0) not in server._seen
-        assert len(server.expressions) == KNOWN_FACES and f"f{KNOWN_FACES + 19}" in server.expressions
+            data = messages.expression("happy", 0.9, messages.Stamp(i, 0), "camera")
+            server._handle(f"humans/faces/face{i}/expression", data)
+        assert len(server.goals) == KEPT_GOALS and first not in server.goals
+        assert len(server.expressions) == KNOWN_FACES and f"face{KNOWN_FACES + 19}" in server.expressions
         server.close()
+
+
+class FakeQuery:
+    """A Zenoh query as a queryable's callback gets it, for calling the robot's handlers directly."""
+
+    key_expr = "navigate_to_pose/_action/send_goal"
+
+    def __init__(self, payload):
+        self.payload = type("Payload", (), {"to_bytes": lambda _self: payload})()
+        self.replies, self.errors = [], []
+
+    def reply(self, key, data):
+        self.replies.append(data)
+
+    def reply_err(self, data):
+        self.errors.append(data)
 
 
 def test_a_closed_navigator_leaves_nothing_declared(house):
     with router() as endpoint, named_robot(house, endpoint, "r1") as robot, client(endpoint) as session:
         navigator = BusNavigator(session, BusConfig(prefix=robot_prefix("r1")), answer_timeout=3)
-        wait_for(lambda: robot._status.matching_status.matching)  # the navigator listens to the robot's status
+        status = robot._publishers[STATUS]
+        wait_for(lambda: status.matching_status.matching)  # the navigator listens to the robot's status
         navigator.close()
-        wait_for(lambda: not robot._status.matching_status.matching)
+        wait_for(lambda: not status.matching_status.matching)
 
 
 def test_robot_names_are_checked():
-    assert robot_prefix("robot-1_a") == "hredm/robots/robot-1_a"
-    for bad in ("", "a/b", "a*", "x" * 41, "ünï"):
+    assert robot_prefix("robot_1a") == "robot_1a"  # the robot's ROS namespace
+    for bad in ("", "a/b", "a*", "x" * 41, "ünï", "robot-1", "1robot", "_r", "a__b"):
         with pytest.raises(ConfigError, match="robot name"):
             robot_prefix(bad)
     with pytest.raises(ConfigError, match="expected peer, client or router"), open_session(BusConfig(mode="broker")):
@@ -230,9 +254,10 @@ def test_a_robot_found_again_cancels_what_it_still_runs_and_late_reports_change_
         assert navigator.result() is TaskResult.FAILED
         time.sleep(0.3)  # the robot, which never heard of it, goes on and reports "running"
         assert navigator.is_complete() and navigator.result() is TaskResult.FAILED  # no flip back to running
-        assert server._task is not None
+        assert server.active is not None
         navigator.online()
-        wait_for(lambda: server._task is None)  # cancelled: it does not drive on for a session that gave it up
+        wait_for(lambda: server.active is None)  # cancelled: it does not drive on for a session that gave it up
+        assert server.robot.speed == 0
         navigator.guard = lambda: "the lease ran out"
         assert not navigator.submit(house.place("kitchen").pose) and navigator.last_error == "the lease ran out"
         navigator.close()
@@ -244,9 +269,9 @@ def test_a_robots_name_is_its_own_and_prefixes_hold_no_wildcards(house):
     with router() as endpoint, named_robot(house, endpoint, "r1"):
         config = BusConfig(connect=(endpoint,), mode="client", prefix=robot_prefix("r1"))
         with open_session(config) as session, pytest.raises(BusError, match="a robot named 'r1' is already on the bus"):
-            RobotServer(session, config, house, LogSpeaker())
-    for bad in ("hredm/robots/*", "a//b", "x/**", "a/$b", "ünï"):
-        with pytest.raises(ConfigError, match="key prefix"):
+            RobotServer(session, config, house, LogSpeaker(), name="r1")
+    for bad in ("hredm/robots/*", "a//b", "x/**", "a/$b", "ünï", "a/1b", "a-b"):
+        with pytest.raises(ConfigError, match="namespace"):
             BusConfig(prefix=bad)
 
 

@@ -134,7 +134,7 @@ def test_the_fleet_over_tls_with_user_and_password(settings, house, pki):
     )
     secure = {"robot_router": endpoint, "bus_tls_root_ca": pki / "ca.pem", "bus_user": "service"}
     with open_session(router_config), open_session(robot_config) as bus:
-        robot = RobotServer(bus, robot_config, house, LogSpeaker())
+        robot = RobotServer(bus, robot_config, house, LogSpeaker(), name="robot1")
         wrong = settings.model_copy(update=secure | {"bus_password": SecretStr("nope")})
         with pytest.raises(BusError, match="cannot open the bus"), TestClient(create_app(wrong)):
             pass
@@ -177,9 +177,9 @@ def test_a_start_refused_a_busy_robot_leaves_its_running_task_alone(settings, ho
             proposal, _ = until(ws, "proposal")
             ws.send_json({"type": "consent", "accept": True, "proposal": proposal["id"]})
             until(ws, "robot")
-            assert server._task is not None
+            assert server.active is not None
             refused = start(c, bob, "slow")
             assert refused.status_code == 409
             time.sleep(0.5)
-            assert server._task is not None  # Bob's refused claim cancelled nothing of Ann's
+            assert server.active is not None  # Bob's refused claim cancelled nothing of Ann's
             c.post(f"/api/sessions/{session['id']}/control", json={"action": "stop"}, headers=AUTH)

@@ -49,6 +49,14 @@ def train(
         0.0, "--relight", help="Probability of relighting per image (a saturating gain and a light ramp, toned again)."
     ),
     compile_model: bool = typer.Option(False, "--compile", help="torch.compile the training step (faster)."),
+    labels: str = typer.Option(
+        "fer2013", "--labels", help="What to learn: fer2013 (single labels), ferplus (the ten votes) or blend."
+    ),
+    vote_weight: float = typer.Option(0.5, "--vote-weight", help="With --labels blend: the votes' share, in [0, 1]."),
+    mixup: float = typer.Option(0.0, "--mixup", help="Mixup's Beta(α, α) on images and soft labels (0: none)."),
+    no_tone_train: bool = typer.Option(
+        False, "--no-tone-train", help="Do not apply the tone step to training images (a pre-toned split)."
+    ),
     resume: bool = typer.Option(False, "--resume", help="Continue the run in OUT from its last checkpoint."),
     force: bool = typer.Option(False, "--force", help="Start afresh in a non-empty OUT."),
 ) -> None:
@@ -57,8 +65,9 @@ def train(
     Example: hredm emotion train --data ../shared/data/fer2013 --out runs/emotion --epochs 30
     """
     _require_training_extra()
+    from hredm.errors import DataFileError
     from hredm.recognition.augment import AugmentConfig
-    from hredm.recognition.data import load_splits
+    from hredm.recognition.data import for_training, load_splits
     from hredm.recognition.train import LAST, EpochMetrics, TrainConfig, check_init, check_run_folder
     from hredm.recognition.train import train as run_training
 
@@ -77,6 +86,10 @@ def train(
         init=str(init) if init is not None else None,
         compile=compile_model,
         augment=AugmentConfig(erase=erase, relight=relight),
+        labels=labels,
+        vote_weight=vote_weight,
+        mixup=mixup,
+        tone_train=not no_tone_train,
     )
     check_run_folder(out, resume=resume, force=force)  # before the slow data load
     if resume and (out / LAST).is_file():
@@ -85,6 +98,9 @@ def train(
     else:
         check_init(config)  # a model that cannot start this run is said now, not after the data load
     train_set, val_set = load_splits(data, config.preprocessing.size)
+    if config.labels != "fer2013" and train_set.votes is None:
+        raise DataFileError(data, f"--labels {config.labels} needs FER+ votes: no ferplus.csv beside train/ and val/")
+    train_set = for_training(train_set, config.labels)
     for name, split in (("train", train_set), ("val", val_set)):
         skipped = ", ".join(f"{n} {reason}" for reason, n in sorted(split.skipped.items())) or "nothing"
         typer.echo(f"{name}: {len(split)} images {split.class_counts()}; skipped {skipped}")
@@ -103,7 +119,9 @@ def train(
         typer.echo(
             f"epoch {m.epoch:3d}  train loss {m.train_loss:.3f} acc {m.train_accuracy:.3f}  "
             f"val loss {m.val_loss:.3f} acc {m.val_accuracy:.4f} macro-F1 {m.val_macro_f1:.4f} "
-            f"(EMA {m.val_accuracy_ema:.4f})  {m.size} px  lr {m.learning_rate:.2e}  {m.seconds:.0f}s",
+            f"(EMA {m.val_accuracy_ema:.4f})  FER+ {m.val_accuracy_ferplus:.4f} "
+            f"(EMA {m.val_accuracy_ferplus_ema:.4f})  "
+            f"{m.size} px  lr {m.learning_rate:.2e}  {m.seconds:.0f}s",
         )
 
     history = run_training(

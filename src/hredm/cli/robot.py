@@ -21,7 +21,7 @@ from hredm.execution.bus import (
     open_session,
     robot_prefix,
 )
-from hredm.execution.house import load_house
+from hredm.execution.house import Pose, load_house
 from hredm.execution.speech import default_speaker
 from hredm.execution.tasks import TaskResult
 
@@ -36,9 +36,10 @@ def serve(
     ),
     connect: list[str] = typer.Option([], "--connect", help="Endpoint(s) to connect to (a Zenoh router)."),
     name: str | None = typer.Option(
-        None, "--name", help="The robot's name on a router network: keys under hredm/robots/NAME/ (not with --prefix)."
+        None, "--name", help="The robot's name on a router network, also its ROS namespace (not with --prefix)."
     ),
-    prefix: str = typer.Option("", "--prefix", help="Key prefix, to namespace several robots."),
+    prefix: str = typer.Option("", "--prefix", help="The robot's ROS namespace (its keys' prefix)."),
+    nav2: str = typer.Option("jazzy", "--nav2", help="NavigateToPose's result layout to answer in: jazzy or humble."),
     map_file: Path | None = typer.Option(None, "--map", help="Your own map_server YAML (default: the shipped house)."),
     places_file: Path | None = typer.Option(None, "--places", help="Your own places file (with --map)."),
     speedup: float = typer.Option(10.0, "--speedup", help="Simulated seconds per real second."),
@@ -50,7 +51,7 @@ def serve(
     Example (through a router): hredm robot serve --connect tcp/127.0.0.1:7447 --name robot1
     """
     if name is not None and prefix:
-        raise ConfigError("--name sets the key prefix (hredm/robots/NAME); give --name or --prefix, not both")
+        raise ConfigError("--name sets the namespace (NAME); give --name or --prefix, not both")
     if name is not None:
         prefix = robot_prefix(name)
     house = load_house(map_file, places_file)
@@ -69,8 +70,11 @@ def serve(
     for sig in (signal.SIGINT, signal.SIGTERM):
         signal.signal(sig, lambda *_: stop.set())
     with open_session(config) as session:
-        server = RobotServer(session, config, house, default_speaker(), speedup=speedup)
-        typer.echo(f"robot serving on {', '.join(listen or connect)} (prefix {prefix!r}); stop with Ctrl-C", err=True)
+        server = RobotServer(session, config, house, default_speaker(), speedup=speedup, name=name, layout=nav2)
+        typer.echo(
+            f"robot serving NavigateToPose on {', '.join(listen or connect)} (namespace {prefix!r}); stop with Ctrl-C",
+            err=True,
+        )
         try:
             server.serve(stop)
         finally:
@@ -91,9 +95,10 @@ def goto(
     tls_root_ca: str | None = typer.Option(None, "--tls-root-ca", help="CA certificate to trust for tls/ endpoints."),
     user: str | None = typer.Option(None, "--user", help="Bus user; the password is HREDM_BUS_PASSWORD."),
 ) -> None:
-    """Send one goal over the bus and print the robot's progress and outcome."""
+    """Send one goal (Nav2's NavigateToPose) over the bus and print the robot's progress and outcome; Ctrl-C
+    cancels the goal on the robot before it exits."""
     if name is not None and prefix:
-        raise ConfigError("--name sets the key prefix (hredm/robots/NAME); give --name or --prefix, not both")
+        raise ConfigError("--name sets the namespace (NAME); give --name or --prefix, not both")
     if name is not None:
         prefix = robot_prefix(name)
     house = load_house(map_file, places_file)
@@ -105,22 +110,37 @@ def goto(
         user=user,
         password=_password(user),
     )
+    stop = threading.Event()
+    for sig in (signal.SIGINT, signal.SIGTERM):
+        signal.signal(sig, lambda *_: stop.set())
     with open_session(config) as session:
         navigator = BusNavigator(session, config, answer_timeout=timeout, frame_id=house.frame_id)
-        if not navigator.submit(goal):
-            raise BusError(f"goal {place} not accepted: {navigator.last_error}")
-        typer.echo(f"goal {place} ({goal.x:.2f}, {goal.y:.2f}) accepted")
-        last = 0.0
-        while not navigator.is_complete():
-            navigator.wait(0.2)
-            feedback = navigator.feedback()
-            if feedback is not None and time.monotonic() - last > 1.0:
-                typer.echo(
-                    f"  {feedback.distance_remaining:5.2f} m to go, at ({feedback.pose.x:.2f}, {feedback.pose.y:.2f})"
-                )
-                last = time.monotonic()
-        result = navigator.result()
+        try:
+            _drive(navigator, goal, place, stop)
+        finally:
+            navigator.close()  # whatever the robot may still drive is cancelled first
+    if stop.is_set():
+        typer.echo("stopped: the goal was cancelled on the robot", err=True)
+
+
+def _drive(navigator: BusNavigator, goal: Pose, place: str, stop: threading.Event) -> None:
+    if not navigator.submit(goal):
+        raise BusError(f"goal {place} not accepted: {navigator.last_error}")
+    typer.echo(f"goal {place} ({goal.x:.2f}, {goal.y:.2f}) accepted")
+    last = 0.0
+    while not navigator.is_complete():
+        if stop.is_set():
+            navigator.cancel()
+        navigator.wait(0.2)
         feedback = navigator.feedback()
+        if feedback is not None and time.monotonic() - last > 1.0:
+            eta = f", about {feedback.time_remaining:.0f} s" if feedback.time_remaining is not None else ""
+            typer.echo(
+                f"  {feedback.distance_remaining:5.2f} m to go{eta}, at ({feedback.pose.x:.2f}, {feedback.pose.y:.2f})"
+            )
+            last = time.monotonic()
+    result = navigator.result()
+    feedback = navigator.feedback()
     where = f" at ({feedback.pose.x:.2f}, {feedback.pose.y:.2f}) after {feedback.elapsed:.1f} s" if feedback else ""
     typer.echo(f"{place}: {result.value}{where}{': ' + navigator.last_error if navigator.last_error else ''}")
     if result is not TaskResult.SUCCEEDED:
@@ -136,25 +156,24 @@ def announce(
     user: str | None = typer.Option(None, "--user", help="Bus user; the password is HREDM_BUS_PASSWORD."),
 ) -> None:
     """Hold a real robot's liveliness token (hredm/robots/NAME/alive) while this runs: run it beside the robot's
-    zenoh-bridge-ros2dds, which carries its ROS 2 topics under the same prefix; when the robot (and so this)
-    stops, services see it offline at once.
+    zenoh-bridge-ros2dds, whose namespace is NAME; when the robot (and so this) stops, services see it offline at
+    once.
     """
-    from hredm.execution.bus import ALIVE
+    from hredm.execution.bus import alive_key
 
-    prefix = robot_prefix(name)
+    key = alive_key(name)
     config = BusConfig(
         connect=tuple(connect),
         mode="client",
         tls_root_ca=tls_root_ca,
         user=user,
         password=_password(user),
-        prefix=prefix,
     )
     stop = threading.Event()
     for sig in (signal.SIGINT, signal.SIGTERM):
         signal.signal(sig, lambda *_: stop.set())
     with open_session(config) as session:
-        token = session.liveliness().declare_token(config.key(ALIVE))
+        token = session.liveliness().declare_token(key)
         typer.echo(f"robot {name} announced on {', '.join(connect)}; stop with Ctrl-C", err=True)
         stop.wait()
         token.undeclare()

@@ -1,23 +1,33 @@
 """The robot bus: Zenoh sessions carrying ROS 2 messages (CDR), so decision side and robot can live apart.
 
-Keys (each under an optional ``prefix``, to namespace several robots):
+A robot is driven through Nav2's own ``NavigateToPose`` action, keyed the way zenoh-bridge-ros2dds maps a ROS 2
+action server to Zenoh (each key under the robot's namespace, ``prefix``):
 
-=================================  ===================================  ====================================
-key                                message                              direction
-=================================  ===================================  ====================================
-``goal_pose``                      ``geometry_msgs/msg/PoseStamped``    decision → robot (what Nav2 reads
-                                                                        through zenoh-bridge-ros2dds)
-``hredm/robot/cancel``             ``std_msgs/msg/Header`` (goal stamp) decision → robot
-``hredm/robot/status``             ``hredm_msgs/msg/TaskStatus``        robot → decision
-``hredm/speech``                   ``std_msgs/msg/String``              decision → robot (spoken prompts)
-``humans/faces/<id>/expression``   ``hri_msgs/msg/Expression``          decision → robot (ROS4HRI)
-=================================  ===================================  ====================================
+==============================================  ==============================================  ===============
+key                                             message (request / reply)                        Zenoh
+==============================================  ==============================================  ===============
+``navigate_to_pose/_action/send_goal``          ``NavigateToPose_SendGoal`` request / response   query
+``navigate_to_pose/_action/get_result``         ``NavigateToPose_GetResult`` request / response  query (long)
+``navigate_to_pose/_action/cancel_goal``        ``action_msgs/srv/CancelGoal``                   query
+``navigate_to_pose/_action/feedback``           ``NavigateToPose_FeedbackMessage``               robot → hredm
+``navigate_to_pose/_action/status``             ``action_msgs/msg/GoalStatusArray``              robot → hredm
+``odom``                                        ``nav_msgs/msg/Odometry``                        robot → hredm
+``hredm/speech``                                ``std_msgs/msg/String``                          hredm → robot
+``humans/faces/tracked``                        ``hri_msgs/msg/IdsList`` (ROS4HRI)               hredm → robot
+``humans/faces/<id>/expression``                ``hri_msgs/msg/Expression`` (ROS4HRI)            hredm → robot
+==============================================  ==============================================  ===============
+
+One goal per task, named by a fresh UUID and never resent as a new goal: :class:`BusNavigator` is the action
+client, :class:`RobotServer` the simulated robot as a Nav2 action server on the same keys, so the simulated robot
+and a real one are interchangeable. **A stop always reaches the robot**: every goal that the robot may still be
+driving is remembered until the robot reports it ended, and a cancel is retried until the robot acknowledges it
+(or is declared offline, and then again when it is back).
 
 By default a session is a peer on loopback: multicast scouting off, listening (if at all) on 127.0.0.1 only.
 Endpoints are configurable to join a router network: ``hredm bus router`` runs a Zenoh router, and robots and
-services connect to it as clients. A named robot lives under ``hredm/robots/<name>/`` (its keys as above, so the
-ROS 2 bridge maps the prefix to a namespace) and holds the liveliness token ``hredm/robots/<name>/alive`` while
-it runs; :class:`RobotDirectory` lists the live ones and tells the moment a token disappears.
+services connect to it as clients. A named robot's keys live under its name as ROS namespace (``robot1/...``) and
+it holds the liveliness token ``hredm/robots/<name>/alive`` while it runs (``hredm robot announce`` holds it for a
+real robot); :class:`RobotDirectory` lists the live ones and tells the moment a token disappears.
 """
 
 from __future__ import annotations
@@ -25,6 +35,7 @@ from __future__ import annotations
 import collections
 import contextlib
 import logging
+import math
 import queue
 import re
 import threading
@@ -34,34 +45,57 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
+import numpy as np
+
 from hredm.errors import BusError, ConfigError
 from hredm.execution import messages
 from hredm.execution.house import House, Pose
+from hredm.execution.messages import CancelCode, GoalId, GoalStatus, NavFeedback, Result
 from hredm.execution.robot import SimulatedRobot
 from hredm.execution.speech import Speaker
 from hredm.execution.tasks import Feedback, TaskResult
 
 log = logging.getLogger("hredm.bus")
 DEFAULT_ENDPOINT = "tcp/127.0.0.1:7447"
-GOAL, CANCEL, STATUS, SPEECH = "goal_pose", "hredm/robot/cancel", "hredm/robot/status", "hredm/speech"
-_DONE = {"succeeded": TaskResult.SUCCEEDED, "failed": TaskResult.FAILED, "canceled": TaskResult.CANCELED}
+ACTION = "navigate_to_pose/_action"
+SEND_GOAL, GET_RESULT, CANCEL_GOAL = f"{ACTION}/send_goal", f"{ACTION}/get_result", f"{ACTION}/cancel_goal"
+FEEDBACK, STATUS = f"{ACTION}/feedback", f"{ACTION}/status"
+ODOM, SPEECH, FACES_TRACKED = "odom", "hredm/speech", "humans/faces/tracked"
 ROBOTS, ALIVE = "hredm/robots", "alive"
-ROBOT_NAME = re.compile(r"[A-Za-z0-9_-]{1,40}")
-PREFIX = re.compile(r"[A-Za-z0-9_-]+(/[A-Za-z0-9_-]+)*")
+# ROS 2 name tokens: a letter, then letters, digits and underscores (no "__", which ROS reserves).
+ROBOT_NAME = re.compile(r"(?!.*__)[A-Za-z][A-Za-z0-9_]{0,39}")
+PREFIX = re.compile(r"(?!.*__)[A-Za-z][A-Za-z0-9_]*(/[A-Za-z][A-Za-z0-9_]*)*")
 MAX_ROBOTS = 1000  # robots a directory keeps track of
-SEEN_GOALS = 256  # goal stamps a robot remembers (to ignore a client's repeats), the oldest forgotten first
+KEPT_GOALS = 256  # ended goals a robot remembers (for late get_result and cancel requests), the oldest forgotten
 KNOWN_FACES = 64  # faces whose last expression a robot keeps
+# Nav2-style error codes of the simulated robot's aborted goals (in the Jazzy result; Humble's has none).
+NO_VALID_PATH, CONTROLLER_FAILED, PREEMPTED = 308, 105, 9000
+_COVARIANCE = np.zeros(36)  # unknown
+DETAILS_GRACE = 1.0  # seconds an abort's status waits for its reason from get_result
 
 
 def robot_prefix(name: str) -> str:
-    """The key prefix of the robot ``name`` on a router network (``hredm/robots/<name>``).
+    """The ROS namespace, and so the key prefix, of the robot ``name`` on a router network (the name itself).
 
     Raises:
-        ConfigError: If the name is not 1-40 letters, digits, ``_`` or ``-`` (it becomes part of keys).
+        ConfigError: If the name is not a ROS 2 name token of at most 40 characters.
     """
     if not ROBOT_NAME.fullmatch(name):
-        raise ConfigError(f"robot name {name!r}: expected 1-40 letters, digits, _ or -")
-    return f"{ROBOTS}/{name}"
+        raise ConfigError(
+            f"robot name {name!r}: expected a ROS 2 name of 1-40 characters: a letter, then letters, digits or _ "
+            "(no __)"
+        )
+    return name
+
+
+def alive_key(name: str) -> str:
+    """The liveliness token a named robot holds while it runs."""
+    return f"{ROBOTS}/{robot_prefix(name)}/{ALIVE}"
+
+
+def face_id(track_id: int | str) -> str:
+    """A tracked face's ROS4HRI id: a valid ROS name token, stable for the track (``face3``)."""
+    return f"face{track_id}"
 
 
 @dataclass(frozen=True)
@@ -70,7 +104,8 @@ class BusConfig:
     listen: Endpoints this session listens on (``tcp/127.0.0.1:7447``).
     connect: Endpoints it connects to (a robot, or a Zenoh router).
     mode: ``peer``, ``client`` (talks only through a router) or ``router``.
-    prefix: Put before every key (``robot1`` gives ``robot1/goal_pose``).
+    prefix: The robot's ROS namespace, put before every key (``robot1`` gives
+        ``robot1/navigate_to_pose/_action/send_goal``).
     multicast: Multicast scouting (off: only the configured endpoints are used).
     tls_root_ca: The CA certificate (PEM) a client trusts for ``tls/`` endpoints.
     tls_certificate: The certificate (PEM) a router presents on its ``tls/`` endpoints (with ``tls_key``).
@@ -99,8 +134,8 @@ class BusConfig:
     def __post_init__(self) -> None:
         if self.prefix and not PREFIX.fullmatch(self.prefix.strip("/")):
             raise ConfigError(
-                f"key prefix {self.prefix!r}: expected words of letters, digits, _ or - between slashes "
-                "(no wildcards, no empty parts)"
+                f"namespace {self.prefix!r}: expected ROS 2 name tokens between slashes (each a letter, then "
+                "letters, digits or _; no __, no wildcards, no empty parts)"
             )
 
     def security(self) -> dict[str, str]:
@@ -177,16 +212,37 @@ def open_session(config: BusConfig) -> Iterator[Any]:
         session.close()
 
 
+def _payload(query: Any) -> bytes:
+    return query.payload.to_bytes() if query.payload is not None else b""
+
+
+@dataclass
+class _ServerGoal:
+    id: GoalId
+    accepted_at: messages.Stamp
+    status: GoalStatus = GoalStatus.EXECUTING
+    result: Result | None = None
+    waiting: list[Any] = field(default_factory=list)  # get_result queries answered when the goal ends
+
+
 class RobotServer:
-    """A simulated robot behind the bus: takes goals, reports status, speaks prompts.
+    """The simulated robot as a Nav2 ``NavigateToPose`` action server on the bus; also speaks prompts.
+
+    It behaves as Nav2's ``bt_navigator`` does where hredm can tell: one goal at a time, a new goal pre-empts (aborts)
+    the running one, a goal it cannot plan is accepted and then aborted with an error code, a cancel ends the goal
+    at once (the robot stands still), get_result is answered when the goal ends. It rejects goals in another frame
+    than its map's and goals naming a behavior tree (it has only its default one).
 
     Args:
         session: An open Zenoh session.
-        config: Keys and prefix.
+        config: Keys and namespace.
         house: Where the robot lives; it starts at ``home``.
         speaker: Speaks what arrives on ``hredm/speech``.
         speedup: Simulated seconds per real second.
-        report_every: Real seconds between feedback reports while a task runs.
+        report_every: Real seconds between feedback messages while a goal runs.
+        name: The robot's name on a router network: it holds ``hredm/robots/<name>/alive`` while it runs.
+        layout: The NavigateToPose result layout it answers in: ``jazzy`` (error code and message) or ``humble``.
+        odom_every: Real seconds between its ``odom`` messages (pose and speed, as a Nav2 robot publishes).
     """
 
     def __init__(
@@ -197,184 +253,438 @@ class RobotServer:
         speaker: Speaker,
         speedup: float = 10.0,
         report_every: float = 0.1,
+        name: str | None = None,
+        layout: str = "jazzy",
+        odom_every: float = 0.2,
     ) -> None:
+        if layout not in messages.LAYOUTS:
+            raise ConfigError(f"NavigateToPose layout {layout!r}: expected one of {', '.join(messages.LAYOUTS)}")
         self.session, self.config, self.house, self.speaker = session, config, house, speaker
         start = house.places["home"].pose if "home" in house.places else next(iter(house.places.values())).pose
         self.robot = SimulatedRobot(house.map, start)
-        self.speedup, self.report_every = speedup, report_every
-        self.expressions: collections.OrderedDict[str, tuple[str, float]] = collections.OrderedDict()
-        self._inbox: queue.Queue[tuple[str, bytes]] = queue.Queue()
-        self._task: messages.Stamp | None = None
-        self._seen: collections.OrderedDict[messages.Stamp, None] = collections.OrderedDict()
-        self._status = session.declare_publisher(config.key(STATUS))
-        self._subscribers = [
-            session.declare_subscriber(config.key(name), self._receiver(name)) for name in (GOAL, CANCEL, SPEECH)
+        self.speedup, self.report_every, self.layout, self.odom_every = speedup, report_every, layout, odom_every
+        self.expressions: collections.OrderedDict[str, tuple[str, float, str]] = collections.OrderedDict()
+        self.tracked: list[str] = []
+        self.goals: collections.OrderedDict[GoalId, _ServerGoal] = collections.OrderedDict()
+        self.active: _ServerGoal | None = None
+        self._inbox: queue.Queue[tuple[str, Any]] = queue.Queue()
+        self._publishers = {key: session.declare_publisher(config.key(key)) for key in (FEEDBACK, STATUS, ODOM)}
+        self._entities: list[Any] = [
+            session.declare_queryable(config.key(key), self._receiver(key)) for key in (SEND_GOAL, CANCEL_GOAL)
         ]
-        self._subscribers.append(
-            session.declare_subscriber(config.key("humans/faces/*/expression"), self._receiver("expression"))
-        )
-        if config.prefix.strip("/").startswith(ROBOTS + "/"):  # a named robot: its name must be its own
-            holders = [r for r in session.liveliness().get(config.key(ALIVE), timeout=0.5) if r.ok is not None]
+        self._entities.append(session.declare_queryable(config.key(GET_RESULT), self._receiver(GET_RESULT)))
+        for key in (SPEECH, FACES_TRACKED, "humans/faces/*/expression"):
+            self._entities.append(session.declare_subscriber(config.key(key), self._sample_receiver(key)))
+        self._entities.extend(self._publishers.values())
+        self._token = None
+        if name is not None:  # a named robot: its name must be its own
+            holders = [r for r in session.liveliness().get(alive_key(name), timeout=0.5) if r.ok is not None]
             if holders:
-                for entity in (*self._subscribers, self._status):
-                    entity.undeclare()
-                raise BusError(f"a robot named {config.prefix.strip('/').rsplit('/', 1)[-1]!r} is already on the bus")
-        self._token = session.liveliness().declare_token(config.key(ALIVE))  # "this robot runs", while it does
+                self.close()
+                raise BusError(f"a robot named {name!r} is already on the bus")
+            self._token = session.liveliness().declare_token(alive_key(name))  # "this robot runs", while it does
 
     def close(self) -> None:
-        """Withdraw the robot from the bus: its token (it is offline at once), subscribers and publisher."""
-        for entity in (self._token, *self._subscribers, self._status):
-            with contextlib.suppress(Exception):
-                entity.undeclare()
+        """Withdraw the robot from the bus: its token (it is offline at once), queryables, subscribers, publishers."""
+        for entity in (self._token, *self._entities):
+            if entity is not None:
+                with contextlib.suppress(Exception):
+                    entity.undeclare()
 
-    def _receiver(self, name: str) -> Any:
+    def _receiver(self, name: str) -> Callable[[Any], None]:
+        def receive(query: Any) -> None:
+            self._inbox.put((name, query))
+
+        return receive
+
+    def _sample_receiver(self, name: str) -> Callable[[Any], None]:
         def receive(sample: Any) -> None:
-            self._inbox.put((name if name != "expression" else str(sample.key_expr), sample.payload.to_bytes()))
+            key = str(sample.key_expr) if name.endswith("expression") else name
+            self._inbox.put((key, sample.payload.to_bytes()))
 
         return receive
 
     def serve(self, stop: threading.Event, tick: float = 0.05) -> None:
-        """Handle messages and run the simulation until ``stop`` is set."""
-        last_report = 0.0
+        """Answer requests as they come and run the simulation every ``tick`` seconds until ``stop`` is set."""
+        next_step = last_report = last_odom = time.monotonic()
         while not stop.is_set():
-            began = time.monotonic()
-            while not self._inbox.empty():
-                self._handle(*self._inbox.get())
-            if self._task is not None:
+            try:
+                self._handle(*self._inbox.get(timeout=max(0.0, min(tick, next_step - time.monotonic()))))
+                continue
+            except queue.Empty:
+                pass
+            now = time.monotonic()
+            if now < next_step:
+                continue
+            next_step = now + tick
+            if self.active is not None:
                 for _ in range(max(1, round(self.speedup * tick / self.robot.config.dt))):
                     self.robot.step()
                 if self.robot.is_complete():
-                    self._report(self.robot.result().value, self.robot.last_error)
-                    self._task = None
-                elif began - last_report >= self.report_every:
-                    self._report("running")
-                    last_report = began
-            stop.wait(max(0.0, tick - (time.monotonic() - began)))
+                    self._end_by_robot(self.active)
+                elif now - last_report >= self.report_every:
+                    self._feedback(self.active)
+                    last_report = now
+            if now - last_odom >= self.odom_every:
+                self._publishers[ODOM].put(self._odometry())
+                last_odom = now
 
-    def _handle(self, name: str, data: bytes) -> None:
+    def _handle(self, name: str, item: Any) -> None:
         try:
-            if name == GOAL:
-                pose, stamp, _ = messages.read_pose_stamped(data)
-                if stamp in self._seen:  # a client repeats a goal until it hears from us
-                    return
-                self._seen[stamp] = None
-                while len(self._seen) > SEEN_GOALS:
-                    self._seen.popitem(last=False)
-                if self._task is not None:
-                    self.robot.cancel()
-                    self._report("canceled", "replaced by a new goal")
-                self._task = stamp
-                if self.robot.submit(pose):
-                    log.info("goal (%.2f, %.2f) accepted", pose.x, pose.y)
-                    self._report("accepted")
-                else:
-                    self._report("failed", self.robot.last_error)
-                    self._task = None
-            elif name == CANCEL:
-                if self._task is not None and messages.read_cancel(data) in (self._task, messages.ANY_TASK):
-                    self.robot.cancel()
-                    self._report("canceled")
-                    self._task = None
+            if name == SEND_GOAL:
+                self._send_goal(item)
+            elif name == CANCEL_GOAL:
+                self._cancel_goal(item)
+            elif name == GET_RESULT:
+                self._get_result(item)
             elif name == SPEECH:
-                self.speaker.speak(messages.read_string(data))
+                self.speaker.speak(messages.read_string(item))
+            elif name == FACES_TRACKED:
+                self.tracked = messages.read_ids_list(item)
             else:
                 face = name.rsplit("/", 2)[-2]
-                self.expressions[face] = messages.read_expression(data)
+                self.expressions[face] = messages.read_expression(item)
                 self.expressions.move_to_end(face)
                 while len(self.expressions) > KNOWN_FACES:
                     self.expressions.popitem(last=False)
         except ValueError as exc:
             log.warning("ignored a malformed message on %s: %s", name, exc)
+            if name in (SEND_GOAL, CANCEL_GOAL, GET_RESULT):
+                with contextlib.suppress(Exception):
+                    item.reply_err(f"malformed request: {exc}".encode())
 
-    def _report(self, status: str, error: str = "") -> None:
-        if self._task is None:
+    def _send_goal(self, query: Any) -> None:
+        goal_id, pose, frame = messages.read_send_goal_request(_payload(query))
+        tree = messages.decode(_payload(query), messages.SEND_GOAL_REQUEST).goal.behavior_tree
+        known = self.goals.get(goal_id)
+        if known is not None:  # the same request again: the same answer (a goal id names one goal only)
+            query.reply(query.key_expr, messages.send_goal_response(True, known.accepted_at))
             return
-        feedback = self.robot.feedback()
-        remaining = feedback.distance_remaining if feedback else 0.0
-        elapsed = feedback.elapsed if feedback else 0.0
-        report = messages.TaskStatus(self._task, status, self.robot.pose, remaining, elapsed, error)
-        self._status.put(report.encode())
+        if frame != self.house.frame_id or tree:
+            why = f"frame {frame!r}, not {self.house.frame_id!r}" if frame != self.house.frame_id else f"tree {tree!r}"
+            log.warning("goal rejected: %s", why)
+            query.reply(query.key_expr, messages.send_goal_response(False, messages.ZERO))
+            return
+        if self.active is not None:  # as bt_navigator: the new goal pre-empts the running one, which is aborted
+            self.robot.cancel()
+            self._end(self.active, Result(GoalStatus.ABORTED, PREEMPTED, "preempted by a new goal"))
+        goal = _ServerGoal(goal_id, messages.Stamp.now())
+        self.goals[goal_id] = goal
+        while len(self.goals) > KEPT_GOALS:
+            old = self.goals.popitem(last=False)[1]
+            for waiting in old.waiting:
+                waiting.reply(waiting.key_expr, messages.get_result_response(Result(GoalStatus.UNKNOWN), self.layout))
+        query.reply(query.key_expr, messages.send_goal_response(True, goal.accepted_at))
+        self.active = goal
+        if self.robot.submit(pose):
+            log.info("goal (%.2f, %.2f) accepted", pose.x, pose.y)
+            self._publish_status()
+            self._feedback(goal)
+        else:
+            self._end(goal, Result(GoalStatus.ABORTED, NO_VALID_PATH, self.robot.last_error))
+
+    def _cancel_goal(self, query: Any) -> None:
+        goal_id, before = messages.read_cancel_request(_payload(query))
+        # action_msgs' rules: a zero id and a zero stamp cancel every goal; a stamp also cancels every goal
+        # accepted at or before it; otherwise the goal of that id.
+        running = [g for g in self.goals.values() if g.result is None]
+        targets = [g for g in running if g.id == goal_id or (before != messages.ZERO and g.accepted_at <= before)]
+        if goal_id == messages.EVERY_GOAL and before == messages.ZERO:
+            targets = running
+        code = CancelCode.NONE
+        if not targets and goal_id != messages.EVERY_GOAL:
+            code = CancelCode.GOAL_TERMINATED if goal_id in self.goals else CancelCode.UNKNOWN_GOAL_ID
+        canceling = [(g.id, g.accepted_at) for g in targets]
+        for goal in targets:
+            if goal is self.active:
+                self.robot.cancel()
+            self._end(goal, Result(GoalStatus.CANCELED))
+        query.reply(query.key_expr, messages.cancel_response(code, canceling))
+        log.info("cancel: %s, %d goal(s) canceled", code.name, len(canceling))
+
+    def _get_result(self, query: Any) -> None:
+        goal = self.goals.get(messages.read_get_result_request(_payload(query)))
+        if goal is None:
+            query.reply(query.key_expr, messages.get_result_response(Result(GoalStatus.UNKNOWN), self.layout))
+        elif goal.result is not None:
+            query.reply(query.key_expr, messages.get_result_response(goal.result, self.layout))
+        else:
+            goal.waiting.append(query)
+
+    def _end_by_robot(self, goal: _ServerGoal) -> None:
+        self._feedback(goal)  # where it ended, before the result
+        outcome = self.robot.result()
+        if outcome is TaskResult.SUCCEEDED:
+            self._end(goal, Result(GoalStatus.SUCCEEDED))
+        elif outcome is TaskResult.CANCELED:
+            self._end(goal, Result(GoalStatus.CANCELED))
+        else:
+            error = self.robot.last_error
+            code = CONTROLLER_FAILED if error.startswith(("collision", "timeout")) else NO_VALID_PATH
+            self._end(goal, Result(GoalStatus.ABORTED, code, error))
+
+    def _end(self, goal: _ServerGoal, result: Result) -> None:
+        goal.status, goal.result = result.status, result
+        if self.active is goal:
+            self.active = None
+        for waiting in goal.waiting:
+            with contextlib.suppress(Exception):
+                waiting.reply(waiting.key_expr, messages.get_result_response(result, self.layout))
+        goal.waiting.clear()
+        self._publish_status()
+        log.info("goal %s: %s %s", goal.id.hex()[:8], result.status.name.lower(), result.error_msg)
+
+    def _publish_status(self) -> None:
+        recent = list(self.goals.values())[-16:]
+        self._publishers[STATUS].put(messages.status_array([(g.id, g.accepted_at, g.status) for g in recent]))
+
+    def _feedback(self, goal: _ServerGoal) -> None:
+        progress = self.robot.feedback()
+        if progress is None:
+            return
+        speed = max(abs(self.robot.speed), 0.1 * self.robot.config.max_speed)
+        feedback = NavFeedback(
+            progress.pose, progress.elapsed, progress.distance_remaining / speed, 0, progress.distance_remaining
+        )
+        data = messages.feedback_message(goal.id, feedback, messages.Stamp.now(), self.house.frame_id)
+        self._publishers[FEEDBACK].put(data)
+
+    def _odometry(self) -> bytes:
+        types = messages.typestore().types
+        pose = self.robot.pose
+        twist = types["geometry_msgs/msg/Twist"](
+            linear=types["geometry_msgs/msg/Vector3"](x=float(self.robot.speed), y=0.0, z=0.0),
+            angular=types["geometry_msgs/msg/Vector3"](x=0.0, y=0.0, z=0.0),
+        )
+        message = types["nav_msgs/msg/Odometry"](
+            header=messages.header(messages.Stamp.now(), self.house.frame_id),
+            child_frame_id="base_link",
+            pose=types["geometry_msgs/msg/PoseWithCovariance"](
+                pose=messages.pose_message(pose), covariance=_COVARIANCE
+            ),
+            twist=types["geometry_msgs/msg/TwistWithCovariance"](twist=twist, covariance=_COVARIANCE),
+        )
+        return messages.encode(message)
+
+
+def read_odometry(data: bytes) -> tuple[Pose, float]:
+    """The pose and forward speed of an ``odom`` message."""
+    message = messages.decode(data, "nav_msgs/msg/Odometry")
+    return messages.read_pose(message.pose.pose), float(message.twist.twist.linear.x)
+
+
+@dataclass
+class _Goal:
+    """A goal as the client knows it. ``phase``: ``sending`` (the robot may or may not have it yet), ``active``
+    (accepted, or unanswered: the robot may be driving it) or ``ended`` (the robot said so, or said it has none)."""
+
+    id: GoalId
+    pose: Pose
+    heard: float
+    phase: str = "sending"
+    feedback: NavFeedback | None = None
+    result: Result | None = None
+    detailed: bool = False  # the result came from get_result (with Nav2's error), not only from the status
+    ended_at: float = math.inf
+    abandoned: str = ""  # why the client gave up waiting (the robot fell silent or went offline)
 
 
 class BusNavigator:
-    """A :class:`~hredm.execution.tasks.Navigator` for a robot across the bus (the simulated one, or Nav2).
+    """A :class:`~hredm.execution.tasks.Navigator` for a robot across the bus: Nav2's NavigateToPose action client.
+
+    ``submit`` sends one goal (a fresh UUID) and waits for the robot to accept it; feedback and status are read
+    for that goal only; the result comes from a get_result query held open for as long as the goal runs. Stopping
+    is never a single message: ``cancel`` (and ``close``, and a goal whose outcome is unknown) puts the goal in a
+    set that a thread of its own keeps cancelling until the robot answers the cancel, pausing while the robot is
+    offline and resuming when it is back.
 
     Args:
         session: An open Zenoh session.
-        config: Keys and prefix.
-        answer_timeout: Seconds to wait for the robot to answer a goal, and between its reports while it works.
+        config: Keys and namespace.
+        answer_timeout: Seconds to wait for the robot to answer a request, and between its reports while it works.
         frame_id: The frame of goals.
+        result_timeout: Seconds a get_result query is held open (renewed while the goal runs).
+        cancel_every: Seconds between attempts to cancel what the robot has not acknowledged.
     """
 
-    def __init__(self, session: Any, config: BusConfig, answer_timeout: float = 5.0, frame_id: str = "map") -> None:
+    def __init__(
+        self,
+        session: Any,
+        config: BusConfig,
+        answer_timeout: float = 5.0,
+        frame_id: str = "map",
+        result_timeout: float = 600.0,
+        cancel_every: float = 0.2,
+    ) -> None:
         self.session, self.config, self.answer_timeout, self.frame_id = session, config, answer_timeout, frame_id
+        self.result_timeout, self.cancel_every = result_timeout, cancel_every
         self.last_error = ""
         self.lost = False
         """True when the last goal ended because the robot did not answer (not because it reported a failure)."""
         self.pose: Pose | None = None
         self.odometer = 0.0
-        self._lock = threading.Condition()
-        self._task: messages.Stamp | None = None
-        self._last: messages.TaskStatus | None = None
-        self._heard = 0.0
-        self._offline: str | None = None
+        self.stops: list[float] = []
+        """Seconds from each cancel request to the robot's acknowledgement (the latest last; for benchmarks)."""
         self.guard: Callable[[], str | None] | None = None
         """Asked before every goal is sent: a reason not to send it (``None``: send). A session's lease, say."""
-        self._goal = session.declare_publisher(config.key(GOAL))
-        self._cancel = session.declare_publisher(config.key(CANCEL))
+        self.on_stop: Callable[[str, bool], None] | None = None
+        """Called with (what, acknowledged) when the robot acknowledges a cancel, or when closing could not."""
+        self._lock = threading.Condition()
+        self._goals: dict[GoalId, _Goal] = {}  # every goal the robot may still be driving
+        self._current: _Goal | None = None
+        self._cancels: dict[GoalId, float] = {}  # goals to cancel → when the cancel was asked for
+        self._cancel_every_goal: float | None = None
+        self._offline: str | None = None
+        self._closed = False
         self._speech = session.declare_publisher(config.key(SPEECH))
-        self._subscriber = session.declare_subscriber(config.key(STATUS), self._on_status)
+        self._tracked = session.declare_publisher(config.key(FACES_TRACKED))
+        self._subscribers = [
+            session.declare_subscriber(config.key(FEEDBACK), self._on_feedback),
+            session.declare_subscriber(config.key(STATUS), self._on_status),
+        ]
+        self._canceller = threading.Thread(target=self._cancel_loop, name="bus-canceller", daemon=True)
+        self._canceller.start()
+
+    # -- requests --------------------------------------------------------------------------------------------
+
+    def _query(self, key: str, payload: bytes, timeout: float) -> tuple[bytes | None, str, bool]:
+        """One Zenoh query: (the reply's bytes or ``None``, why not, whether anything received the query)."""
+        import zenoh
+
+        try:
+            for reply in self.session.get(self.config.key(key), payload=payload, timeout=timeout):
+                if reply.ok is not None:
+                    return reply.ok.payload.to_bytes(), "", True
+                why = reply.err.payload.to_string()[:200]
+                return None, "no answer in time" if why.lower() == "timeout" else f"the robot answered {why!r}", True
+        except zenoh.ZError as exc:
+            return None, f"the bus refused the request ({exc})", True
+        return None, f"nothing on the bus answers {self.config.key(key)!r}", False
+
+    def submit(self, goal: Pose) -> bool:
+        """Send ``goal``; True once the robot accepts it. False with ``last_error`` if it refuses or is silent."""
+        with self._lock:
+            refusal = self._offline or (self.guard() if self.guard is not None else None)
+            if self._closed:
+                refusal = "the navigator is closed"
+            if refusal is not None:
+                self._current, self.last_error, self.lost = None, refusal, True
+                return False
+            task = _Goal(messages.new_goal_id(), goal, time.monotonic())
+            self._goals[task.id], self._current, self.last_error, self.lost = task, task, "", False
+        request = messages.send_goal_request(task.id, goal, messages.Stamp.now(), self.frame_id)
+        deadline = time.monotonic() + self.answer_timeout
+        while True:  # retried only while nothing received it (the link may still be coming up): never a new goal
+            answer, why, reached = self._query(SEND_GOAL, request, max(0.05, deadline - time.monotonic()))
+            if reached or time.monotonic() >= deadline or self._offline is not None:
+                break
+            time.sleep(0.05)
+        if not reached:
+            why = f"nothing on the bus answered {self.config.key(SEND_GOAL)!r} within {self.answer_timeout:g} s"
+        try:
+            accepted = messages.read_send_goal_response(answer)[0] if answer is not None else None
+        except ValueError as exc:
+            accepted, why = None, f"a malformed answer ({exc})"
+        with self._lock:
+            if accepted is None:  # the robot may have it: cancel it until it says it has not
+                task.phase, task.abandoned = "active", why
+                self.last_error, self.lost = f"the robot did not answer the goal: {why}", True
+                if reached:
+                    self._cancel(task.id)
+                else:
+                    self._forget(task)
+                    self._current = None
+                return False
+            if not accepted:
+                self._forget(task)
+                self._current, self.last_error = None, "the robot rejected the goal"
+                return False
+            task.phase, task.heard = "active", time.monotonic()
+            self._lock.notify_all()
+        threading.Thread(target=self._await_result, args=(task,), name="bus-result", daemon=True).start()
+        return True
+
+    def _await_result(self, task: _Goal) -> None:
+        request = messages.get_result_request(task.id)
+        while True:
+            answer, _, _ = self._query(GET_RESULT, request, self.result_timeout)
+            if answer is not None:
+                try:
+                    result = messages.read_get_result_response(answer)
+                except ValueError as exc:
+                    log.warning("ignored a malformed result: %s", exc)
+                else:
+                    with self._lock:
+                        self._end(task, result, detailed=True)
+                    return
+            with self._lock:
+                if task.phase == "ended" or self._closed:
+                    return
+            time.sleep(0.2)  # the query timed out (a bridge's own timeout) or the robot is away: ask again
+
+    # -- what the robot reports ------------------------------------------------------------------------------
+
+    def _on_feedback(self, sample: Any) -> None:
+        try:
+            goal_id, feedback = messages.read_feedback_message(sample.payload.to_bytes())
+        except ValueError as exc:
+            log.warning("ignored a malformed feedback message: %s", exc)
+            return
+        with self._lock:
+            task = self._goals.get(goal_id)
+            if task is None and self._current is not None and self._current.id == goal_id:
+                task = self._current  # its last report may come after its status said it ended
+            if task is None:
+                return  # another goal's (another client's, or one given up here)
+            if self.pose is not None:
+                self.odometer += self.pose.distance(feedback.pose)
+            task.feedback, task.heard, self.pose = feedback, time.monotonic(), feedback.pose
+            self._lock.notify_all()
 
     def _on_status(self, sample: Any) -> None:
         try:
-            status = messages.TaskStatus.decode(sample.payload.to_bytes())
+            statuses = messages.read_status_array(sample.payload.to_bytes())
         except ValueError as exc:
             log.warning("ignored a malformed status: %s", exc)
             return
         with self._lock:
-            if status.stamp != self._task or (self._last is not None and self._last.status in _DONE):
-                return  # another task's, or a task already over here (failed when the robot went offline)
-            if self.pose is not None:
-                self.odometer += self.pose.distance(status.pose)
-            self._last, self.pose, self._heard = status, status.pose, time.monotonic()
+            for goal_id, status in statuses:
+                task = self._goals.get(goal_id)
+                if task is None:
+                    continue
+                task.heard = time.monotonic()
+                if status.terminal:  # the result's details follow from get_result, when it comes
+                    self._end(task, Result(status))
             self._lock.notify_all()
 
-    def submit(self, goal: Pose) -> bool:
-        """Send ``goal``; True once the robot accepts it. False with ``last_error`` if it refuses or is silent."""
-        stamp = messages.Stamp.now()
-        data = messages.pose_stamped(goal, stamp, self.frame_id)
-        deadline = time.monotonic() + self.answer_timeout
-        with self._lock:
-            refusal = self._offline or (self.guard() if self.guard is not None else None)
-            if refusal is not None:
-                self._task, self._last, self.last_error, self.lost = None, None, refusal, True
-                return False
-            self._task, self._last, self.last_error, self.lost = stamp, None, "", False
-            # Repeat the goal until the robot answers: the first put can leave before the link is up.
-            while self._last is None and self._offline is None and time.monotonic() < deadline:
-                self._goal.put(data)
-                self._lock.wait(min(0.25, max(0.0, deadline - time.monotonic())))
-            if self._last is None:
-                self.last_error = self._offline or (
-                    f"no robot answered on {self.config.key(GOAL)!r} within {self.answer_timeout:g} s"
-                )
-                self._task, self.lost = None, True
-                return False
-            if self._last.status == "failed":
-                self.last_error = self._last.error
-                return False
-            return True
+    def _end(self, task: _Goal, result: Result, detailed: bool = False) -> None:
+        """The robot says the goal is over (under the lock): it is no longer one that it may be driving."""
+        if task.result is None or (detailed and not task.detailed):
+            task.result, task.detailed = result, detailed
+            task.ended_at = min(task.ended_at, time.monotonic())
+        self._forget(task)
+        self._lock.notify_all()
+
+    def _forget(self, task: _Goal) -> None:
+        task.phase = "ended"
+        self._goals.pop(task.id, None)
+        self._cancels.pop(task.id, None)
+
+    # -- the Navigator interface -----------------------------------------------------------------------------
 
     def is_complete(self) -> bool:
         with self._lock:
-            if self._task is None or self._last is None:
+            task = self._current
+            if task is None or task.abandoned:
                 return True
-            if self._last.status in _DONE:
-                return True
-            if time.monotonic() - self._heard > self.answer_timeout:
-                self.last_error = f"the robot stopped answering for {self.answer_timeout:g} s"
-                self._last = messages.TaskStatus(self._task, "failed", self._last.pose, error=self.last_error)
-                self.lost = True
+            if task.result is not None:
+                # An abort's reason comes from get_result, which may follow the status by a moment.
+                waiting = task.result.status is GoalStatus.ABORTED and not task.detailed
+                return not waiting or time.monotonic() - task.ended_at > DETAILS_GRACE
+            if time.monotonic() - task.heard > self.answer_timeout:
+                task.abandoned = f"the robot stopped reporting for {self.answer_timeout:g} s"
+                self.last_error, self.lost = task.abandoned, True
+                self._cancel(task.id)  # it may still be driving: stop it
                 return True
             return False
 
@@ -385,58 +695,167 @@ class BusNavigator:
 
     def feedback(self) -> Feedback | None:
         with self._lock:
-            if self._last is None:
+            task = self._current
+            if task is None or task.feedback is None:
                 return None
-            return Feedback(self._last.pose, self._last.distance_remaining, self._last.elapsed)
-
-    def cancel(self) -> None:
-        with self._lock:
-            if self._task is not None and not (self._last and self._last.status in _DONE):
-                self._cancel.put(messages.cancel(self._task))
+            fb = task.feedback
+            return Feedback(fb.pose, fb.distance_remaining, fb.navigation_time, fb.estimated_time_remaining)
 
     def result(self) -> TaskResult:
         with self._lock:
-            if self._last is None:
+            task = self._current
+            if task is None:
                 return TaskResult.FAILED if self.last_error else TaskResult.UNKNOWN
-            if self._last.status == "failed":
-                self.last_error = self._last.error
-            return _DONE.get(self._last.status, TaskResult.UNKNOWN)
+            if task.result is None:
+                return TaskResult.FAILED if task.abandoned else TaskResult.UNKNOWN
+            status = task.result.status
+            if status is GoalStatus.SUCCEEDED:
+                return TaskResult.SUCCEEDED
+            if status is GoalStatus.CANCELED:
+                return TaskResult.CANCELED
+            code = f" (error {task.result.error_code})" if task.result.error_code else ""
+            if status is GoalStatus.ABORTED:
+                self.last_error = f"the robot aborted the goal: {task.result.error_msg or 'no reason given'}{code}"
+            else:
+                self.last_error = "the robot no longer knows the goal"
+            return TaskResult.FAILED
+
+    def cancel(self) -> None:
+        """Stop the running goal: the robot is asked until it acknowledges (returns at once)."""
+        with self._lock:
+            task = self._current
+            if task is not None and task.phase != "ended":
+                self._cancel(task.id)
+
+    def cancel_any(self) -> None:
+        """Cancel every goal the robot runs (a session taking it over clears what an earlier one left)."""
+        with self._lock:
+            self._cancel_every_goal = self._cancel_every_goal or time.monotonic()
+            self._lock.notify_all()
+
+    def _cancel(self, goal_id: GoalId) -> None:
+        self._cancels.setdefault(goal_id, time.monotonic())
+        self._lock.notify_all()
+
+    def unstopped(self) -> list[str]:
+        """The goals (hex ids) the robot may still be driving whose cancel it has not acknowledged."""
+        with self._lock:
+            return [goal_id.hex() for goal_id in self._cancels]
+
+    def _cancel_loop(self) -> None:
+        while True:
+            with self._lock:
+                while not self._closed and (self._offline or not (self._cancels or self._cancel_every_goal)):
+                    self._lock.wait()
+                if self._closed:
+                    return
+                # A goal still being sent is cancelled once the robot has answered it (or not): a cancel before
+                # the goal arrives would be answered "unknown goal" and the goal then driven.
+                wanted = [(g, t) for g, t in self._cancels.items() if self._goals.get(g, _SENT).phase != "sending"]
+                if self._cancel_every_goal is not None:
+                    wanted.append((messages.EVERY_GOAL, self._cancel_every_goal))
+            for goal_id, asked in wanted:
+                self._cancel_once(goal_id, asked, min(self.answer_timeout, 1.0))
+            with self._lock:
+                if self._cancels or self._cancel_every_goal:
+                    self._lock.wait(self.cancel_every)
+
+    def _cancel_once(self, goal_id: GoalId, asked: float, timeout: float) -> bool:
+        """One cancel request; True when the robot acknowledged it (it is not driving that goal any more)."""
+        answer, why, _ = self._query(CANCEL_GOAL, messages.cancel_request(goal_id), timeout)
+        code = None
+        if answer is not None:
+            try:
+                code = messages.read_cancel_response(answer)[0]
+            except ValueError as exc:
+                why = f"a malformed answer ({exc})"
+        what = "every goal" if goal_id == messages.EVERY_GOAL else f"goal {goal_id.hex()[:8]}"
+        if code is None or code is CancelCode.REJECTED:
+            log.warning("cancel of %s not acknowledged (%s); trying again", what, why if code is None else "rejected")
+            return False
+        with self._lock:
+            if goal_id == messages.EVERY_GOAL:
+                if self._cancel_every_goal == asked:
+                    self._cancel_every_goal = None
+            else:
+                self._cancels.pop(goal_id, None)
+                task = self._goals.get(goal_id)
+                if task is not None and code is not CancelCode.NONE:  # the robot has it no more (or never had)
+                    gone = GoalStatus.UNKNOWN if code is CancelCode.UNKNOWN_GOAL_ID else GoalStatus.ABORTED
+                    self._end(task, task.result or Result(gone))
+            self.stops.append(time.monotonic() - asked)
+            del self.stops[:-1000]
+        log.info("cancel of %s acknowledged (%s)", what, code.name)
+        if self.on_stop is not None:
+            self.on_stop(what, True)
+        return True
+
+    # -- the robot's presence --------------------------------------------------------------------------------
 
     def offline(self, reason: str = "the robot went offline") -> None:
-        """The robot is gone (its liveliness token disappeared): a running task fails now, and no goal is sent
-        until :meth:`online`."""
+        """The robot is gone (its liveliness token disappeared): a running task fails now, no goal is sent until
+        :meth:`online`, and whatever it may still drive is cancelled when it is back."""
         with self._lock:
             self._offline = reason
-            if self._task is not None and not (self._last and self._last.status in _DONE):
-                pose = self._last.pose if self._last is not None else (self.pose or Pose(0.0, 0.0, 0.0))
-                self.last_error, self.lost = reason, True
-                self._last = messages.TaskStatus(self._task, "failed", pose, error=reason)
+            task = self._current
+            if task is not None and task.phase != "ended" and task.result is None:
+                task.abandoned, self.last_error, self.lost = reason, reason, True
+                self._cancel(task.id)
             self._lock.notify_all()
 
     def online(self) -> None:
-        """The robot is back: whatever it may still run of a task abandoned while it was away is cancelled."""
+        """The robot is back: its old goals are cancelled, not resumed."""
         with self._lock:
             self._offline = None
+            self._lock.notify_all()
         self.cancel_any()
 
-    def cancel_any(self) -> None:
-        """Cancel whatever task the robot runs (a session taking it over clears what an earlier one left)."""
-        self._cancel.put(messages.cancel(messages.ANY_TASK))
-
-    def close(self) -> None:
-        """Undeclare the publishers and the subscriber (at the end of the session that used them)."""
-        for entity in (self._subscriber, self._goal, self._cancel, self._speech):
+    def close(self, wait: float | None = None) -> None:
+        """Cancel every goal the robot may still drive (trying for up to ``wait`` seconds, by default the answer
+        timeout), then undeclare the publishers and subscribers. A goal not acknowledged is logged as an error."""
+        with self._lock:
+            if self._closed:
+                return
+            for goal_id, task in self._goals.items():
+                if task.result is None:
+                    self._cancel(goal_id)
+            pending = dict(self._cancels)
+            self._closed = True
+            self._lock.notify_all()
+        self._canceller.join(5)
+        deadline = time.monotonic() + (self.answer_timeout if wait is None else wait)
+        while pending and time.monotonic() < deadline and self._offline is None:
+            for goal_id, asked in list(pending.items()):
+                if self._cancel_once(goal_id, asked, max(0.05, min(1.0, deadline - time.monotonic()))):
+                    del pending[goal_id]
+            if pending:
+                time.sleep(self.cancel_every)
+        for goal_id in pending:
+            log.error("could not stop the robot: its goal %s was never acknowledged as cancelled", goal_id.hex())
+            if self.on_stop is not None:
+                self.on_stop(f"goal {goal_id.hex()[:8]}", False)
+        for entity in (*self._subscribers, self._speech, self._tracked):
             with contextlib.suppress(Exception):
                 entity.undeclare()
+
+    # -- speech and faces ------------------------------------------------------------------------------------
 
     def say(self, text: str) -> None:
         """Send a spoken prompt to the robot (``hredm/speech``)."""
         self._speech.put(messages.string(text))
 
-    def show_expression(self, face_id: str, name: str, confidence: float) -> None:
-        """Publish the user's expression, ROS4HRI style, on ``humans/faces/<id>/expression``."""
-        key = self.config.key(f"humans/faces/{face_id}/expression")
-        self.session.put(key, messages.expression(name, confidence, messages.Stamp.now(), face_id))
+    def show_expression(self, face: str, name: str, confidence: float, frame_id: str = "camera") -> None:
+        """Publish a face's expression, ROS4HRI style, on ``humans/faces/<face>/expression`` (``face``: a ROS4HRI
+        id, :func:`face_id`)."""
+        key = self.config.key(f"humans/faces/{face}/expression")
+        self.session.put(key, messages.expression(name, confidence, messages.Stamp.now(), frame_id))
+
+    def show_faces(self, faces: list[str], frame_id: str = "camera") -> None:
+        """Publish the ids of the faces tracked now on ``humans/faces/tracked`` (ROS4HRI)."""
+        self._tracked.put(messages.ids_list(faces, messages.Stamp.now(), frame_id))
+
+
+_SENT = _Goal(bytes(16), Pose(0.0, 0.0, 0.0), 0.0, phase="active")  # a goal no longer in the table
 
 
 @dataclass

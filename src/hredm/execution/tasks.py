@@ -34,6 +34,7 @@ class Feedback:
     pose: Pose
     distance_remaining: float
     elapsed: float  # simulated (or robot) seconds since the task started
+    time_remaining: float | None = None  # the robot's estimate, seconds (Nav2's estimated_time_remaining)
 
 
 class Navigator(Protocol):

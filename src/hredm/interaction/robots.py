@@ -112,11 +112,16 @@ class BusRobot:
         return executor.execute(behavior, self.skills[behavior.id])
 
     def state(self, behavior: str | None = None) -> dict[str, Any]:
+        """Where the robot is, and (while it drives) the distance and time it says remain (Nav2's feedback)."""
         pose = self.navigator.pose or self.house.places.get("home", next(iter(self.house.places.values()))).pose
+        feedback = self.navigator.feedback() if behavior is not None else None
+        remaining = feedback.time_remaining if feedback is not None else None
         return {
             "x": round(pose.x, 3),
             "y": round(pose.y, 3),
             "yaw": round(pose.yaw, 3),
             "behavior": behavior,
             "plan": [],
+            "distance_remaining": round(feedback.distance_remaining, 2) if feedback is not None else None,
+            "time_remaining": round(remaining, 1) if remaining is not None else None,
         }

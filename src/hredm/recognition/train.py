@@ -19,7 +19,7 @@ import torch.nn.functional as F
 from hredm.errors import ConfigError, DataFileError, OutputExistsError
 from hredm.files import atomic_write_bytes, atomic_write_text
 from hredm.recognition.augment import AugmentConfig, augment, equalize_batch
-from hredm.recognition.data import CLASS_NAMES, FaceDataset
+from hredm.recognition.data import CLASS_NAMES, LABELS, FaceDataset, ferplus_majority, training_targets
 from hredm.recognition.metrics import ClassificationReport
 from hredm.recognition.network import MODELS, SEResNet, build_model
 from hredm.recognition.preprocess import Preprocessing, low_pass, prepare
@@ -36,17 +36,25 @@ class TrainConfig:
     be downloaded here, so the network trains from scratch with AdamW, a linear warm-up and a cosine decay,
     label smoothing and zero-initialised residual branches.
 
-    ``tone_train`` (``blur_train``) applies the preprocessing's tone step (low-pass) to the training images too;
-    off by default, since the FER2013 copy's training split already went through the tone function (see
-    ``preprocess.py``). ``low_res_size``: every epoch but the last ``full_res_epochs`` trains at this side (the
-    network is fully convolutional; FER2013's own side is 48), the last ones at ``preprocessing.size`` (Table 1's
-    64); ``None`` trains at full size throughout. ``ema_decay``: an exponential moving average of the weights is
-    kept and evaluated beside them (0: none); ``best.pt`` holds whichever of the two scored best at full size.
+    ``tone_train`` (``blur_train``) applies the preprocessing's tone step (low-pass) to the training images too:
+    on by default, since the FER2013 copy's pixels are original now (until 2026-12-16 its training split was
+    already toned, and runs of then set it off; see ``preprocess.py``). ``low_res_size``: every epoch but the last
+    ``full_res_epochs`` trains at this side (the network is fully convolutional; FER2013's own side is 48), the
+    last ones at ``preprocessing.size`` (Table 1's 64); ``None`` trains at full size throughout. ``ema_decay``: an
+    exponential moving average of the weights is kept and evaluated beside them (0: none); ``best.pt`` holds
+    whichever of the two scored best at full size.
     ``compile``: the training forward pass goes through ``torch.compile`` (on 2 CPU cores about 25 % more images
     per second at batch 128, after a minute of compiling). ``full_res_learning_rate``: the last
     ``full_res_epochs`` get a cosine of their own from this peak (no warm-up), and the first cosine ends where they
     begin; ``None``: one cosine over the whole run. ``init``: start from an exported model's weights (its path;
     see ``warm_start.py``) instead of a random initialisation.
+
+    ``labels`` (``data.LABELS``): what the network learns to match: ``fer2013`` (each face's single FER2013
+    label), ``ferplus`` (the distribution of its ten FER+ votes over the five) or ``blend`` (``vote_weight`` of the
+    votes, the rest the FER2013 label). ``mixup``: the Beta(α, α) parameter of mixup on images and their target
+    distributions (0: none). Where the validation split has votes, every epoch is scored against both label sets,
+    and ``best.pt`` is chosen by FER2013 accuracy (``labels="fer2013"``) or by the mean of the two accuracies
+    (votes used in training), so that a run does not win by trading one for the other.
     """
 
     model: str = "se_resnet50"
@@ -58,13 +66,16 @@ class TrainConfig:
     label_smoothing: float = 0.1
     bf16: bool = True
     blur_train: bool = False
-    tone_train: bool = False
+    tone_train: bool = True
     low_res_size: int | None = 48
     full_res_epochs: int = 3
     ema_decay: float = 0.998
     compile: bool = False
     full_res_learning_rate: float | None = None
     init: str | None = None
+    labels: str = "fer2013"
+    vote_weight: float = 0.5
+    mixup: float = 0.0
     seed: int = 0
     threads: int | None = None
     augment: AugmentConfig = field(default_factory=AugmentConfig)
@@ -85,6 +96,12 @@ class TrainConfig:
             )
         if self.full_res_epochs < 0:
             raise ConfigError(f"full-resolution epochs must be at least 0, got {self.full_res_epochs}")
+        if self.labels not in LABELS:
+            raise ConfigError(f"unknown labels {self.labels!r}; expected one of {', '.join(LABELS)}")
+        if not 0 <= self.vote_weight <= 1:
+            raise ConfigError(f"vote weight must be in [0, 1], got {self.vote_weight}")
+        if not 0 <= self.mixup <= 10:
+            raise ConfigError(f"mixup must be in [0, 10] (0: none), got {self.mixup}")
         if not 0 <= self.ema_decay < 1:
             raise ConfigError(f"EMA decay must be in [0, 1), got {self.ema_decay}")
         if self.full_res_learning_rate is not None:
@@ -128,6 +145,7 @@ class TrainConfig:
         # Recipes stored before these fields existed trained at full size without an average of the weights.
         data.setdefault("low_res_size", None)
         data.setdefault("ema_decay", 0.0)
+        data.setdefault("labels", "fer2013")
         data["augment"] = AugmentConfig(**data.get("augment", {}))
         data["preprocessing"] = Preprocessing.from_dict(data["preprocessing"])
         return cls(**data)
@@ -146,6 +164,8 @@ class EpochMetrics:
     size: int = 64
     val_accuracy_ema: float = float("nan")
     val_macro_f1_ema: float = float("nan")
+    val_accuracy_ferplus: float = float("nan")
+    val_accuracy_ferplus_ema: float = float("nan")
 
 
 def learning_rate_at(step: int, total_steps: int, warmup_steps: int, peak: float) -> float:
@@ -199,12 +219,35 @@ def predict_logits(
 
 
 def evaluate_model(
-    model: SEResNet, data: FaceDataset, prep: Preprocessing, bf16: bool, size: int | None = None
-) -> tuple[float, ClassificationReport]:
-    """Cross-entropy and the classification report on a dataset."""
+    model: SEResNet,
+    data: FaceDataset,
+    prep: Preprocessing,
+    bf16: bool,
+    size: int | None = None,
+    *,
+    with_logits: bool = False,
+) -> Any:
+    """Cross-entropy and the classification report (FER2013's labels) on a dataset, and the logits if asked."""
     logits = predict_logits(model, data.images, prep, bf16, size=size)
     loss = float(F.cross_entropy(torch.from_numpy(logits), torch.from_numpy(data.labels)))
-    return loss, ClassificationReport.from_predictions(data.labels, logits.argmax(1), CLASS_NAMES)
+    report = ClassificationReport.from_predictions(data.labels, logits.argmax(1), CLASS_NAMES)
+    return (loss, report, logits) if with_logits else (loss, report)
+
+
+def ferplus_accuracy(logits: np.ndarray, data: FaceDataset) -> float:
+    """Accuracy against the FER+ majority of the faces that have one (NaN without votes)."""
+    if data.votes is None:
+        return float("nan")
+    majority, _, _ = ferplus_majority(data.votes)
+    has = majority >= 0
+    return float((logits[has].argmax(1) == majority[has]).mean()) if has.any() else float("nan")
+
+
+def selection_score(config: TrainConfig, fer_accuracy: float, ferplus: float) -> float:
+    """What ``best.pt`` is chosen by (see :class:`TrainConfig`)."""
+    if config.labels == "fer2013" or math.isnan(ferplus):
+        return fer_accuracy
+    return (fer_accuracy + ferplus) / 2
 
 
 def save_checkpoint(path: Path, state: dict[str, Any]) -> None:
@@ -320,7 +363,17 @@ def train(
         lr=config.learning_rate,
     )
     full = config.preprocessing.size
-    best = max((max(h.val_accuracy, _or(h.val_accuracy_ema)) for h in history if h.size == full), default=-1.0)
+    best = max(
+        (
+            max(
+                selection_score(config, h.val_accuracy, h.val_accuracy_ferplus),
+                selection_score(config, _or(h.val_accuracy_ema), h.val_accuracy_ferplus_ema),
+            )
+            for h in history
+            if h.size == full
+        ),
+        default=-1.0,
+    )
     if state is not None:
         model.load_state_dict(state["model"])
         optimizer.load_state_dict(state["optimizer"])
@@ -340,6 +393,7 @@ def train(
         if state is not None and state.get("ema") is not None:
             ema.load_state_dict(state["ema"])
     labels = torch.from_numpy(train_set.labels)
+    targets = torch.from_numpy(training_targets(train_set, config.labels, config.vote_weight))
     # Relit faces are toned again, as every camera crop is at inference.
     retone = equalize_batch if prep.tone == "fer2013-equalize" else None
     forward: Callable[[torch.Tensor], torch.Tensor] = torch.compile(model) if config.compile else model
@@ -353,12 +407,18 @@ def train(
         for step in range(steps_per_epoch):
             index = order[step * config.batch_size : (step + 1) * config.batch_size]
             batch = augment(images[index].float().div_(255)[:, None], config.augment, generator, size, retone)
-            target = labels[index]
+            target, hard = targets[index], labels[index]
+            if config.mixup > 0:
+                mix = float(torch.distributions.Beta(config.mixup, config.mixup).sample())
+                partner = torch.randperm(len(index), generator=generator)
+                batch = mix * batch + (1 - mix) * batch[partner]
+                target = mix * target + (1 - mix) * target[partner]
             lr = config.learning_rate_at(epoch * steps_per_epoch + step, steps_per_epoch)
             for group in optimizer.param_groups:
                 group["lr"] = lr
             with torch.autocast("cpu", dtype=torch.bfloat16, enabled=config.bf16):
                 logits = forward(to_input(batch, config.preprocessing))
+                # Cross-entropy to the target distribution (one-hot for FER2013's labels: the usual loss).
                 loss = F.cross_entropy(logits.float(), target, label_smoothing=config.label_smoothing)
             if not torch.isfinite(loss):
                 raise ConfigError(f"the loss became {loss.item()} at epoch {epoch + 1}; lower the learning rate")
@@ -368,12 +428,16 @@ def train(
             if ema is not None:
                 update_ema(ema, model, config.ema_decay)
             loss_sum += float(loss.detach()) * len(index)
-            correct += int((logits.argmax(1) == target).sum())
+            correct += int((logits.argmax(1) == hard).sum())
             seen += len(index)
             if progress is not None:
                 progress(step + 1, steps_per_epoch)
-        val_loss, report = evaluate_model(model, val_set, prep, config.bf16, size)
-        ema_report = evaluate_model(ema, val_set, prep, config.bf16, size)[1] if ema is not None else None
+        val_loss, report, val_logits = evaluate_model(model, val_set, prep, config.bf16, size, with_logits=True)
+        ferplus = ferplus_accuracy(val_logits, val_set)
+        ema_report, ferplus_ema = None, float("nan")
+        if ema is not None:
+            _, ema_report, ema_logits = evaluate_model(ema, val_set, prep, config.bf16, size, with_logits=True)
+            ferplus_ema = ferplus_accuracy(ema_logits, val_set)
         metrics = EpochMetrics(
             epoch + 1,
             loss_sum / seen,
@@ -386,6 +450,8 @@ def train(
             size,
             ema_report.accuracy if ema_report else float("nan"),
             ema_report.macro_f1 if ema_report else float("nan"),
+            ferplus,
+            ferplus_ema,
         )
         history.append(metrics)
         checkpoint = {
@@ -401,11 +467,13 @@ def train(
             "train_skipped": dict(train_set.skipped),
         }
         # best.pt holds the better of the weights and their average, evaluated at the epoch's input size.
-        use_ema = ema_report is not None and ema is not None and ema_report.accuracy > report.accuracy
+        score = selection_score(config, report.accuracy, ferplus)
+        score_ema = selection_score(config, ema_report.accuracy, ferplus_ema) if ema_report is not None else -1.0
+        use_ema = ema_report is not None and ema is not None and score_ema > score
         chosen = ema_report if use_ema and ema_report is not None else report
         # Only epochs at the model's own input size compete: the exported model runs at that size.
-        if size == prep.size and chosen.accuracy > best:
-            best = chosen.accuracy
+        if size == prep.size and max(score, score_ema) > best:
+            best = max(score, score_ema)
             weights = ema.state_dict() if use_ema and ema is not None else model.state_dict()
             save_checkpoint(
                 out / BEST,

@@ -33,7 +33,7 @@ from hredm.decision.personal import PopulationPrior
 from hredm.decision.qlearning import get_preset
 from hredm.emotions import GOAL, Emotion
 from hredm.errors import CapacityError, ConfigError, ConflictError, HredmError, NotFoundError, SourceError
-from hredm.execution.bus import BusConfig, BusNavigator, BusSpeaker, RobotDirectory, robot_prefix
+from hredm.execution.bus import BusConfig, BusNavigator, BusSpeaker, RobotDirectory, face_id, robot_prefix
 from hredm.execution.house import House
 from hredm.execution.speech import LogSpeaker, Speaker
 from hredm.interaction.channels import ConsoleUser
@@ -296,8 +296,11 @@ class Session:
         target = result.target
         if target.emotion is not None and target.certain:
             self.channel.push_reading(Reading(target.emotion, target.confidence))
-            if self.navigator is not None and target.ros4hri is not None:  # ROS4HRI, for the robot's side
-                self.navigator.show_expression(str(target.track_id), target.ros4hri, target.confidence)
+            # ROS4HRI, for the robot's side
+            if self.navigator is not None and target.ros4hri is not None and target.track_id is not None:
+                self.navigator.show_expression(face_id(target.track_id), target.ros4hri, target.confidence)
+        if self.navigator is not None:
+            self.navigator.show_faces([face_id(f.track_id) for f in result.faces if f.track_id is not None])
         for gesture in result.gestures:
             if self.channel.asking is not None:
                 self.answer(gesture.gesture is Gesture.NOD, gesture.gesture.value)
@@ -553,7 +556,7 @@ class SessionManager:
                 rng=rng,
             )
         except BaseException:
-            if navigator is not None and robot_name is not None:
+            if navigator is not None:
                 navigator.close()
             raise
         session.held_until = time.monotonic() + LEASE_MARGIN * self.memory.session_lease
@@ -644,8 +647,13 @@ class SessionManager:
                 session.events.publish({"type": "robot_link", "robot": name, "online": online})
 
     def _ended(self, session: Session) -> None:
-        if session.robot_name is not None and session.navigator is not None:
-            session.navigator.close()  # its publishers and subscriber go with it
+        if session.navigator is not None:
+            # Whatever the robot may still drive is cancelled (retried until acknowledged), then its publishers
+            # and subscribers go.
+            session.navigator.on_stop = lambda what, acknowledged: session.events.publish(
+                {"type": "robot_stop", "what": what, "acknowledged": acknowledged}
+            )
+            session.navigator.close()
         with self._table:
             if self._sessions.get(session.id) is session:
                 del self._sessions[session.id]
