@@ -6,9 +6,9 @@ import pytest
 
 from hredm.errors import ConfigError
 from hredm.execution import messages
-from hredm.execution.messages import ZERO
 from hredm.execution.bus import BusConfig, BusError, BusNavigator, BusSpeaker, RobotServer, open_session
 from hredm.execution.house import Pose, load_house
+from hredm.execution.messages import ZERO
 from hredm.execution.skills import Executor, check_catalog
 from hredm.execution.speech import LogSpeaker
 from hredm.execution.tasks import TaskResult
