@@ -155,10 +155,21 @@ def evaluate(
     tone: str | None = typer.Option(None, "--tone", help="Override the model's tone step (a step's name, or none)."),
     out: Path | None = typer.Option(None, "--out", help="Also write report.json and confusion.png to this folder."),
     as_json: bool = typer.Option(False, "--json", help="Print one JSON object instead of tables."),
+    labels: str = typer.Option(
+        "fer2013", "--labels", help="Compare with fer2013 (the folder's label) or ferplus (the majority of ten votes)."
+    ),
+    prior_shift: float | None = typer.Option(
+        None,
+        "--prior-shift",
+        help="The class-prior knob (a logit shift towards FER2013's prior; default: the model's).",
+    ),
 ) -> None:
     """Accuracy, macro-F1, per-class precision/recall/F1 and the confusion matrix on labelled face crops.
 
-    Example: hredm emotion evaluate --data ../shared/data/fer2013/val --json
+    With --labels ferplus (ferplus.csv in or beside the folder): against the majority of FER+'s ten votes (faces
+    with a tie or a majority outside the five left out, and counted), and the agreement with the votes.
+
+    Example: hredm emotion evaluate --data ../shared/data/fer2013/val --labels ferplus --json
     """
     import json
 
@@ -168,16 +179,19 @@ def evaluate(
     from hredm.recognition.plots import plot_confusion
     from hredm.recognition.recognizer import EmotionRecognizer
 
-    recognizer = EmotionRecognizer(model, flip_average=flip, blur_sigma=blur_sigma, tone=tone)
-    evaluation = evaluate_folder(data, recognizer)
+    recognizer = EmotionRecognizer(model, flip_average=flip, blur_sigma=blur_sigma, tone=tone, prior_shift=prior_shift)
+    evaluation = evaluate_folder(data, recognizer, labels)
     report = evaluation.report
     document = {
         "data": str(data),
         "model": str(recognizer.path),
+        "labels": labels,
         "flip": flip,
         "blur_sigma": recognizer.preprocessing.blur_sigma,
         "tone": recognizer.preprocessing.tone,
+        "prior_shift": recognizer.prior_shift,
         **report.to_dict(),
+        **({"agreement": evaluation.agreement} if evaluation.agreement else {}),
         "skipped": dict(evaluation.skipped),
     }
     if out is not None:
@@ -187,8 +201,16 @@ def evaluate(
         typer.echo(json.dumps(document))
         return
     skipped = ", ".join(f"{n} {k}" for k, n in sorted(evaluation.skipped.items())) or "nothing"
-    typer.echo(f"{report.n} images from {data} (skipped {skipped}); model {recognizer.path.name}")
-    typer.echo(f"accuracy {report.accuracy:.4f}   macro-F1 {report.macro_f1:.4f}\n")
+    against = "FER+ majority of ten votes" if labels == "ferplus" else "FER2013's labels"
+    typer.echo(f"{report.n} images from {data} (skipped {skipped}); model {recognizer.path.name}; {against}")
+    typer.echo(f"accuracy {report.accuracy:.4f}   macro-F1 {report.macro_f1:.4f}")
+    if evaluation.agreement:
+        agreement = evaluation.agreement
+        typer.echo(
+            f"mean probability of the majority class {agreement['mean_majority_probability']}   "
+            f"cross-entropy to the votes {agreement['cross_entropy_to_votes']}"
+        )
+    typer.echo("")
     rows = [[name, m["precision"], m["recall"], m["f1"], m["support"]] for name, m in report.per_class().items()]
     typer.echo(table(["class", "precision", "recall", "F1", "support"], rows))
     typer.echo("\n" + report.confusion_text())

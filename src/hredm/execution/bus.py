@@ -552,7 +552,11 @@ class BusNavigator:
         import zenoh
 
         try:
-            for reply in self.session.get(self.config.key(key), payload=payload, timeout=timeout):
+            # No consolidation: a reply is delivered as it comes, not when the robot finishes with the query.
+            replies = self.session.get(
+                self.config.key(key), payload=payload, timeout=timeout, consolidation=zenoh.ConsolidationMode.NONE
+            )
+            for reply in replies:
                 if reply.ok is not None:
                     return reply.ok.payload.to_bytes(), "", True
                 why = reply.err.payload.to_string()[:200]

@@ -16,6 +16,12 @@ from hredm.recognition.export import parse_metadata
 from hredm.recognition.preprocess import Preprocessing, normalize, to_gray_square
 
 SHIPPED_MODEL = "emotion_se_resnet50.onnx"
+PRIOR_GAP = np.array([0.6208, -0.0274, -0.5053, 0.3899, 0.0184], dtype=np.float32)
+"""log(FER2013 label share) - log(FER+ vote share) of each emotion on FER2013's five-class training faces (anger,
+happiness, neutral, sadness, surprise): FER2013's single labels call faces angry and sad far more often than ten
+people's votes do, and neutral far less. A recogniser's ``prior_shift`` adds that many times this gap to its
+log-probabilities: 0 reads as it was trained, 1 moves a model trained on the votes to FER2013's class prior, and
+a negative shift moves towards FER+'s (see docs/recognition.md, the trade-off curve)."""
 
 FaceImage = np.ndarray | Image.Image
 
@@ -48,6 +54,8 @@ class EmotionRecognizer:
         blur_sigma: Override the model's low-pass (see ``preprocess.py``); ``None`` keeps the model's own.
         tone: Override the model's tone step: a name of ``TONES``, ``"none"`` for no step; ``None`` keeps the
             model's own (to measure what the step buys; a model is meant to run with its own).
+        prior_shift: The class-prior knob (see :data:`PRIOR_GAP`); ``None`` keeps the model's own (its metadata's
+            ``prior_shift``, 0 when it has none). Its calibration was fitted at the model's own shift.
 
     Raises:
         DataFileError: If the model is missing, corrupt, or not an hredm model of the five emotions.
@@ -61,6 +69,7 @@ class EmotionRecognizer:
         blur_sigma: float | None = None,
         tone: str | None = None,
         spin: bool = False,
+        prior_shift: float | None = None,
     ) -> None:
         path = Path(model_path) if model_path is not None else shipped_model_path()
         self.session = open_session(path, "emotion model", threads, spin)
@@ -77,6 +86,11 @@ class EmotionRecognizer:
         self.threshold: float | None = calibration.get("threshold")
         """The calibrated confidence above which readings were right ``calibration.threshold_precision`` of the
         time on held-out faces (``None`` for a model without calibration)."""
+        self.prior_shift = float(self.metadata.get("prior_shift", 0.0) if prior_shift is None else prior_shift)
+        if not np.isfinite(self.prior_shift) or abs(self.prior_shift) > 10:
+            from hredm.errors import ConfigError
+
+            raise ConfigError(f"prior shift must be a number in [-10, 10], got {self.prior_shift}")
         self._input = self.session.get_inputs()[0].name
 
     def predict(self, faces: Sequence[FaceImage], batch_size: int = 64) -> np.ndarray:
@@ -100,7 +114,8 @@ class EmotionRecognizer:
                 mirrored = self.session.run(None, {self._input: np.ascontiguousarray(x[..., ::-1])})[0]
                 probabilities = (probabilities + mirrored) / 2
             out.append(probabilities)
-        return np.concatenate(out).astype(np.float32)
+        probabilities = np.concatenate(out).astype(np.float32)
+        return shift_prior(probabilities, self.prior_shift) if self.prior_shift else probabilities
 
     def predict_one(self, face: FaceImage) -> EmotionPrediction:
         """The most likely emotion of one crop, with its probability and all five."""
@@ -109,3 +124,11 @@ class EmotionRecognizer:
         return EmotionPrediction(
             Emotion(best), float(probabilities[best]), {e.label: float(probabilities[e]) for e in EMOTIONS}
         )
+
+
+def shift_prior(probabilities: np.ndarray, shift: float) -> np.ndarray:
+    """``probabilities`` (``N×5``) with ``shift`` times :data:`PRIOR_GAP` added to their logarithms, renormalised."""
+    logits = np.log(np.maximum(probabilities, 1e-12)) + shift * PRIOR_GAP
+    logits -= logits.max(axis=1, keepdims=True)
+    shifted = np.exp(logits)
+    return (shifted / shifted.sum(axis=1, keepdims=True)).astype(np.float32)

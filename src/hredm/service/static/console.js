@@ -122,6 +122,9 @@ function handle(event) {
     case "proposal": showProposal(event); break;
     case "consent": hideProposal(`${event.consent} (${event.via})`); break;
     case "robot": state.robot = event; drawHouse(); break;
+    case "robot_stop":
+      if (!event.acknowledged) setStatus(`the robot did not confirm it stopped (${event.what}): check it`);
+      break;
     case "outcome": $("robot-pos").textContent = `${event.behavior}: ${event.result} at ${event.place ?? "-"}`; break;
     case "interaction": addLogRow(event); drawRewards(); break;
     case "model": refreshModel(); break;
@@ -242,7 +245,11 @@ function drawHouse() {
   ctx.fillStyle = "#d22"; ctx.beginPath(); ctx.arc(x, y, 0.22 * scale, 0, 2 * Math.PI); ctx.fill();
   ctx.strokeStyle = "#000"; ctx.beginPath(); ctx.moveTo(x, y);
   ctx.lineTo(x + 0.35 * scale * Math.cos(robot.yaw), y - 0.35 * scale * Math.sin(robot.yaw)); ctx.stroke();
-  $("robot-pos").textContent = `robot at (${robot.x.toFixed(2)}, ${robot.y.toFixed(2)})${robot.behavior ? ` for ${robot.behavior}` : ""}`;
+  // A robot on the bus reports the distance and time it has left (Nav2's feedback).
+  const left = robot.distance_remaining != null
+    ? `, ${robot.distance_remaining.toFixed(1)} m${robot.time_remaining != null ? `, about ${Math.round(robot.time_remaining)} s` : ""} to go`
+    : "";
+  $("robot-pos").textContent = `robot at (${robot.x.toFixed(2)}, ${robot.y.toFixed(2)})${robot.behavior ? ` for ${robot.behavior}` : ""}${left}`;
 }
 
 // -- model, rewards, log -----------------------------------------------------------------------------------
