@@ -1,0 +1,186 @@
+"""The action client against a robot that misbehaves: silent, garbled, or reporting another goal's progress.
+
+The robot here is an action server written by hand in each test (real Zenoh queryables and publishers on
+loopback), so that each fault is exactly the one under test; a stop must still reach it.
+"""
+
+import contextlib
+import logging
+import threading
+import time
+
+import pytest
+
+from hredm.execution import messages
+from hredm.execution.bus import (
+    CANCEL_GOAL,
+    FEEDBACK,
+    GET_RESULT,
+    SEND_GOAL,
+    STATUS,
+    BusConfig,
+    BusNavigator,
+    open_session,
+)
+from hredm.execution.house import Pose
+from hredm.execution.messages import CancelCode, GoalStatus, NavFeedback, Result
+from hredm.execution.tasks import TaskResult
+from tests.execution.helpers import free_port
+from tests.execution.test_router import wait_for
+
+GOAL = Pose(1.0, 1.0)
+
+
+class HandWrittenRobot:
+    """Queryables for the action's three services; each answer is a function of the request (``None``: silence)."""
+
+    def __init__(self, session, send_goal=None, cancel=None, get_result=None):
+        self.session, self.lock = session, threading.Lock()
+        self.requests = {SEND_GOAL: [], CANCEL_GOAL: [], GET_RESULT: []}
+        self.held = []  # queries never answered, kept so that they are not finalised either
+        answers = {SEND_GOAL: send_goal, CANCEL_GOAL: cancel, GET_RESULT: get_result}
+        self.entities = [session.declare_queryable(key, self._answer(key, answers[key])) for key in answers]
+        self.feedback = session.declare_publisher(FEEDBACK)
+        self.status = session.declare_publisher(STATUS)
+
+    def _answer(self, key, answer):
+        def receive(query):
+            payload = query.payload.to_bytes()
+            with self.lock:
+                self.requests[key].append(payload)
+            reply = answer(payload) if answer is not None else None
+            if reply is None:
+                self.held.append(query)
+            else:
+                query.reply(query.key_expr, reply)
+
+        return receive
+
+    def goal_ids(self):
+        with self.lock:
+            return [messages.read_send_goal_request(p)[0] for p in self.requests[SEND_GOAL]]
+
+    def cancels(self):
+        with self.lock:
+            return [messages.read_cancel_request(p)[0] for p in self.requests[CANCEL_GOAL]]
+
+    def close(self):
+        for entity in (*self.entities, self.feedback, self.status):
+            entity.undeclare()
+
+
+def accept(_):
+    return messages.send_goal_response(True, messages.Stamp.now())
+
+
+def acknowledge(payload):
+    goal_id, _ = messages.read_cancel_request(payload)
+    return messages.cancel_response(CancelCode.NONE, [(goal_id, messages.ZERO)])
+
+
+@contextlib.contextmanager
+def robot_and_navigator(timeout=1.0, **answers):
+    endpoint = f"tcp/127.0.0.1:{free_port()}"
+    with open_session(BusConfig(listen=(endpoint,))) as robot_bus, open_session(BusConfig(connect=(endpoint,))) as bus:
+        robot = HandWrittenRobot(robot_bus, **answers)
+        navigator = BusNavigator(bus, BusConfig(), answer_timeout=timeout, cancel_every=0.05)
+        try:
+            yield robot, navigator
+        finally:
+            navigator.close(wait=0.5)
+            robot.close()
+
+
+def test_a_goal_never_answered_is_cancelled_until_the_robot_says_so():
+    acknowledging = threading.Event()
+
+    def cancel(payload):
+        return acknowledge(payload) if acknowledging.is_set() else None
+
+    with robot_and_navigator(send_goal=lambda _: None, cancel=cancel) as (robot, navigator):
+        started = time.monotonic()
+        assert not navigator.submit(GOAL)
+        assert time.monotonic() - started < 3
+        assert navigator.lost and navigator.last_error == "the robot did not answer the goal: no answer in time"
+        (goal_id,) = robot.goal_ids()  # sent once, never again
+        wait_for(lambda: robot.cancels().count(goal_id) >= 2)  # the robot may have it: asked to cancel, again
+        assert navigator.unstopped() == [goal_id.hex()]
+        acknowledging.set()
+        wait_for(lambda: navigator.unstopped() == [])
+        assert robot.goal_ids() == [goal_id]
+
+
+def test_a_result_never_answered_still_ends_with_the_robots_status():
+    with robot_and_navigator(send_goal=accept) as (robot, navigator):
+        assert navigator.submit(GOAL)
+        (goal_id,) = robot.goal_ids()
+        robot.status.put(messages.status_array([(goal_id, messages.Stamp.now(), GoalStatus.SUCCEEDED)]))
+        wait_for(navigator.is_complete)
+        assert navigator.result() is TaskResult.SUCCEEDED
+
+
+def test_an_aborted_goal_ends_with_nav2s_reason():
+    def result(payload):
+        return messages.get_result_response(Result(GoalStatus.ABORTED, 105, "failed to make progress"))
+
+    with robot_and_navigator(send_goal=accept, get_result=result) as (_, navigator):
+        assert navigator.submit(GOAL)
+        wait_for(navigator.is_complete)
+        assert navigator.result() is TaskResult.FAILED and not navigator.lost
+        assert navigator.last_error == "the robot aborted the goal: failed to make progress (error 105)"
+
+
+def test_a_cancel_never_acknowledged_is_retried_and_said_when_closing(caplog):
+    said = []
+    with robot_and_navigator(send_goal=accept, cancel=lambda _: None) as (robot, navigator):
+        navigator.on_stop = lambda what, acknowledged: said.append(acknowledged)
+        assert navigator.submit(GOAL)
+        navigator.cancel()
+        (goal_id,) = robot.goal_ids()
+        wait_for(lambda: robot.cancels().count(goal_id) >= 2)
+        assert navigator.unstopped() == [goal_id.hex()]
+        with caplog.at_level(logging.ERROR, "hredm.bus"):
+            navigator.close(wait=0.3)
+        assert said == [False]
+        assert f"could not stop the robot: its goal {goal_id.hex()} was never acknowledged" in caplog.text
+
+
+def test_feedback_for_another_goal_is_not_this_goals():
+    with robot_and_navigator(timeout=5.0, send_goal=accept) as (robot, navigator):
+        assert navigator.submit(GOAL)
+        stranger = messages.feedback_message(
+            messages.new_goal_id(), NavFeedback(Pose(9.0, 9.0), 1.0, 2.0, 0, 3.0), messages.Stamp.now()
+        )
+        for _ in range(5):
+            robot.feedback.put(stranger)
+        time.sleep(0.3)
+        assert navigator.feedback() is None and navigator.pose is None
+        (goal_id,) = robot.goal_ids()
+        mine = messages.feedback_message(goal_id, NavFeedback(Pose(2.0, 1.0), 1.0, 4.0, 0, 2.5), messages.Stamp.now())
+        robot.feedback.put(mine)
+        wait_for(lambda: navigator.feedback() is not None)
+        assert navigator.feedback().distance_remaining == pytest.approx(2.5)
+        assert navigator.feedback().time_remaining == pytest.approx(4.0)
+
+
+def test_garbled_answers_and_reports_are_clear_and_change_nothing(caplog):
+    with robot_and_navigator(send_goal=lambda _: b"\x00\x01garbage", cancel=acknowledge) as (robot, navigator):
+        assert not navigator.submit(GOAL)
+        assert navigator.lost and "a malformed answer (not a valid nav2_msgs" in navigator.last_error
+        (goal_id,) = robot.goal_ids()
+        wait_for(lambda: goal_id in robot.cancels())  # the robot may have taken it all the same: cancelled
+        with caplog.at_level(logging.WARNING, "hredm.bus"):
+            robot.feedback.put(b"\x00\x01\x00\x00\x07")  # truncated
+            robot.status.put(b"")
+            wait_for(lambda: "ignored a malformed status" in caplog.text and "malformed feedback" in caplog.text)
+
+
+def test_a_rejected_goal_leaves_nothing_to_cancel():
+    def reject(_):
+        return messages.send_goal_response(False, messages.ZERO)
+
+    with robot_and_navigator(send_goal=reject, cancel=acknowledge) as (robot, navigator):
+        assert not navigator.submit(GOAL)
+        assert navigator.last_error == "the robot rejected the goal" and not navigator.lost
+        time.sleep(0.3)
+        assert robot.cancels() == [] and navigator.unstopped() == []
