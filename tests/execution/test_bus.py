@@ -21,10 +21,10 @@ def house():
 
 
 @contextlib.contextmanager
-def robot_on_bus(house, prefix="", speedup=40.0):
+def robot_on_bus(house, prefix="", speedup=40.0, **link):
     """A simulated robot served in a thread on a fresh loopback port; yields (endpoint, server)."""
     endpoint = f"tcp/127.0.0.1:{free_port()}"
-    config = BusConfig(listen=(endpoint,), prefix=prefix)
+    config = BusConfig(listen=(endpoint,), prefix=prefix, **link)
     stop, ready, holder = threading.Event(), threading.Event(), {}
 
     def serve():
@@ -44,8 +44,8 @@ def robot_on_bus(house, prefix="", speedup=40.0):
 
 
 @contextlib.contextmanager
-def navigator(endpoint, prefix="", timeout=3.0):
-    config = BusConfig(connect=(endpoint,), prefix=prefix)
+def navigator(endpoint, prefix="", timeout=3.0, **link):
+    config = BusConfig(connect=(endpoint,), prefix=prefix, **link)
     with open_session(config) as session:
         yield BusNavigator(session, config, answer_timeout=timeout)
 
@@ -123,8 +123,12 @@ def test_malformed_bytes_are_a_clear_error():
         messages.read_get_result_response(b"\x00\x01\x00\x00\x09\x00")
 
 
-def test_a_goal_over_the_bus_is_reached_with_feedback(house):
-    with robot_on_bus(house) as (endpoint, server), navigator(endpoint) as nav:
+RMW_ZENOH = {"ros_transport": "rmw_zenoh", "domain_id": 7}
+
+
+@pytest.mark.parametrize("link", [{}, RMW_ZENOH], ids=["bridge", "rmw_zenoh"])
+def test_a_goal_over_the_bus_is_reached_with_feedback(house, link):
+    with robot_on_bus(house, "robot1", **link) as (endpoint, server), navigator(endpoint, "robot1", **link) as nav:
         goal = house.place("kitchen").pose
         assert nav.submit(goal)
         distances = []
@@ -142,8 +146,9 @@ def test_a_goal_over_the_bus_is_reached_with_feedback(house):
         assert distances[0] > 3 and distances[-1] < 0.6
 
 
-def test_a_cancel_over_the_bus_stops_the_robot(house):
-    with robot_on_bus(house, speedup=5) as (endpoint, server), navigator(endpoint) as nav:
+@pytest.mark.parametrize("link", [{}, RMW_ZENOH], ids=["bridge", "rmw_zenoh"])
+def test_a_cancel_over_the_bus_stops_the_robot(house, link):
+    with robot_on_bus(house, speedup=5, **link) as (endpoint, server), navigator(endpoint, **link) as nav:
         assert nav.submit(house.place("bathroom").pose)
         time.sleep(0.5)
         nav.cancel()
@@ -184,6 +189,19 @@ def test_a_robot_that_never_answers_times_out():
         assert nav.lost and nav.unstopped() == []  # nothing received it: nothing to cancel
 
 
+def test_transports_and_domains_keep_robots_apart(house):
+    with robot_on_bus(house, **RMW_ZENOH) as (endpoint, _):
+        with navigator(endpoint, timeout=0.5) as bridged:  # the bridge's keys: nothing answers
+            assert not bridged.submit(house.place("kitchen").pose)
+        with navigator(endpoint, timeout=0.5, ros_transport="rmw_zenoh", domain_id=8) as other_domain:
+            assert not other_domain.submit(house.place("kitchen").pose)
+            assert "nothing on the bus answered '8/navigate_to_pose/_action/send_goal/" in other_domain.last_error
+    with pytest.raises(ConfigError, match="ROS domain id 233"):
+        BusConfig(ros_transport="rmw_zenoh", domain_id=233)
+    with pytest.raises(ConfigError, match="ROS transport 'dds'"):
+        BusConfig(ros_transport="dds")
+
+
 def test_prefixes_keep_robots_apart(house):
     with robot_on_bus(house, prefix="robot1") as (endpoint, _):
         with navigator(endpoint, prefix="robot2", timeout=0.5) as other:
@@ -193,8 +211,9 @@ def test_prefixes_keep_robots_apart(house):
             assert drive(mine) is TaskResult.SUCCEEDED
 
 
-def test_speech_and_expressions_reach_the_robot(house):
-    with robot_on_bus(house) as (endpoint, server), navigator(endpoint) as nav:
+@pytest.mark.parametrize("link", [{}, RMW_ZENOH], ids=["bridge", "rmw_zenoh"])
+def test_speech_and_expressions_reach_the_robot(house, link):
+    with robot_on_bus(house, **link) as (endpoint, server), navigator(endpoint, **link) as nav:
         speaker = BusSpeaker(nav)
         deadline = time.monotonic() + 5
         while not server.speaker.spoken and time.monotonic() < deadline:

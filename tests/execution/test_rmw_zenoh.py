@@ -105,10 +105,14 @@ def test_service_hashes_match_published_ones(monkeypatch):
     known = dict(rmw_zenoh._definitions()) | extra
     monkeypatch.setattr(rmw_zenoh, "_definitions", lambda: known)
     service, message = rmw_zenoh.service_type_hash.__wrapped__, rmw_zenoh.message_type_hash.__wrapped__
-    assert service("example_interfaces/srv/AddTwoInts").endswith("e118de6bf5eeb66a2491b5bda11202e7b68f198d6f67922cf30364858239c81a")
+    assert service("example_interfaces/srv/AddTwoInts").endswith(
+        "e118de6bf5eeb66a2491b5bda11202e7b68f198d6f67922cf30364858239c81a"
+    )
     assert service(f"{fib}_SendGoal").endswith("d1a57fb2a4afe8c21e34fb10db206f16ce6729b28531141472df92277c55b557")
     assert service(f"{fib}_GetResult").endswith("1b0de0d5d29dc955d92f546706568428632771db13ec84c15ec1c1a59f424a57")
-    assert message(f"{fib}_FeedbackMessage").endswith("c1de71afd52e49a89c53d8262366884185bc0a02f78ce051c4e46b0a7fe59bb2")
+    assert message(f"{fib}_FeedbackMessage").endswith(
+        "c1de71afd52e49a89c53d8262366884185bc0a02f78ce051c4e46b0a7fe59bb2"
+    )
 
 
 def test_hashes_agree_with_the_sdks_own():
@@ -167,11 +171,19 @@ def test_tokens_are_those_the_sdk_builds():
         node, 2, EntityKind.CLIENT, "/robot1/navigate_to_pose/_action/cancel_goal",
         "action_msgs::srv::dds_::CancelGoal_", rmw_zenoh.service_type_hash(CANCEL_GOAL), "::,10:,:,:,,",
     )  # fmt: skip
-    assert keys == [node_liveliness_keyexpr(node), endpoint_liveliness_keyexpr(speech), endpoint_liveliness_keyexpr(cancel)]
+    assert keys == [
+        node_liveliness_keyexpr(node),
+        endpoint_liveliness_keyexpr(speech),
+        endpoint_liveliness_keyexpr(cancel),
+    ]
     assert keys[0] == f"@ros2_lv/{DOMAIN}/aac3178e146ba6f1fc6e6a4085e77f21/0/0/NN/%/%robot1/hredm"
     parsed = sdk_discovery._parse_liveliness_keyexpr(keys[1])
     assert parsed is not None
-    assert (parsed["namespace"], parsed["node_name"], parsed["qualified_name"]) == ("/robot1", "hredm", "/robot1/hredm/speech")
+    assert (parsed["namespace"], parsed["node_name"], parsed["qualified_name"]) == (
+        "/robot1",
+        "hredm",
+        "/robot1/hredm/speech",
+    )
 
 
 def test_qos_part_leaves_rmw_zenoh_defaults_empty():

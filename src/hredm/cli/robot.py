@@ -40,6 +40,10 @@ def serve(
     ),
     prefix: str = typer.Option("", "--prefix", help="The robot's ROS namespace (its keys' prefix)."),
     nav2: str = typer.Option("jazzy", "--nav2", help="NavigateToPose's result layout to answer in: jazzy or humble."),
+    ros_transport: str = typer.Option(
+        "bridge", "--ros-transport", help="Keys of zenoh-bridge-ros2dds (bridge) or of rmw_zenoh (no bridge)."
+    ),
+    domain_id: int = typer.Option(0, "--domain-id", help="ROS domain id, with --ros-transport rmw_zenoh."),
     map_file: Path | None = typer.Option(None, "--map", help="Your own map_server YAML (default: the shipped house)."),
     places_file: Path | None = typer.Option(None, "--places", help="Your own places file (with --map)."),
     speedup: float = typer.Option(10.0, "--speedup", help="Simulated seconds per real second."),
@@ -62,6 +66,8 @@ def serve(
         connect=tuple(connect),
         prefix=prefix,
         mode="client" if connect and not listen else "peer",
+        ros_transport=ros_transport,
+        domain_id=domain_id,
         tls_root_ca=tls_root_ca,
         user=user,
         password=_password(user),
@@ -92,6 +98,10 @@ def goto(
     places_file: Path | None = typer.Option(None, "--places", help="The places file the robot uses."),
     map_file: Path | None = typer.Option(None, "--map", help="The map the places belong to."),
     timeout: float = typer.Option(5.0, "--timeout", help="Seconds to wait for the robot to answer."),
+    ros_transport: str = typer.Option(
+        "bridge", "--ros-transport", help="Keys of zenoh-bridge-ros2dds (bridge) or of rmw_zenoh (no bridge)."
+    ),
+    domain_id: int = typer.Option(0, "--domain-id", help="ROS domain id, with --ros-transport rmw_zenoh."),
     tls_root_ca: str | None = typer.Option(None, "--tls-root-ca", help="CA certificate to trust for tls/ endpoints."),
     user: str | None = typer.Option(None, "--user", help="Bus user; the password is HREDM_BUS_PASSWORD."),
 ) -> None:
@@ -106,6 +116,8 @@ def goto(
     config = BusConfig(
         connect=tuple(connect),
         prefix=prefix,
+        ros_transport=ros_transport,
+        domain_id=domain_id,
         tls_root_ca=tls_root_ca,
         user=user,
         password=_password(user),

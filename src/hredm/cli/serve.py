@@ -25,7 +25,13 @@ def serve(
     robot: str | None = typer.Option(
         None, "--robot", help="Zenoh endpoint of a robot (hredm robot serve); default: the house inside the service."
     ),
-    robot_prefix: str | None = typer.Option(None, "--robot-prefix", help="The robot's key prefix on the bus."),
+    robot_prefix: str | None = typer.Option(None, "--robot-prefix", help="The robot's ROS namespace on the bus."),
+    ros_transport: str | None = typer.Option(
+        None, "--ros-transport", help="How the robot is reached: bridge (zenoh-bridge-ros2dds) or rmw_zenoh [bridge]."
+    ),
+    domain_id: int | None = typer.Option(
+        None, "--domain-id", help="ROS domain id, with --ros-transport rmw_zenoh [0]."
+    ),
     robot_router: str | None = typer.Option(
         None, "--robot-router", help="A Zenoh router with named robots (hredm robot serve --name); one per session."
     ),
@@ -67,6 +73,8 @@ def serve(
         "prior": prior,
         "robot_connect": robot,
         "robot_prefix": robot_prefix,
+        "robot_transport": ros_transport,
+        "robot_domain_id": domain_id,
         "robot_router": robot_router,
         "ssl_certfile": ssl_certfile,
         "ssl_keyfile": ssl_keyfile,

@@ -61,6 +61,20 @@ ACTION = "navigate_to_pose/_action"
 SEND_GOAL, GET_RESULT, CANCEL_GOAL = f"{ACTION}/send_goal", f"{ACTION}/get_result", f"{ACTION}/cancel_goal"
 FEEDBACK, STATUS = f"{ACTION}/feedback", f"{ACTION}/status"
 ODOM, SPEECH, FACES_TRACKED = "odom", "hredm/speech", "humans/faces/tracked"
+EXPRESSION = "humans/faces/{face}/expression"
+# Each ROS 2 name's interface type: rmw_zenoh puts it (and its hash) in the key.
+TYPES = {
+    SEND_GOAL: "nav2_msgs/action/NavigateToPose_SendGoal",
+    GET_RESULT: "nav2_msgs/action/NavigateToPose_GetResult",
+    CANCEL_GOAL: "action_msgs/srv/CancelGoal",
+    FEEDBACK: messages.FEEDBACK_MESSAGE,
+    STATUS: messages.STATUS_ARRAY,
+    ODOM: "nav_msgs/msg/Odometry",
+    SPEECH: messages.STRING,
+    FACES_TRACKED: messages.IDS_LIST,
+    EXPRESSION: messages.EXPRESSION,
+}
+ROS_TRANSPORTS = ("bridge", "rmw_zenoh")
 ROBOTS, ALIVE = "hredm/robots", "alive"
 # ROS 2 name tokens: a letter, then letters, digits and underscores (no "__", which ROS reserves).
 ROBOT_NAME = re.compile(r"(?!.*__)[A-Za-z][A-Za-z0-9_]{0,39}")
@@ -130,8 +144,14 @@ class BusConfig:
     user: str | None = None
     password: str | None = field(default=None, repr=False)
     users_file: str | None = None
+    ros_transport: str = "bridge"
+    domain_id: int = 0
 
     def __post_init__(self) -> None:
+        if self.ros_transport not in ROS_TRANSPORTS:
+            raise ConfigError(f"ROS transport {self.ros_transport!r}: expected one of {', '.join(ROS_TRANSPORTS)}")
+        if isinstance(self.domain_id, bool) or not isinstance(self.domain_id, int) or not 0 <= self.domain_id <= 232:
+            raise ConfigError(f"ROS domain id {self.domain_id!r}: expected an integer in [0, 232]")
         if self.prefix and not PREFIX.fullmatch(self.prefix.strip("/")):
             raise ConfigError(
                 f"namespace {self.prefix!r}: expected ROS 2 name tokens between slashes (each a letter, then "
@@ -169,6 +189,50 @@ class BusConfig:
 
     def key(self, name: str) -> str:
         return f"{self.prefix.strip('/')}/{name}" if self.prefix.strip("/") else name
+
+
+class RosLink:
+    """How the ROS 2 names of a robot's namespace become Zenoh keys, and what goes with each message.
+
+    ``bridge`` (zenoh-bridge-ros2dds, the default): the namespace, then the name (``robot1/odom``), plain CDR.
+    ``rmw_zenoh`` (a robot on ROS 2's Zenoh middleware, no bridge; see :mod:`hredm.execution.rmw_zenoh`): keys of
+    ``<domain>/<namespace>/<name>/<DDS type>/<type hash>``, an attachment (sequence number, time, GID) on every
+    put, query and reply, and liveliness tokens so that hredm is seen as a ROS 2 node with its endpoints.
+    """
+
+    def __init__(self, config: BusConfig, node_name: str = "hredm") -> None:
+        from hredm.execution.rmw_zenoh import RmwZenohTransport
+
+        self.config = config
+        self.rmw = (
+            RmwZenohTransport(config.domain_id, config.prefix.strip("/"), node_name)
+            if config.ros_transport == "rmw_zenoh"
+            else None
+        )
+
+    def key(self, name: str) -> str:
+        """The key of a topic or service of :data:`TYPES` (``name`` relative to the namespace)."""
+        if self.rmw is None:
+            return self.config.key(name)
+        kind = TYPES[name if name in TYPES else EXPRESSION]
+        service = "/srv/" in kind or kind.endswith(("_SendGoal", "_GetResult"))
+        return self.rmw.service_key(name, kind) if service else self.rmw.topic_key(name, kind)
+
+    def expression_key(self, face: str) -> str:
+        """The key of a face's ROS4HRI expression (``face``: a ROS name token, or ``*`` for every face)."""
+        if face == "*":
+            return self.expression_key("face0").replace("/face0/", "/*/")
+        return self.key(EXPRESSION.format(face=face))
+
+    def attachment(self) -> bytes | None:
+        return self.rmw.attachment() if self.rmw is not None else None
+
+    def declare_node(self, session: Any, **endpoints: list[str]) -> list[Any]:
+        """rmw_zenoh: this node's liveliness tokens (``publishers=[name, …]`` and so on; names of :data:`TYPES`)."""
+        if self.rmw is None:
+            return []
+        specs = {group: [(name, TYPES[name]) for name in names] for group, names in endpoints.items()}
+        return self.rmw.declare_node(session, **specs)
 
 
 def _endpoint(text: str) -> str:
@@ -214,6 +278,15 @@ def open_session(config: BusConfig) -> Iterator[Any]:
 
 def _payload(query: Any) -> bytes:
     return query.payload.to_bytes() if query.payload is not None else b""
+
+
+def _reply(query: Any, data: bytes) -> None:
+    """Answer a query; its attachment goes back with the answer (rmw_zenoh: the request's number and GID)."""
+    attachment = getattr(query, "attachment", None)
+    if attachment is not None:
+        query.reply(query.key_expr, data, attachment=attachment)
+    else:
+        query.reply(query.key_expr, data)
 
 
 @dataclass
@@ -263,19 +336,29 @@ class RobotServer:
         start = house.places["home"].pose if "home" in house.places else next(iter(house.places.values())).pose
         self.robot = SimulatedRobot(house.map, start)
         self.speedup, self.report_every, self.layout, self.odom_every = speedup, report_every, layout, odom_every
+        self.link = link = RosLink(config, "robot")
         self.expressions: collections.OrderedDict[str, tuple[str, float, str]] = collections.OrderedDict()
         self.tracked: list[str] = []
         self.goals: collections.OrderedDict[GoalId, _ServerGoal] = collections.OrderedDict()
         self.active: _ServerGoal | None = None
         self._inbox: queue.Queue[tuple[str, Any]] = queue.Queue()
-        self._publishers = {key: session.declare_publisher(config.key(key)) for key in (FEEDBACK, STATUS, ODOM)}
+        self._publishers = {key: session.declare_publisher(link.key(key)) for key in (FEEDBACK, STATUS, ODOM)}
         self._entities: list[Any] = [
-            session.declare_queryable(config.key(key), self._receiver(key)) for key in (SEND_GOAL, CANCEL_GOAL)
+            session.declare_queryable(link.key(key), self._receiver(key))
+            for key in (SEND_GOAL, CANCEL_GOAL, GET_RESULT)
         ]
-        self._entities.append(session.declare_queryable(config.key(GET_RESULT), self._receiver(GET_RESULT)))
-        for key in (SPEECH, FACES_TRACKED, "humans/faces/*/expression"):
-            self._entities.append(session.declare_subscriber(config.key(key), self._sample_receiver(key)))
+        for key in (SPEECH, FACES_TRACKED):
+            self._entities.append(session.declare_subscriber(link.key(key), self._sample_receiver(key)))
+        self._entities.append(session.declare_subscriber(link.expression_key("*"), self._sample_receiver(EXPRESSION)))
         self._entities.extend(self._publishers.values())
+        self._entities.extend(
+            link.declare_node(
+                session,
+                publishers=[FEEDBACK, STATUS, ODOM],
+                subscribers=[SPEECH, FACES_TRACKED],
+                servers=[SEND_GOAL, CANCEL_GOAL, GET_RESULT],
+            )
+        )
         self._token = None
         if name is not None:  # a named robot: its name must be its own
             holders = [r for r in session.liveliness().get(alive_key(name), timeout=0.5) if r.ok is not None]
@@ -299,7 +382,7 @@ class RobotServer:
 
     def _sample_receiver(self, name: str) -> Callable[[Any], None]:
         def receive(sample: Any) -> None:
-            key = str(sample.key_expr) if name.endswith("expression") else name
+            key = str(sample.key_expr) if name == EXPRESSION else name
             self._inbox.put((key, sample.payload.to_bytes()))
 
         return receive
@@ -326,7 +409,7 @@ class RobotServer:
                     self._feedback(self.active)
                     last_report = now
             if now - last_odom >= self.odom_every:
-                self._publishers[ODOM].put(self._odometry())
+                self._put(ODOM, self._odometry())
                 last_odom = now
 
     def _handle(self, name: str, item: Any) -> None:
@@ -341,8 +424,8 @@ class RobotServer:
                 self.speaker.speak(messages.read_string(item))
             elif name == FACES_TRACKED:
                 self.tracked = messages.read_ids_list(item)
-            else:
-                face = name.rsplit("/", 2)[-2]
+            else:  # humans/faces/<face>/expression[/<type>/<hash>]
+                face = name.split("humans/faces/", 1)[1].split("/", 1)[0]
                 self.expressions[face] = messages.read_expression(item)
                 self.expressions.move_to_end(face)
                 while len(self.expressions) > KNOWN_FACES:
@@ -358,12 +441,12 @@ class RobotServer:
         tree = messages.decode(_payload(query), messages.SEND_GOAL_REQUEST).goal.behavior_tree
         known = self.goals.get(goal_id)
         if known is not None:  # the same request again: the same answer (a goal id names one goal only)
-            query.reply(query.key_expr, messages.send_goal_response(True, known.accepted_at))
+            _reply(query, messages.send_goal_response(True, known.accepted_at))
             return
         if frame != self.house.frame_id or tree:
             why = f"frame {frame!r}, not {self.house.frame_id!r}" if frame != self.house.frame_id else f"tree {tree!r}"
             log.warning("goal rejected: %s", why)
-            query.reply(query.key_expr, messages.send_goal_response(False, messages.ZERO))
+            _reply(query, messages.send_goal_response(False, messages.ZERO))
             return
         if self.active is not None:  # as bt_navigator: the new goal pre-empts the running one, which is aborted
             self.robot.cancel()
@@ -373,8 +456,8 @@ class RobotServer:
         while len(self.goals) > KEPT_GOALS:
             old = self.goals.popitem(last=False)[1]
             for waiting in old.waiting:
-                waiting.reply(waiting.key_expr, messages.get_result_response(Result(GoalStatus.UNKNOWN), self.layout))
-        query.reply(query.key_expr, messages.send_goal_response(True, goal.accepted_at))
+                _reply(waiting, messages.get_result_response(Result(GoalStatus.UNKNOWN), self.layout))
+        _reply(query, messages.send_goal_response(True, goal.accepted_at))
         self.active = goal
         if self.robot.submit(pose):
             log.info("goal (%.2f, %.2f) accepted", pose.x, pose.y)
@@ -399,15 +482,15 @@ class RobotServer:
             if goal is self.active:
                 self.robot.cancel()
             self._end(goal, Result(GoalStatus.CANCELED))
-        query.reply(query.key_expr, messages.cancel_response(code, canceling))
+        _reply(query, messages.cancel_response(code, canceling))
         log.info("cancel: %s, %d goal(s) canceled", code.name, len(canceling))
 
     def _get_result(self, query: Any) -> None:
         goal = self.goals.get(messages.read_get_result_request(_payload(query)))
         if goal is None:
-            query.reply(query.key_expr, messages.get_result_response(Result(GoalStatus.UNKNOWN), self.layout))
+            _reply(query, messages.get_result_response(Result(GoalStatus.UNKNOWN), self.layout))
         elif goal.result is not None:
-            query.reply(query.key_expr, messages.get_result_response(goal.result, self.layout))
+            _reply(query, messages.get_result_response(goal.result, self.layout))
         else:
             goal.waiting.append(query)
 
@@ -429,14 +512,14 @@ class RobotServer:
             self.active = None
         for waiting in goal.waiting:
             with contextlib.suppress(Exception):
-                waiting.reply(waiting.key_expr, messages.get_result_response(result, self.layout))
+                _reply(waiting, messages.get_result_response(result, self.layout))
         goal.waiting.clear()
         self._publish_status()
         log.info("goal %s: %s %s", goal.id.hex()[:8], result.status.name.lower(), result.error_msg)
 
     def _publish_status(self) -> None:
         recent = list(self.goals.values())[-16:]
-        self._publishers[STATUS].put(messages.status_array([(g.id, g.accepted_at, g.status) for g in recent]))
+        self._put(STATUS, messages.status_array([(g.id, g.accepted_at, g.status) for g in recent]))
 
     def _feedback(self, goal: _ServerGoal) -> None:
         progress = self.robot.feedback()
@@ -447,7 +530,14 @@ class RobotServer:
             progress.pose, progress.elapsed, progress.distance_remaining / speed, 0, progress.distance_remaining
         )
         data = messages.feedback_message(goal.id, feedback, messages.Stamp.now(), self.house.frame_id)
-        self._publishers[FEEDBACK].put(data)
+        self._put(FEEDBACK, data)
+
+    def _put(self, key: str, data: bytes) -> None:
+        attachment = self.link.attachment()
+        if attachment is None:
+            self._publishers[key].put(data)
+        else:
+            self._publishers[key].put(data, attachment=attachment)
 
     def _odometry(self) -> bytes:
         types = messages.typestore().types
@@ -536,12 +626,19 @@ class BusNavigator:
         self._cancel_every_goal: float | None = None
         self._offline: str | None = None
         self._closed = False
-        self._speech = session.declare_publisher(config.key(SPEECH))
-        self._tracked = session.declare_publisher(config.key(FACES_TRACKED))
+        self.link = link = RosLink(config)
+        self._speech = session.declare_publisher(link.key(SPEECH))
+        self._tracked = session.declare_publisher(link.key(FACES_TRACKED))
         self._subscribers = [
-            session.declare_subscriber(config.key(FEEDBACK), self._on_feedback),
-            session.declare_subscriber(config.key(STATUS), self._on_status),
+            session.declare_subscriber(link.key(FEEDBACK), self._on_feedback),
+            session.declare_subscriber(link.key(STATUS), self._on_status),
         ]
+        self._tokens = link.declare_node(
+            session,
+            publishers=[SPEECH, FACES_TRACKED],
+            subscribers=[FEEDBACK, STATUS],
+            clients=[SEND_GOAL, GET_RESULT, CANCEL_GOAL],
+        )
         self._canceller = threading.Thread(target=self._cancel_loop, name="bus-canceller", daemon=True)
         self._canceller.start()
 
@@ -553,8 +650,13 @@ class BusNavigator:
 
         try:
             # No consolidation: a reply is delivered as it comes, not when the robot finishes with the query.
+            options: dict[str, Any] = {"attachment": attachment} if (attachment := self.link.attachment()) else {}
             replies = self.session.get(
-                self.config.key(key), payload=payload, timeout=timeout, consolidation=zenoh.ConsolidationMode.NONE
+                self.link.key(key),
+                payload=payload,
+                timeout=timeout,
+                consolidation=zenoh.ConsolidationMode.NONE,
+                **options,
             )
             for reply in replies:
                 if reply.ok is not None:
@@ -563,7 +665,7 @@ class BusNavigator:
                 return None, "no answer in time" if why.lower() == "timeout" else f"the robot answered {why!r}", True
         except zenoh.ZError as exc:
             return None, f"the bus refused the request ({exc})", True
-        return None, f"nothing on the bus answers {self.config.key(key)!r}", False
+        return None, f"nothing on the bus answers {self.link.key(key)!r}", False
 
     def submit(self, goal: Pose) -> bool:
         """Send ``goal``; True once the robot accepts it. False with ``last_error`` if it refuses or is silent."""
@@ -584,7 +686,7 @@ class BusNavigator:
                 break
             time.sleep(0.05)
         if not reached:
-            why = f"nothing on the bus answered {self.config.key(SEND_GOAL)!r} within {self.answer_timeout:g} s"
+            why = f"nothing on the bus answered {self.link.key(SEND_GOAL)!r} within {self.answer_timeout:g} s"
         try:
             accepted = messages.read_send_goal_response(answer)[0] if answer is not None else None
         except ValueError as exc:
@@ -838,7 +940,7 @@ class BusNavigator:
             log.error("could not stop the robot: its goal %s was never acknowledged as cancelled", goal_id.hex())
             if self.on_stop is not None:
                 self.on_stop(f"goal {goal_id.hex()[:8]}", False)
-        for entity in (*self._subscribers, self._speech, self._tracked):
+        for entity in (*self._tokens, *self._subscribers, self._speech, self._tracked):
             with contextlib.suppress(Exception):
                 entity.undeclare()
 
@@ -846,17 +948,25 @@ class BusNavigator:
 
     def say(self, text: str) -> None:
         """Send a spoken prompt to the robot (``hredm/speech``)."""
-        self._speech.put(messages.string(text))
+        self._put(self._speech, messages.string(text))
 
     def show_expression(self, face: str, name: str, confidence: float, frame_id: str = "camera") -> None:
         """Publish a face's expression, ROS4HRI style, on ``humans/faces/<face>/expression`` (``face``: a ROS4HRI
         id, :func:`face_id`)."""
-        key = self.config.key(f"humans/faces/{face}/expression")
-        self.session.put(key, messages.expression(name, confidence, messages.Stamp.now(), frame_id))
+        if not ROBOT_NAME.fullmatch(face):
+            raise ConfigError(f"face id {face!r}: expected a ROS 2 name token")
+        data = messages.expression(name, confidence, messages.Stamp.now(), frame_id)
+        attachment = self.link.attachment()
+        key = self.link.expression_key(face)
+        self.session.put(key, data, **({"attachment": attachment} if attachment else {}))
 
     def show_faces(self, faces: list[str], frame_id: str = "camera") -> None:
         """Publish the ids of the faces tracked now on ``humans/faces/tracked`` (ROS4HRI)."""
-        self._tracked.put(messages.ids_list(faces, messages.Stamp.now(), frame_id))
+        self._put(self._tracked, messages.ids_list(faces, messages.Stamp.now(), frame_id))
+
+    def _put(self, publisher: Any, data: bytes) -> None:
+        attachment = self.link.attachment()
+        publisher.put(data, **({"attachment": attachment} if attachment else {}))
 
 
 _SENT = _Goal(bytes(16), Pose(0.0, 0.0, 0.0), 0.0, phase="active")  # a goal no longer in the table

@@ -77,6 +77,8 @@ def create_app(settings: Settings | None = None) -> FastAPI:
             house = load_house()
             navigator = None
             secure = BusConfig(
+                ros_transport=settings.robot_transport,
+                domain_id=settings.robot_domain_id,
                 tls_root_ca=str(settings.bus_tls_root_ca) if settings.bus_tls_root_ca else None,
                 user=settings.bus_user,
                 password=settings.bus_password.get_secret_value() if settings.bus_password else None,
@@ -93,7 +95,7 @@ def create_app(settings: Settings | None = None) -> FastAPI:
                 router_bus = stack.enter_context(
                     open_session(replace(secure, connect=(settings.robot_router,), mode="client"))
                 )
-                fleet = RobotFleet(router_bus, settings.robot_timeout, house.frame_id)
+                fleet = RobotFleet(router_bus, settings.robot_timeout, house.frame_id, secure)
                 stack.callback(fleet.close)
 
             prior = PopulationPrior.load(settings.prior) if settings.prior is not None else None

@@ -347,14 +347,20 @@ class RobotFleet:
         bus: An open Zenoh session connected to the router.
         answer_timeout: Seconds a robot has to answer a goal.
         frame_id: The frame of goals.
+        link: Whose ``ros_transport`` and ``domain_id`` the robots' keys follow.
     """
 
-    def __init__(self, bus: Any, answer_timeout: float = 5.0, frame_id: str = "map") -> None:
+    def __init__(
+        self, bus: Any, answer_timeout: float = 5.0, frame_id: str = "map", link: BusConfig | None = None
+    ) -> None:
         self.bus, self.answer_timeout, self.frame_id = bus, answer_timeout, frame_id
+        self.link = link or BusConfig()
         self.directory = RobotDirectory(bus)
 
     def navigator(self, name: str) -> BusNavigator:
-        config = BusConfig(prefix=robot_prefix(name))
+        config = BusConfig(
+            prefix=robot_prefix(name), ros_transport=self.link.ros_transport, domain_id=self.link.domain_id
+        )
         return BusNavigator(self.bus, config, self.answer_timeout, self.frame_id)
 
     def close(self) -> None:

@@ -42,7 +42,10 @@ class Settings(BaseSettings):
     prior: A population prior (``hredm policy prior``) that new users of the ``bayes`` learner start from.
     robot_connect: A Zenoh endpoint of a robot (``hredm robot serve``, or a real one on the same keys); without it
         sessions drive the simulated house inside the service.
-    robot_prefix: The robot's key prefix on the bus.
+    robot_prefix: The robot's ROS namespace (its keys' prefix on the bus).
+    robot_transport: How ROS 2 names become keys: ``bridge`` (zenoh-bridge-ros2dds) or ``rmw_zenoh`` (a robot on
+        ROS 2's Zenoh middleware, no bridge), for ``robot_connect`` and ``robot_router`` alike.
+    robot_domain_id: The ROS domain id (0-232) of keys with ``rmw_zenoh``.
     bus_tls_root_ca: The CA certificate (PEM) to trust for ``tls/`` bus endpoints.
     bus_user: The service's user on the bus (with ``bus_password``, ``HREDM_BUS_PASSWORD``).
     bus_password: Its password.
@@ -86,6 +89,8 @@ class Settings(BaseSettings):
     prior: Path | None = None
     robot_connect: str | None = None
     robot_prefix: str = ""
+    robot_transport: Literal["bridge", "rmw_zenoh"] = "bridge"
+    robot_domain_id: Annotated[int, Field(ge=0, le=232)] = 0
     robot_router: str | None = None
     bus_tls_root_ca: Path | None = None
     bus_user: str | None = None
