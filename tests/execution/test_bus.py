@@ -220,8 +220,17 @@ def test_speech_and_expressions_reach_the_robot(house, link):
             speaker.speak("Would you like some water?")
             nav.show_expression("face7", "sad", 0.75)
             time.sleep(0.2)
+        while "face7" not in server.expressions and time.monotonic() < deadline:
+            time.sleep(0.05)
         assert server.speaker.spoken[0] == "Would you like some water?"
-        assert server.expressions["face7"][0] == "sad"
+        assert server.expressions["face7"] == ("sad", pytest.approx(0.75), "camera")  # ROS4HRI, a real frame id
+        deadline = time.monotonic() + 5
+        while not server.tracked and time.monotonic() < deadline:
+            nav.show_faces(["face7", "face9"])
+            time.sleep(0.1)
+        assert server.tracked == ["face7", "face9"]  # humans/faces/tracked
+        with pytest.raises(ConfigError, match="face id '7': expected a ROS 2 name token"):
+            nav.show_expression("7", "sad", 0.5)
 
 
 def test_a_behavior_executes_across_the_bus(house):
