@@ -5,7 +5,10 @@ client hredm uses (``BusNavigator``). Each of ``--goals`` goals is sent (a fresh
 accepts it and until its first feedback, then cancelled and timed until the robot acknowledges the cancel (the
 robot stands still then). Prints p50/p95/max in milliseconds.
 
-Run: .venv/bin/python benchmarks/bus_latency.py [--goals 200]
+Both key conventions are measured: zenoh-bridge-ros2dds' (plain CDR) and rmw_zenoh's (type hashes in the keys, an
+attachment on every message and query).
+
+Run: .venv/bin/python benchmarks/bus_latency.py [--goals 200] [--ros-transport bridge|rmw_zenoh]
 """
 
 from __future__ import annotations
@@ -27,8 +30,9 @@ def free_port() -> int:
 
 
 @contextlib.contextmanager
-def robot(endpoint: str) -> Iterator[None]:
+def robot(endpoint: str, transport: str) -> Iterator[None]:
     command = [sys.executable, "-m", "hredm", "robot", "serve", "--listen", endpoint, "--speedup", "1"]
+    command += ["--ros-transport", transport, "--domain-id", "0"]
     process = subprocess.Popen(command, stderr=subprocess.PIPE, text=True)
     try:
         assert process.stderr is not None
@@ -47,7 +51,7 @@ def percentiles(values: list[float]) -> str:
     return f"p50 {statistics.median(ordered):6.2f}  p95 {p95:6.2f}  max {ordered[-1]:6.2f} ms"
 
 
-def measure(goals: int) -> dict[str, list[float]]:
+def measure(goals: int, transport: str) -> dict[str, list[float]]:
     from hredm.execution.bus import BusConfig, BusNavigator, open_session
     from hredm.execution.house import load_house
 
@@ -55,8 +59,9 @@ def measure(goals: int) -> dict[str, list[float]]:
     targets = [house.place("kitchen").pose, house.place("bathroom").pose]
     endpoint = f"tcp/127.0.0.1:{free_port()}"
     times: dict[str, list[float]] = {"accepted": [], "first feedback": [], "stop acknowledged": []}
-    with robot(endpoint), open_session(BusConfig(connect=(endpoint,))) as session:
-        navigator = BusNavigator(session, BusConfig(connect=(endpoint,)), answer_timeout=5)
+    config = BusConfig(connect=(endpoint,), ros_transport=transport)
+    with robot(endpoint, transport), open_session(config) as session:
+        navigator = BusNavigator(session, config, answer_timeout=5)
         for i in range(goals + 1):  # the first goal sets the link up and is not timed
             began = time.perf_counter()
             if not navigator.submit(targets[i % 2]):
@@ -82,14 +87,18 @@ def measure(goals: int) -> dict[str, list[float]]:
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--goals", type=int, default=200, help="goals to time (default 200)")
+    parser.add_argument(
+        "--ros-transport", choices=("bridge", "rmw_zenoh"), action="append", help="key convention(s) (default: both)"
+    )
     args = parser.parse_args()
     if args.goals < 1:
         parser.error("--goals must be at least 1")
-    times = measure(args.goals)
-    print(f"NavigateToPose over Zenoh on loopback, bridge key convention, {args.goals} goals, robot in another process")
-    for name, values in times.items():
-        label = f"stop → {name.split()[1]}" if name.startswith("stop") else f"goal → {name}"
-        print(f"  {label:25s} {percentiles(values)}")
+    for transport in args.ros_transport or ["bridge", "rmw_zenoh"]:
+        times = measure(args.goals, transport)
+        print(f"NavigateToPose over Zenoh on loopback, {transport} keys, {args.goals} goals, robot in another process")
+        for name, values in times.items():
+            label = f"stop → {name.split()[1]}" if name.startswith("stop") else f"goal → {name}"
+            print(f"  {label:25s} {percentiles(values)}")
 
 
 if __name__ == "__main__":
