@@ -136,3 +136,76 @@ def test_evaluate_folder_without_known_classes(cli, tiny_onnx, tmp_path):
     write_folder(tmp_path / "odd", {"fear": 2, "disgust": 1})
     result = cli("emotion", "evaluate", "--data", tmp_path / "odd", "--model", tiny_onnx)
     assert result.exit_code == 1 and "no class folder of the five emotions (found: disgust, fear)" in result.stderr
+
+
+def write_votes_root(root, n=40):
+    """A FER2013-like root of band images named by row, with ferplus.csv: votes mostly agree with the label."""
+    from hredm.recognition.data import FERPLUS_COLUMNS
+
+    images, labels = pattern_images(n, seed=2, size=48)
+    names = ["angry", "happy", "neutral", "sad", "surprise"]
+    columns = {"angry": "anger", "happy": "happiness", "neutral": "neutral", "sad": "sadness", "surprise": "surprise"}
+    rows = []
+    for split, usage, offset in (("train", "Training", 0), ("val", "PublicTest", 1000)):
+        for i, (image, label) in enumerate(zip(images, labels, strict=True)):
+            row, name = offset + i, names[label]
+            folder = root / split / name
+            folder.mkdir(parents=True, exist_ok=True)
+            Image.fromarray(image if split == "train" else 255 - image).save(folder / f"{usage}_{row}.png")
+            votes = dict.fromkeys(FERPLUS_COLUMNS, 0) | {columns[name]: 7, "neutral": 3 if name != "neutral" else 10}
+            rows.append([row, usage, f"{split}/{name}/{usage}_{row}.png", name, f"fer{row}.png", *votes.values()])
+    with (root / "ferplus.csv").open("w") as handle:
+        handle.write("row,usage,path,fer2013_class,ferplus_name," + ",".join(FERPLUS_COLUMNS) + "\n")
+        handle.writelines(",".join(map(str, r)) + "\n" for r in rows)
+    return root
+
+
+def test_train_on_votes_then_export_calibrated_on_them_and_evaluate_against_both(cli, tmp_path):
+    data = write_votes_root(tmp_path / "data")
+    run = tmp_path / "run"
+    args = ["emotion", "train", "--data", data, "--out", run, "--model", "se_resnet_small", "--batch-size", "16"]
+    trained = cli(*args, "--epochs", "1", "--labels", "blend", "--vote-weight", "0.7", "--mixup", "0.4")
+    assert trained.exit_code == 0, trained.output
+    assert "FER+ " in trained.stdout  # every epoch is scored against both label sets
+    onnx_path = tmp_path / "model.onnx"
+    exported = cli(
+        "emotion", "export", "--checkpoint", run / "best.pt", "--out", onnx_path, "--calibrate", data / "val"
+    )
+    assert exported.exit_code == 0, exported.output
+    metadata = read_metadata(onnx_path)
+    assert metadata["recipe"]["labels"] == "blend" and metadata["recipe"]["vote_weight"] == 0.7
+    assert metadata["calibration"]["fitted_on"].endswith("(ferplus labels)")
+    for labels in ("fer2013", "ferplus"):
+        result = cli("emotion", "evaluate", "--data", data / "val", "--model", onnx_path, "--labels", labels, "--json")
+        assert result.exit_code == 0, result.output
+        document = json.loads(result.stdout)
+        assert document["labels"] == labels and document["n"] == 40
+    assert "agreement" in document and document["agreement"]["faces_with_majority"] == 40
+
+
+@pytest.mark.parametrize(
+    ("args", "message"),
+    [
+        (["train", "--labels", "votes"], "unknown labels 'votes'"),
+        (["train", "--labels", "blend", "--vote-weight", "1.5"], "vote weight must be in [0, 1]"),
+        (["train", "--labels", "ferplus", "--mixup", "-1"], "mixup must be in [0, 10]"),
+        (["train", "--labels", "ferplus", "--no-votes"], "needs FER+ votes: no ferplus.csv beside train/ and val/"),
+        (["evaluate", "--labels", "ferplus", "--no-votes"], "FER+ labels need ferplus.csv"),
+        (["evaluate", "--labels", "people"], "unknown labels 'people'"),
+        (["evaluate", "--prior-shift", "11"], "prior shift must be a number in [-10, 10]"),
+    ],
+)
+def test_bad_label_options(cli, tmp_path, args, message):
+    data = write_votes_root(tmp_path / "data", n=20)
+    if "--no-votes" in args:
+        args.remove("--no-votes")
+        (data / "ferplus.csv").unlink()
+    before = snapshot(tmp_path)
+    if args[0] == "train":
+        args = [*args, "--data", data, "--out", tmp_path / "run", "--model", "se_resnet_small"]
+    else:
+        args = [*args, "--data", data / "val"]
+    result = cli("emotion", *args)
+    assert result.exit_code == 1, result.output
+    assert result.stderr.startswith("error: ") and message in result.stderr, result.stderr
+    assert snapshot(tmp_path) == before

@@ -229,19 +229,28 @@ def export(
     precision: float = typer.Option(
         0.85, "--precision", help="With --calibrate: the threshold's target share of right readings."
     ),
+    calibrate_labels: str | None = typer.Option(
+        None,
+        "--calibrate-labels",
+        help="With --calibrate: fit on fer2013 (the folder's labels) or ferplus (the votes' majority) "
+        "[ferplus where a ferplus.csv is found, else fer2013].",
+    ),
 ) -> None:
     """Export a checkpoint to one ONNX file with its metadata (classes, input, preprocessing, data, metrics).
 
     With --calibrate, a temperature fitted on held-out faces is baked into the model (calibrated probabilities),
     and the confidence threshold above which readings are right PRECISION of the time is recorded; the perception
-    smoother waits on it.
+    smoother waits on it. Both are fitted on FER+'s labels (the majority of ten people's votes) where the folder
+    has them: "right" then means agreeing with what most people see, not with one person's label, and the loop
+    waits ("uncertain") exactly when a reading would too often disagree with them.
 
     Example: hredm emotion export --checkpoint runs/emotion/best.pt --out emotion.onnx --calibrate DATA/val
     """
     _require_training_extra()
     from hredm.errors import ConfigError
     from hredm.recognition.calibration import calibrate as fit
-    from hredm.recognition.data import load_image_folder
+    from hredm.recognition.data import ferplus_majority, load_image_folder
+    from hredm.recognition.evaluate import with_votes
     from hredm.recognition.export import checkpoint_logits, export_onnx, read_metadata
     from hredm.recognition.train import load_checkpoint
 
@@ -249,11 +258,23 @@ def export(
         raise ConfigError(f"--out must name a .onnx file, got {out}")
     if not 0 < precision < 1:
         raise ConfigError(f"--precision must be in (0, 1), got {precision}")
+    if calibrate_labels not in (None, "fer2013", "ferplus"):
+        raise ConfigError(f"--calibrate-labels must be fer2013 or ferplus, got {calibrate_labels!r}")
     calibration = None
     if calibrate is not None:
         size = load_checkpoint(checkpoint)["config"]["preprocessing"]["size"]
-        held_out = load_image_folder(calibrate, size, dedupe=False)
-        calibration = fit(checkpoint_logits(checkpoint, held_out.images), held_out.labels, str(calibrate), precision)
+        labels_used = calibrate_labels or ("ferplus" if _has_votes(calibrate) else "fer2013")
+        if labels_used == "ferplus":
+            held_out = with_votes(calibrate, size)
+            assert held_out.votes is not None
+            majority, _, _ = ferplus_majority(held_out.votes)
+            held_out = held_out.subset(majority >= 0)
+            targets = majority[majority >= 0]
+        else:
+            held_out = load_image_folder(calibrate, size, dedupe=False)
+            targets = held_out.labels
+        logits = checkpoint_logits(checkpoint, held_out.images)
+        calibration = fit(logits, targets, f"{calibrate} ({labels_used} labels)", precision)
         typer.echo(
             f"calibration on {calibration.faces} faces: temperature {calibration.temperature:.3f}, ECE "
             f"{calibration.ece_before:.4f} -> {calibration.ece_after:.4f} (fit on one half, measured on the other: "
@@ -309,3 +330,14 @@ def predict(
         else:
             bars = "  ".join(f"{k} {v:.2f}" for k, v in scores.items())
             typer.echo(f"{path}: {best} ({scores[best]:.2f})   {bars}")
+
+
+def _has_votes(folder: Path) -> bool:
+    from hredm.errors import DataFileError
+    from hredm.recognition.evaluate import votes_file
+
+    try:
+        votes_file(folder)
+    except DataFileError:
+        return False
+    return True
