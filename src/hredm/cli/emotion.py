@@ -36,7 +36,9 @@ def train(
     learning_rate: float = typer.Option(2e-3, "--learning-rate", help="Peak learning rate (AdamW)."),
     seed: int = typer.Option(0, "--seed", help="Random seed."),
     threads: int | None = typer.Option(None, "--threads", help="CPU threads for torch (default: all cores)."),
-    no_bf16: bool = typer.Option(False, "--no-bf16", help="Train in float32 instead of bf16 autocast."),
+    bf16: bool | None = typer.Option(
+        None, "--bf16/--no-bf16", help="bf16 autocast, or float32 [bf16 where the CPU computes it natively]."
+    ),
     low_res_size: int = typer.Option(48, "--low-res-size", help="Input side of all but the last epochs (0: none)."),
     full_res_epochs: int = typer.Option(3, "--full-res-epochs", help="Last epochs at the model's size (64)."),
     ema_decay: float = typer.Option(0.998, "--ema-decay", help="Average of the weights per step (0: none)."),
@@ -68,7 +70,7 @@ def train(
     from hredm.errors import DataFileError
     from hredm.recognition.augment import AugmentConfig
     from hredm.recognition.data import for_training, load_splits
-    from hredm.recognition.train import LAST, EpochMetrics, TrainConfig, check_init, check_run_folder
+    from hredm.recognition.train import LAST, EpochMetrics, TrainConfig, check_init, check_run_folder, native_bf16
     from hredm.recognition.train import train as run_training
 
     config = TrainConfig(
@@ -78,7 +80,7 @@ def train(
         learning_rate=learning_rate,
         seed=seed,
         threads=threads,
-        bf16=not no_bf16,
+        bf16=native_bf16() if bf16 is None else bf16,
         low_res_size=low_res_size or None,
         full_res_epochs=full_res_epochs,
         ema_decay=ema_decay,

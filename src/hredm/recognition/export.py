@@ -20,7 +20,7 @@ from hredm.errors import DataFileError
 from hredm.files import atomic_write_bytes
 from hredm.recognition.calibration import Calibration
 from hredm.recognition.data import CLASS_NAMES
-from hredm.recognition.train import load_checkpoint, model_from_checkpoint, predict_logits
+from hredm.recognition.train import load_checkpoint, model_from_checkpoint, native_bf16, predict_logits
 
 MODEL_FORMAT = "hredm.emotion-model"
 MODEL_VERSION = 1
@@ -109,7 +109,8 @@ def checkpoint_logits(checkpoint: str | Path, images: np.ndarray, flip: bool = F
     """The checkpoint's logits for uint8 ``N×S×S`` crops, preprocessed as at inference."""
     state = load_checkpoint(checkpoint)
     network, config = model_from_checkpoint(state)
-    return predict_logits(network, images, config.preprocessing, config.bf16, flip=flip)
+    # The precision of inference is this machine's choice, not the recipe's (bf16 is slow without native support).
+    return predict_logits(network, images, config.preprocessing, config.bf16 and native_bf16(), flip=flip)
 
 
 def _or_zero(value: float | None) -> float:

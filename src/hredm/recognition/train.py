@@ -1,4 +1,4 @@
-"""Train an emotion network on face crops: seeded, bf16 on CPU, checkpointed every epoch and resumable."""
+"""Train an emotion network on face crops: seeded, bf16 on CPUs made for it, checkpointed every epoch, resumable."""
 
 from __future__ import annotations
 
@@ -64,7 +64,7 @@ class TrainConfig:
     weight_decay: float = 0.05
     warmup_epochs: float = 1.0
     label_smoothing: float = 0.1
-    bf16: bool = True
+    bf16: bool = field(default_factory=lambda: native_bf16())
     blur_train: bool = False
     tone_train: bool = True
     low_res_size: int | None = 48
@@ -149,6 +149,16 @@ class TrainConfig:
         data["augment"] = AugmentConfig(**data.get("augment", {}))
         data["preprocessing"] = Preprocessing.from_dict(data["preprocessing"])
         return cls(**data)
+
+
+def native_bf16() -> bool:
+    """Whether this CPU computes bf16 natively (AVX-512 BF16 or AMX): bf16 autocast is the faster choice only there.
+
+    Measured on a 2-core CPU with AVX2 only (2026-12-16, batch 128 at 64 px, ``--compile``, tests running beside):
+    about 45 s per training step in bf16 autocast against 4.6 s in float32. The machine of earlier runs had AMX.
+    """
+    cpu = torch.cpu
+    return bool(cpu._is_avx512_bf16_supported() or cpu._is_amx_tile_supported())
 
 
 @dataclass
