@@ -107,7 +107,12 @@ def driving(settings, endpoint, watch, **changes):
 
 
 def test_a_stop_from_the_console_stops_the_robot(settings, tmp_path):
-    with robot_process(tmp_path) as (endpoint, _, watch), driving(settings, endpoint, watch) as (client, _, sid, _):
+    with robot_process(tmp_path) as (endpoint, _, watch), driving(settings, endpoint, watch) as (client, _, sid, ws):
+        # The console hears the distance and time the robot says remain (Nav2's feedback).
+        event, _ = until(ws, "robot")
+        while event["distance_remaining"] is None:
+            event, _ = until(ws, "robot")
+        assert event["distance_remaining"] > 0 and event["time_remaining"] > 0
         stopped = client.post(f"/api/sessions/{sid}/control", json={"action": "stop"}, headers=AUTH)
         assert stopped.status_code == 200
         wait_for(watch.still, timeout=5)
