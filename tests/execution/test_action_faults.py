@@ -130,19 +130,29 @@ def test_an_aborted_goal_ends_with_nav2s_reason():
         assert navigator.last_error == "the robot aborted the goal: failed to make progress (error 105)"
 
 
-def test_a_cancel_never_acknowledged_is_retried_and_said_when_closing(caplog):
-    said = []
-    with robot_and_navigator(send_goal=accept, cancel=lambda _: None) as (robot, navigator):
+def test_a_cancel_not_acknowledged_by_closing_time_is_retried_after_it_until_it_is(caplog):
+    said, acknowledging = [], threading.Event()
+
+    def cancel(payload):
+        return acknowledge(payload) if acknowledging.is_set() else None
+
+    with robot_and_navigator(send_goal=accept, cancel=cancel) as (robot, navigator):
         navigator.on_stop = lambda what, acknowledged: said.append(acknowledged)
         assert navigator.submit(GOAL)
         navigator.cancel()
         (goal_id,) = robot.goal_ids()
         wait_for(lambda: robot.cancels().count(goal_id) >= 2)
         assert navigator.unstopped() == [goal_id.hex()]
-        with caplog.at_level(logging.ERROR, "hredm.bus"):
-            navigator.close(wait=0.3)
+        with caplog.at_level(logging.WARNING, "hredm.bus"):
+            navigator.close(wait=0.3)  # the session ends: the robot has still not acknowledged
         assert said == [False]
-        assert f"could not stop the robot: its goal {goal_id.hex()} was never acknowledged" in caplog.text
+        assert f"goal {goal_id.hex()}: the robot has not acknowledged its cancel yet; still trying" in caplog.text
+        asked = robot.cancels().count(goal_id)
+        wait_for(lambda: robot.cancels().count(goal_id) > asked)  # never forgotten: asked again after closing
+        acknowledging.set()
+        wait_for(lambda: navigator.unstopped() == [])
+        assert said[-1] is True
+        wait_for(lambda: navigator._finished)  # only then do its subscribers go
 
 
 def test_feedback_for_another_goal_is_not_this_goals():
@@ -184,3 +194,146 @@ def test_a_rejected_goal_leaves_nothing_to_cancel():
         assert navigator.last_error == "the robot rejected the goal" and not navigator.lost
         time.sleep(0.3)
         assert robot.cancels() == [] and navigator.unstopped() == []
+
+
+# -- what the hostile review found ------------------------------------------------------------------------------
+
+
+class LateRobot:
+    """An action server that registers a goal ``delay`` seconds after it arrives (a bridge, DDS and bt_navigator on
+    the way) and answers cancels at once from what it knows then, as separate services do."""
+
+    def __init__(self, session, delay):
+        self.driving, self.answers, self.lock = set(), [], threading.Lock()
+        self.delay = delay
+        self.entities = [
+            session.declare_queryable(SEND_GOAL, self._goal),
+            session.declare_queryable(CANCEL_GOAL, self._cancel),
+            session.declare_queryable(GET_RESULT, lambda query: None),
+        ]
+
+    def _goal(self, query):
+        payload = query.payload.to_bytes()
+
+        def later():
+            time.sleep(self.delay)
+            with self.lock:
+                self.driving.add(messages.read_send_goal_request(payload)[0])
+            query.reply(query.key_expr, messages.send_goal_response(True, messages.Stamp.now()))
+
+        threading.Thread(target=later, daemon=True).start()
+
+    def _cancel(self, query):
+        goal_id, _ = messages.read_cancel_request(query.payload.to_bytes())
+        with self.lock:
+            code = CancelCode.NONE if goal_id in self.driving else CancelCode.UNKNOWN_GOAL_ID
+            self.driving.discard(goal_id)
+            self.answers.append(code)
+        query.reply(query.key_expr, messages.cancel_response(code, []))
+
+    def close(self):
+        for entity in self.entities:
+            entity.undeclare()
+
+
+@contextlib.contextmanager
+def late_robot(delay, timeout):
+    endpoint = f"tcp/127.0.0.1:{free_port()}"
+    with open_session(BusConfig(listen=(endpoint,))) as robot_bus, open_session(BusConfig(connect=(endpoint,))) as bus:
+        robot = LateRobot(robot_bus, delay)
+        navigator = BusNavigator(bus, BusConfig(), answer_timeout=timeout, cancel_every=0.05)
+        try:
+            yield robot, navigator
+        finally:
+            navigator.close(wait=0.5)
+            robot.close()
+
+
+def test_a_cancel_that_overtakes_a_late_goal_is_no_proof_the_robot_has_none():
+    with late_robot(delay=1.6, timeout=1.0) as (robot, navigator):
+        assert not navigator.submit(GOAL)  # no answer within 1 s: the goal may still arrive
+        wait_for(lambda: CancelCode.UNKNOWN_GOAL_ID in robot.answers)  # overtaken: "unknown goal"
+        wait_for(lambda: CancelCode.NONE in robot.answers)  # asked again: cancelled once it arrived
+        time.sleep(0.3)
+        assert robot.driving == set() and navigator.unstopped() == []
+
+
+def test_closing_while_a_goal_is_sent_cancels_it_once_it_is_answered():
+    with late_robot(delay=0.8, timeout=3.0) as (robot, navigator):
+        returned = {}
+        sender = threading.Thread(target=lambda: returned.setdefault("accepted", navigator.submit(GOAL)))
+        sender.start()
+        time.sleep(0.2)
+        navigator.close(wait=3.0)  # the session ends while the robot has not answered the goal yet
+        sender.join(5)
+        assert returned["accepted"] is False and "closed" in navigator.last_error
+        wait_for(lambda: robot.driving == set() and CancelCode.NONE in robot.answers)
+        assert CancelCode.UNKNOWN_GOAL_ID not in robot.answers  # never cancelled before it was answered
+
+
+def test_a_goal_the_robot_got_just_before_its_link_dropped_is_cancelled_when_it_is_back():
+    endpoint = f"tcp/127.0.0.1:{free_port()}"
+    received, cancelled, held = [], [], []
+
+    def robot(stop):
+        def on_goal(query):
+            received.append(messages.read_send_goal_request(query.payload.to_bytes())[0])
+            held.append(query)  # it drives, and its link drops before it answers
+
+        def on_cancel(query):
+            cancelled.append(messages.read_cancel_request(query.payload.to_bytes())[0])
+            query.reply(query.key_expr, acknowledge(query.payload.to_bytes()))
+
+        with open_session(BusConfig(listen=(endpoint,))) as session:
+            entities = [
+                session.declare_queryable(SEND_GOAL, on_goal),
+                session.declare_queryable(CANCEL_GOAL, on_cancel),
+            ]
+            stop.wait()
+            held.clear()
+            for entity in entities:
+                entity.undeclare()
+
+    first, second = threading.Event(), threading.Event()
+    thread = threading.Thread(target=robot, args=(first,))
+    thread.start()
+    time.sleep(0.5)
+    with open_session(BusConfig(connect=(endpoint,))) as bus:
+        navigator = BusNavigator(bus, BusConfig(), answer_timeout=2.0, cancel_every=0.05)
+        threading.Timer(0.3, first.set).start()
+        assert not navigator.submit(GOAL)
+        thread.join(5)
+        assert len(received) == 1 and navigator.unstopped() == [received[0].hex()]  # not forgotten
+        back = threading.Thread(target=robot, args=(second,))
+        back.start()
+        try:
+            wait_for(lambda: received[0] in cancelled, timeout=15)  # the link is back: the goal is cancelled
+            wait_for(lambda: navigator.unstopped() == [])
+        finally:
+            second.set()
+            back.join(5)
+            navigator.close(wait=0.5)
+
+
+def test_the_lease_is_asked_again_before_every_resend_of_a_goal():
+    endpoint = f"tcp/127.0.0.1:{free_port()}"
+    with open_session(BusConfig(connect=(endpoint,))) as bus:  # nothing listens there: the goal is re-sent
+        navigator = BusNavigator(bus, BusConfig(), answer_timeout=2.0)
+        asked, began = [], time.monotonic()
+
+        def guard():
+            asked.append(time.monotonic() - began)
+            return "the lease ran out" if time.monotonic() - began > 0.5 else None
+
+        navigator.guard = guard
+        assert not navigator.submit(GOAL)
+        assert len(asked) > 2 and "the lease ran out" in navigator.last_error
+        assert time.monotonic() - began < 1.5  # re-sending stopped when the lease did, not at the 2-s timeout
+        navigator.close(wait=0.1)
+
+
+def test_a_closed_navigator_leaves_no_result_thread_behind():
+    with robot_and_navigator(send_goal=accept, cancel=acknowledge) as (_, navigator):
+        assert navigator.submit(GOAL)
+        navigator.close(wait=1.0)
+        wait_for(lambda: not [t for t in threading.enumerate() if t.name == "bus-result"], timeout=3)

@@ -252,12 +252,13 @@ def test_a_robot_found_again_cancels_what_it_still_runs_and_late_reports_change_
         assert navigator.submit(house.place("door").pose)
         navigator.offline("robot r1 went offline")  # as if the link dropped while it drove
         assert navigator.result() is TaskResult.FAILED
-        time.sleep(0.3)  # the robot, which never heard of it, goes on and reports "running"
-        assert navigator.is_complete() and navigator.result() is TaskResult.FAILED  # no flip back to running
-        assert server.active is not None
-        navigator.online()
-        wait_for(lambda: server.active is None)  # cancelled: it does not drive on for a session that gave it up
+        # The cancel is retried through the robot's absence: here the link was fine, so it reaches the robot at
+        # once, and the task given up stays failed (no flip to "canceled" or back to running).
+        wait_for(lambda: server.active is None)
         assert server.robot.speed == 0
+        assert navigator.is_complete() and navigator.result() is TaskResult.FAILED
+        navigator.online()  # back: everything it may run is cancelled again
+        wait_for(lambda: navigator.unstopped() == [] and navigator._cancel_every_goal is None)
         navigator.guard = lambda: "the lease ran out"
         assert not navigator.submit(house.place("kitchen").pose) and navigator.last_error == "the lease ran out"
         navigator.close()

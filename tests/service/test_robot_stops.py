@@ -162,3 +162,15 @@ def test_a_robot_that_falls_silent_mid_goal_is_stopped_when_it_answers_again(set
         os.kill(process.pid, signal.SIGCONT)  # it wakes and would drive on: the cancel, retried, reaches it
         wait_for(watch.still, timeout=8)
         assert watch.canceled()
+
+
+def test_one_robot_is_driven_by_one_session_at_a_time(settings, tmp_path):
+    with robot_process(tmp_path) as (endpoint, _, watch), driving(settings, endpoint, watch) as (client, _, sid, _):
+        bob = client.post("/api/users", json={"display_name": "Bob"}, headers=AUTH).json()["id"]
+        refused = client.post("/api/sessions", json={"user_id": bob}, headers=AUTH)
+        assert refused.status_code == 409 and "driven by another session" in refused.json()["detail"]
+        time.sleep(0.3)
+        assert watch.moving()  # Bob's refused start cancelled nothing of Ann's
+        client.post(f"/api/sessions/{sid}/control", json={"action": "stop"}, headers=AUTH)
+        wait_for(watch.still, timeout=5)
+        assert client.post("/api/sessions", json={"user_id": bob}, headers=AUTH).status_code == 201

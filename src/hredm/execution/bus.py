@@ -577,24 +577,31 @@ class _Goal:
     detailed: bool = False  # the result came from get_result (with Nav2's error), not only from the status
     ended_at: float = math.inf
     abandoned: str = ""  # why the client gave up waiting (the robot fell silent or went offline)
+    unproven_until: float = 0.0  # a goal sent but never answered: "unknown goal" is no proof before this time
 
 
 class BusNavigator:
     """A :class:`~hredm.execution.tasks.Navigator` for a robot across the bus: Nav2's NavigateToPose action client.
 
     ``submit`` sends one goal (a fresh UUID) and waits for the robot to accept it; feedback and status are read
-    for that goal only; the result comes from a get_result query held open for as long as the goal runs. Stopping
-    is never a single message: ``cancel`` (and ``close``, and a goal whose outcome is unknown) puts the goal in a
-    set that a thread of its own keeps cancelling until the robot answers the cancel, pausing while the robot is
-    offline and resuming when it is back.
+    for that goal only; the result comes from a get_result query renewed for as long as the goal runs. Stopping is
+    never a single message: ``cancel`` (and ``close``, and a goal whose outcome is unknown) puts the goal in a set
+    that a thread of its own keeps cancelling until the robot answers the cancel. That thread outlives ``close``
+    while a cancel is unacknowledged (it keeps the navigator's subscribers until then), and retries through the
+    robot's absences: only the Zenoh session's end stops it.
+
+    A goal sent without an answer (the robot silent, gone, or a garbled reply) may still have reached the robot, so
+    it is cancelled too; an "unknown goal" answer counts as proof that the robot does not have it only once the
+    goal has had ``answer_timeout`` more to arrive (a cancel may overtake the goal on its way).
 
     Args:
         session: An open Zenoh session.
         config: Keys and namespace.
         answer_timeout: Seconds to wait for the robot to answer a request, and between its reports while it works.
         frame_id: The frame of goals.
-        result_timeout: Seconds a get_result query is held open (renewed while the goal runs).
-        cancel_every: Seconds between attempts to cancel what the robot has not acknowledged.
+        result_timeout: Seconds each get_result query is held open (renewed while the goal runs).
+        cancel_every: Seconds between attempts to cancel what the robot has not acknowledged (up to 1 s while it
+            does not answer).
     """
 
     def __init__(
@@ -603,7 +610,7 @@ class BusNavigator:
         config: BusConfig,
         answer_timeout: float = 5.0,
         frame_id: str = "map",
-        result_timeout: float = 600.0,
+        result_timeout: float = 10.0,
         cancel_every: float = 0.2,
     ) -> None:
         self.session, self.config, self.answer_timeout, self.frame_id = session, config, answer_timeout, frame_id
@@ -616,9 +623,10 @@ class BusNavigator:
         self.stops: list[float] = []
         """Seconds from each cancel request to the robot's acknowledgement (the latest last; for benchmarks)."""
         self.guard: Callable[[], str | None] | None = None
-        """Asked before every goal is sent: a reason not to send it (``None``: send). A session's lease, say."""
+        """Asked before every goal is sent (and re-sent): a reason not to send it (``None``: send). A lease, say."""
         self.on_stop: Callable[[str, bool], None] | None = None
-        """Called with (what, acknowledged) when the robot acknowledges a cancel, or when closing could not."""
+        """Called with (what, acknowledged) when the robot acknowledges a cancel, and when ``close`` returns with a
+        cancel not yet acknowledged (still being retried)."""
         self._lock = threading.Condition()
         self._goals: dict[GoalId, _Goal] = {}  # every goal the robot may still be driving
         self._current: _Goal | None = None
@@ -626,6 +634,8 @@ class BusNavigator:
         self._cancel_every_goal: float | None = None
         self._offline: str | None = None
         self._closed = False
+        self._finished = False
+        self._warned: dict[GoalId, float] = {}
         self.link = link = RosLink(config)
         self._speech = session.declare_publisher(link.key(SPEECH))
         self._tracked = session.declare_publisher(link.key(FACES_TRACKED))
@@ -644,8 +654,13 @@ class BusNavigator:
 
     # -- requests --------------------------------------------------------------------------------------------
 
-    def _query(self, key: str, payload: bytes, timeout: float) -> tuple[bytes | None, str, bool]:
-        """One Zenoh query: (the reply's bytes or ``None``, why not, whether anything received the query)."""
+    def _query(
+        self, key: str, payload: bytes, timeout: float, interrupted: Callable[[], bool] | None = None
+    ) -> tuple[bytes | None, str, bool]:
+        """One Zenoh query: (the reply's bytes or ``None``, why not, whether anything received the query).
+
+        ``interrupted``: polled while waiting; when it turns true, the wait ends (``None``, "interrupted").
+        """
         import zenoh
 
         try:
@@ -658,21 +673,35 @@ class BusNavigator:
                 consolidation=zenoh.ConsolidationMode.NONE,
                 **options,
             )
-            for reply in replies:
+            while True:
+                if interrupted is None:
+                    reply = replies.recv()
+                else:
+                    reply = replies.try_recv()
+                    if reply is None:
+                        if interrupted():
+                            return None, "interrupted", True
+                        time.sleep(0.02)
+                        continue
                 if reply.ok is not None:
                     return reply.ok.payload.to_bytes(), "", True
                 why = reply.err.payload.to_string()[:200]
                 return None, "no answer in time" if why.lower() == "timeout" else f"the robot answered {why!r}", True
-        except zenoh.ZError as exc:
-            return None, f"the bus refused the request ({exc})", True
+        except zenoh.ZError:  # the query ended without a reply (or the session is closed)
+            if self.session.is_closed():
+                return None, "the bus is closed", True
         return None, f"nothing on the bus answers {self.link.key(key)!r}", False
+
+    def _refusal(self) -> str | None:
+        """Why no goal may be sent now (under the lock), or ``None``."""
+        if self._closed:
+            return "the navigator is closed"
+        return self._offline or (self.guard() if self.guard is not None else None)
 
     def submit(self, goal: Pose) -> bool:
         """Send ``goal``; True once the robot accepts it. False with ``last_error`` if it refuses or is silent."""
         with self._lock:
-            refusal = self._offline or (self.guard() if self.guard is not None else None)
-            if self._closed:
-                refusal = "the navigator is closed"
+            refusal = self._refusal()
             if refusal is not None:
                 self._current, self.last_error, self.lost = None, refusal, True
                 return False
@@ -680,26 +709,32 @@ class BusNavigator:
             self._goals[task.id], self._current, self.last_error, self.lost = task, task, "", False
         request = messages.send_goal_request(task.id, goal, messages.Stamp.now(), self.frame_id)
         deadline = time.monotonic() + self.answer_timeout
-        while True:  # retried only while nothing received it (the link may still be coming up): never a new goal
+        while True:  # re-sent only while nothing received it (the link may still be coming up): never a new goal
             answer, why, reached = self._query(SEND_GOAL, request, max(0.05, deadline - time.monotonic()))
-            if reached or time.monotonic() >= deadline or self._offline is not None:
+            if reached or time.monotonic() >= deadline:
                 break
             time.sleep(0.05)
-        if not reached:
+            with self._lock:
+                refusal = self._refusal()  # the lease, a stop, the robot gone: asked again before each re-send
+            if refusal is not None:
+                why = refusal
+                break
+        if not reached and why.startswith("nothing on the bus"):
             why = f"nothing on the bus answered {self.link.key(SEND_GOAL)!r} within {self.answer_timeout:g} s"
         try:
             accepted = messages.read_send_goal_response(answer)[0] if answer is not None else None
         except ValueError as exc:
             accepted, why = None, f"a malformed answer ({exc})"
         with self._lock:
-            if accepted is None:  # the robot may have it: cancel it until it says it has not
-                task.phase, task.abandoned = "active", why
+            if accepted is None or (accepted and self._closed):
+                # It may have reached the robot all the same (a link that dropped before the reply, a garbled
+                # reply, a late one): it is cancelled until the robot says it has not got it.
+                task.phase, task.abandoned = "active", why if accepted is None else "the navigator was closed"
+                task.unproven_until = time.monotonic() + self.answer_timeout
                 self.last_error, self.lost = f"the robot did not answer the goal: {why}", True
-                if reached:
-                    self._cancel(task.id)
-                else:
-                    self._forget(task)
-                    self._current = None
+                if accepted:
+                    self.last_error = "the navigator was closed while the goal was sent"
+                self._cancel(task.id)
                 return False
             if not accepted:
                 self._forget(task)
@@ -712,8 +747,14 @@ class BusNavigator:
 
     def _await_result(self, task: _Goal) -> None:
         request = messages.get_result_request(task.id)
-        while True:
-            answer, _, _ = self._query(GET_RESULT, request, self.result_timeout)
+
+        def over() -> bool:  # no result to wait for any more (an ended goal's reason may still be on its way)
+            with self._lock:
+                late = task.phase == "ended" and time.monotonic() - task.ended_at > DETAILS_GRACE
+                return task.detailed or self._finished or late or (task.phase == "ended" and task.result is None)
+
+        while not over():
+            answer, _, _ = self._query(GET_RESULT, request, self.result_timeout, interrupted=over)
             if answer is not None:
                 try:
                     result = messages.read_get_result_response(answer)
@@ -721,12 +762,11 @@ class BusNavigator:
                     log.warning("ignored a malformed result: %s", exc)
                 else:
                     with self._lock:
+                        if result.status is GoalStatus.UNKNOWN and time.monotonic() < task.unproven_until:
+                            continue  # the goal may not have arrived yet
                         self._end(task, result, detailed=True)
                     return
-            with self._lock:
-                if task.phase == "ended" or self._closed:
-                    return
-            time.sleep(0.2)  # the query timed out (a bridge's own timeout) or the robot is away: ask again
+            time.sleep(0.2)  # the query timed out (renewed: a bridge's own timeout is 10 s) or the robot is away
 
     # -- what the robot reports ------------------------------------------------------------------------------
 
@@ -775,6 +815,7 @@ class BusNavigator:
         task.phase = "ended"
         self._goals.pop(task.id, None)
         self._cancels.pop(task.id, None)
+        self._warned.pop(task.id, None)
 
     # -- the Navigator interface -----------------------------------------------------------------------------
 
@@ -812,8 +853,11 @@ class BusNavigator:
             task = self._current
             if task is None:
                 return TaskResult.FAILED if self.last_error else TaskResult.UNKNOWN
+            if task.abandoned:  # given up here: what the robot says later changes nothing
+                self.last_error = task.abandoned
+                return TaskResult.FAILED
             if task.result is None:
-                return TaskResult.FAILED if task.abandoned else TaskResult.UNKNOWN
+                return TaskResult.UNKNOWN
             status = task.result.status
             if status is GoalStatus.SUCCEEDED:
                 return TaskResult.SUCCEEDED
@@ -849,25 +893,34 @@ class BusNavigator:
             return [goal_id.hex() for goal_id in self._cancels]
 
     def _cancel_loop(self) -> None:
+        pause = self.cancel_every
         while True:
             with self._lock:
-                while not self._closed and (self._offline or not (self._cancels or self._cancel_every_goal)):
+                while not self._pending() and not self._closed:
                     self._lock.wait()
-                if self._closed:
-                    return
-                # A goal still being sent is cancelled once the robot has answered it (or not): a cancel before
-                # the goal arrives would be answered "unknown goal" and the goal then driven.
+                if self._closed and not self._pending():
+                    break
+                # A goal still being sent is cancelled once its send_goal has ended (answered or not): a cancel
+                # that overtook the goal would be answered "unknown goal" and the goal then driven.
                 wanted = [(g, t) for g, t in self._cancels.items() if self._goals.get(g, _SENT).phase != "sending"]
                 if self._cancel_every_goal is not None:
                     wanted.append((messages.EVERY_GOAL, self._cancel_every_goal))
-            for goal_id, asked in wanted:
-                self._cancel_once(goal_id, asked, min(self.answer_timeout, 1.0))
+            if self.session.is_closed():
+                self._give_up("the bus closed")
+                return
+            answered = [self._cancel_once(goal_id, asked, min(self.answer_timeout, 1.0)) for goal_id, asked in wanted]
+            # Quick retries while the robot answers (or a goal is still on its way), slower while it does not.
+            pause = self.cancel_every if all(answered) else min(1.0, pause * 1.5)
             with self._lock:
-                if self._cancels or self._cancel_every_goal:
-                    self._lock.wait(self.cancel_every)
+                if self._pending():
+                    self._lock.wait(pause)
+        self._finish()
+
+    def _pending(self) -> bool:
+        return bool(self._cancels) or self._cancel_every_goal is not None
 
     def _cancel_once(self, goal_id: GoalId, asked: float, timeout: float) -> bool:
-        """One cancel request; True when the robot acknowledged it (it is not driving that goal any more)."""
+        """One cancel request; True when the robot answered (acknowledged, or it will be asked again)."""
         answer, why, _ = self._query(CANCEL_GOAL, messages.cancel_request(goal_id), timeout)
         code = None
         if answer is not None:
@@ -877,30 +930,52 @@ class BusNavigator:
                 why = f"a malformed answer ({exc})"
         what = "every goal" if goal_id == messages.EVERY_GOAL else f"goal {goal_id.hex()[:8]}"
         if code is None or code is CancelCode.REJECTED:
-            log.warning("cancel of %s not acknowledged (%s); trying again", what, why if code is None else "rejected")
-            return False
+            self._warn(goal_id, f"cancel of {what} not acknowledged ({why if code is None else 'rejected'}); retrying")
+            return code is not None
         with self._lock:
             if goal_id == messages.EVERY_GOAL:
                 if self._cancel_every_goal == asked:
                     self._cancel_every_goal = None
             else:
-                self._cancels.pop(goal_id, None)
                 task = self._goals.get(goal_id)
+                if code is CancelCode.UNKNOWN_GOAL_ID and task is not None and time.monotonic() < task.unproven_until:
+                    return True  # the goal may still be on its way: asked again
+                self._cancels.pop(goal_id, None)
                 if task is not None and code is not CancelCode.NONE:  # the robot has it no more (or never had)
                     gone = GoalStatus.UNKNOWN if code is CancelCode.UNKNOWN_GOAL_ID else GoalStatus.ABORTED
                     self._end(task, task.result or Result(gone))
             self.stops.append(time.monotonic() - asked)
             del self.stops[:-1000]
+            self._lock.notify_all()
         log.info("cancel of %s acknowledged (%s)", what, code.name)
         if self.on_stop is not None:
             self.on_stop(what, True)
         return True
 
+    def _warn(self, goal_id: GoalId, message: str) -> None:
+        """Log a failed cancel at most every 5 s per goal (it is retried several times a second)."""
+        now = time.monotonic()
+        if now - self._warned.get(goal_id, -math.inf) >= 5.0:
+            self._warned[goal_id] = now
+            log.warning(message)
+
+    def _give_up(self, why: str) -> None:
+        with self._lock:
+            pending = list(self._cancels)
+        for goal_id in pending:
+            log.error(
+                "could not stop the robot: its goal %s was never acknowledged as cancelled (%s)", goal_id.hex(), why
+            )
+            if self.on_stop is not None:
+                self.on_stop(f"goal {goal_id.hex()[:8]}", False)
+        self._finish()
+
     # -- the robot's presence --------------------------------------------------------------------------------
 
     def offline(self, reason: str = "the robot went offline") -> None:
-        """The robot is gone (its liveliness token disappeared): a running task fails now, no goal is sent until
-        :meth:`online`, and whatever it may still drive is cancelled when it is back."""
+        """The robot is gone (its liveliness token disappeared): a running task fails now, and no goal is sent
+        until :meth:`online`. Whatever it may still drive is cancelled as soon as it answers again (the cancels
+        are retried through its absence)."""
         with self._lock:
             self._offline = reason
             task = self._current
@@ -917,29 +992,34 @@ class BusNavigator:
         self.cancel_any()
 
     def close(self, wait: float | None = None) -> None:
-        """Cancel every goal the robot may still drive (trying for up to ``wait`` seconds, by default the answer
-        timeout), then undeclare the publishers and subscribers. A goal not acknowledged is logged as an error."""
+        """No more goals; cancel every goal the robot may still drive, waiting up to ``wait`` seconds (by default
+        the answer timeout) for the robot to acknowledge. What it has not acknowledged by then is still retried in
+        the background (``on_stop(what, False)`` says so), until it is or the Zenoh session ends; the publishers
+        and subscribers go when nothing is left to stop."""
         with self._lock:
             if self._closed:
                 return
+            self._closed = True
             for goal_id, task in self._goals.items():
                 if task.result is None:
                     self._cancel(goal_id)
-            pending = dict(self._cancels)
-            self._closed = True
             self._lock.notify_all()
-        self._canceller.join(5)
-        deadline = time.monotonic() + (self.answer_timeout if wait is None else wait)
-        while pending and time.monotonic() < deadline and self._offline is None:
-            for goal_id, asked in list(pending.items()):
-                if self._cancel_once(goal_id, asked, max(0.05, min(1.0, deadline - time.monotonic()))):
-                    del pending[goal_id]
-            if pending:
-                time.sleep(self.cancel_every)
+            deadline = time.monotonic() + (self.answer_timeout if wait is None else wait)
+            while self._pending() and time.monotonic() < deadline:
+                self._lock.wait(max(0.0, deadline - time.monotonic()))
+            pending = list(self._cancels)
         for goal_id in pending:
-            log.error("could not stop the robot: its goal %s was never acknowledged as cancelled", goal_id.hex())
+            log.warning("goal %s: the robot has not acknowledged its cancel yet; still trying", goal_id.hex())
             if self.on_stop is not None:
                 self.on_stop(f"goal {goal_id.hex()[:8]}", False)
+
+    def _finish(self) -> None:
+        """Undeclare the publishers, subscribers and tokens (once; when nothing is left to stop)."""
+        with self._lock:
+            if self._finished:
+                return
+            self._finished = True
+            self._lock.notify_all()
         for entity in (*self._tokens, *self._subscribers, self._speech, self._tracked):
             with contextlib.suppress(Exception):
                 entity.undeclare()

@@ -473,6 +473,9 @@ class SessionManager:
         with self._lock:
             self.memory.user(user_id)
             self.stop_user(user_id)
+            if self._navigator is not None and any(s.navigator is not None for s in self.live()):
+                # One robot (--robot-connect): one session drives it at a time (named robots: one each).
+                raise ConflictError("the robot is driven by another session; stop that session first")
             if len(self.live()) >= self.max_sessions:
                 raise CapacityError(f"{self.max_sessions} sessions are live, the most this service runs; stop one")
             if self.prior is not None:
@@ -495,14 +498,15 @@ class SessionManager:
             self._renew_in_background()
             with self._table:
                 self._sessions[session.id] = session
-            if session.robot_name is not None and self.fleet is not None:
-                assert session.navigator is not None
-                # Only now that the database gave this session the robot: cancel whatever it still runs (a goal an
-                # earlier session left when it lost the robot), never a task of a session that holds it.
+            if session.navigator is not None:
+                # Only now that the session holds the robot (the database gave it a named one; a single robot is
+                # one session's at a time): cancel whatever it still runs (a goal an earlier session left when it
+                # lost the robot), never a task of a session that holds it. No goal without the session's lease.
                 session.navigator.cancel_any()
                 session.navigator.guard = lambda: session.lease_refusal()
-                if not self.fleet.directory.is_online(session.robot_name):  # it left while the session was built
-                    session.navigator.offline(f"robot {session.robot_name} went offline")
+            fleet, name, navigator = self.fleet, session.robot_name, session.navigator
+            if fleet is not None and name is not None and navigator is not None and not fleet.directory.is_online(name):
+                navigator.offline(f"robot {name} went offline")  # it left while the session was built
             session.start()
             return session
 
