@@ -95,8 +95,12 @@ def test_a_robot_that_goes_offline_mid_task_fails_its_task_and_the_session_is_to
 
 def test_a_named_robot_without_a_fleet_is_a_clear_error(client):
     (ann,) = users(client, "Ann")
-    refused = start(client, ann, "r1")
-    assert refused.status_code == 422 and "drives no named robots" in refused.json()["detail"]
+    refused = start(client, ann, "r1")  # a valid request the service cannot serve as it runs: 409, not 422
+    assert refused.status_code == 409 and "drives no named robots" in refused.json()["detail"]
+    for bad in ("0", "r-1", "a__b", "_r", "x" * 41):  # not ROS 2 names: refused by the schema itself
+        assert start(client, ann, bad).status_code == 422, bad
+    schema = client.get("/openapi.json").json()["components"]["schemas"]["NewSession"]["properties"]["robot"]
+    assert "^[A-Za-z](?:_?[A-Za-z0-9])*_?$" in str(schema)
     assert client.get("/api/robots", headers=AUTH).json() == []
 
 

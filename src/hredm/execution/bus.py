@@ -76,9 +76,11 @@ TYPES = {
 }
 ROS_TRANSPORTS = ("bridge", "rmw_zenoh")
 ROBOTS, ALIVE = "hredm/robots", "alive"
-# ROS 2 name tokens: a letter, then letters, digits and underscores (no "__", which ROS reserves).
-ROBOT_NAME = re.compile(r"(?!.*__)[A-Za-z][A-Za-z0-9_]{0,39}")
-PREFIX = re.compile(r"(?!.*__)[A-Za-z][A-Za-z0-9_]*(/[A-Za-z][A-Za-z0-9_]*)*")
+# ROS 2 name tokens: a letter, then letters, digits and underscores, never two underscores in a row (ROS 2's
+# rule); written without look-arounds, so that the API's JSON schema says exactly the same.
+TOKEN = r"[A-Za-z](?:_?[A-Za-z0-9])*_?"
+ROBOT_NAME = re.compile(rf"(?=.{{1,40}}$){TOKEN}")
+PREFIX = re.compile(rf"{TOKEN}(?:/{TOKEN})*")
 MAX_ROBOTS = 1000  # robots a directory keeps track of
 KEPT_GOALS = 256  # ended goals a robot remembers (for late get_result and cancel requests), the oldest forgotten
 KNOWN_FACES = 64  # faces whose last expression a robot keeps

@@ -97,7 +97,8 @@ class NewSession(Strict):
     catalog: str | None = Field(None, min_length=1, max_length=40)
     robot: str | None = Field(
         None,
-        pattern=r"^[A-Za-z0-9_-]{1,40}$",
+        max_length=40,
+        pattern=r"^[A-Za-z](?:_?[A-Za-z0-9])*_?$",
         description="A named robot of the fleet (GET /api/robots); without it a free one is chosen.",
     )
 
@@ -163,7 +164,7 @@ class NewParticipant(Strict):
 
 class StudySession(Strict):
     mode: Literal["simulation", "camera"] = "simulation"
-    robot: str | None = Field(None, pattern=r"^[A-Za-z0-9_-]{1,40}$")
+    robot: str | None = Field(None, max_length=40, pattern=r"^[A-Za-z](?:_?[A-Za-z0-9])*_?$")
 
 
 class AnswerSheet(Strict):

@@ -32,7 +32,7 @@ from hredm.decision.models import DecisionModel
 from hredm.decision.personal import PopulationPrior
 from hredm.decision.qlearning import get_preset
 from hredm.emotions import GOAL, Emotion
-from hredm.errors import CapacityError, ConfigError, ConflictError, HredmError, NotFoundError, SourceError
+from hredm.errors import CapacityError, ConflictError, HredmError, NotFoundError, SourceError
 from hredm.execution.bus import BusConfig, BusNavigator, BusSpeaker, RobotDirectory, face_id, robot_prefix
 from hredm.execution.house import House
 from hredm.execution.speech import LogSpeaker, Speaker
@@ -423,8 +423,8 @@ class SessionManager:
             NotFoundError: If there is no such user.
             CapacityError: If ``max_sessions`` sessions are live.
             ConflictError: If the user has not consented to be served; if the robot is offline or driven by
-                another session, or no robot is free.
-            ConfigError: If the prior is of another catalog; if a robot is named and the service has no fleet.
+                another session, or no robot is free; if a robot is named and the service drives no named robots.
+            ConfigError: If the prior is of another catalog.
         """
         if self.studies.is_participant(user_id):
             raise ConflictError(f"user {user_id} takes part in a study: start their sessions through the study")
@@ -630,8 +630,8 @@ class SessionManager:
         """The named robot a new session drives: ``wanted`` if it is online (whether it is free, the database
         decides), else a free one online, at random (replicas choosing at once rarely collide), not in ``tried``."""
         if self.fleet is None:
-            if wanted is not None:
-                raise ConfigError(
+            if wanted is not None:  # a valid request this service cannot serve as it runs: a conflict, not bad input
+                raise ConflictError(
                     f"robot {wanted!r}: this service drives no named robots (start it with --robot-router)"
                 )
             return None
