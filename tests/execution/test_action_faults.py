@@ -337,3 +337,117 @@ def test_a_closed_navigator_leaves_no_result_thread_behind():
         assert navigator.submit(GOAL)
         navigator.close(wait=1.0)
         wait_for(lambda: not [t for t in threading.enumerate() if t.name == "bus-result"], timeout=3)
+
+
+# -- what the second review found -------------------------------------------------------------------------------
+
+
+@contextlib.contextmanager
+def simulated_robot_connecting_to(endpoint):
+    """The simulated robot (a Nav2 action server) in a thread, connecting to ``endpoint`` (it comes up late)."""
+    from hredm.execution.bus import RobotServer
+    from hredm.execution.house import load_house
+    from hredm.execution.speech import LogSpeaker
+
+    config, stop, ready, holder = BusConfig(connect=(endpoint,)), threading.Event(), threading.Event(), {}
+
+    def serve():
+        with open_session(config) as session:
+            server = holder["server"] = RobotServer(session, config, load_house(), LogSpeaker(), speedup=1.0)
+            ready.set()
+            server.serve(stop)
+            server.close()
+
+    thread = threading.Thread(target=serve, daemon=True)
+    thread.start()
+    assert ready.wait(10)
+    try:
+        yield holder["server"]
+    finally:
+        stop.set()
+        thread.join(10)
+
+
+def test_a_cancel_of_every_goal_still_on_its_way_does_not_cancel_the_next_goal():
+    endpoint = f"tcp/127.0.0.1:{free_port()}"
+    with open_session(BusConfig(listen=(endpoint,))) as bus:
+        navigator = BusNavigator(bus, BusConfig(), answer_timeout=5.0)
+        navigator.cancel_any()  # a session's start, before the robot is up
+        time.sleep(1.0)
+        with simulated_robot_connecting_to(endpoint) as server:
+            assert navigator.submit(Pose(1.3, 3.2))  # waits for the robot to acknowledge the cancel first
+            time.sleep(0.5)
+            assert not navigator.is_complete() and server.active is not None  # not cancelled by its own start
+            navigator.cancel()
+            wait_for(lambda: server.active is None)
+        navigator.close(wait=0.5)
+
+
+def test_a_closed_navigators_cancel_of_every_goal_does_not_reach_the_next_sessions_goal():
+    endpoint = f"tcp/127.0.0.1:{free_port()}"
+    with open_session(BusConfig(listen=(endpoint,))) as bus:
+        earlier = BusNavigator(bus, BusConfig(), answer_timeout=1.0)
+        earlier.cancel_any()
+        earlier.close(wait=0.2)  # ended while the robot was away
+        with simulated_robot_connecting_to(endpoint) as server:
+            later = BusNavigator(bus, BusConfig(), answer_timeout=5.0)
+            assert later.submit(Pose(1.3, 3.2))
+            time.sleep(0.8)
+            assert server.active is not None and not later.is_complete()
+            later.close(wait=2.0)
+            wait_for(lambda: server.active is None)
+
+
+def test_an_accepted_goal_the_robot_does_not_know_yet_is_cancelled_once_it_does():
+    accepted_at, answers = [], []
+
+    def accept_now(payload):
+        accepted_at.append(time.monotonic())
+        return accept(payload)
+
+    def cancel(payload):  # rclcpp answers the goal before it registers it: "unknown" for a moment
+        goal_id, _ = messages.read_cancel_request(payload)
+        code = CancelCode.UNKNOWN_GOAL_ID if time.monotonic() - accepted_at[0] < 0.5 else CancelCode.NONE
+        answers.append(code)
+        return messages.cancel_response(code, [(goal_id, messages.ZERO)] if code is CancelCode.NONE else [])
+
+    with robot_and_navigator(send_goal=accept_now, cancel=cancel) as (_, navigator):
+        assert navigator.submit(GOAL)
+        navigator.cancel()
+        wait_for(lambda: CancelCode.NONE in answers)
+        assert answers[0] is CancelCode.UNKNOWN_GOAL_ID and navigator.unstopped() == []
+
+
+def test_a_failing_stop_listener_does_not_stop_the_canceller(caplog):
+    def listener(what, acknowledged):
+        raise KeyError("a listener's bug")
+
+    with robot_and_navigator(send_goal=accept, cancel=acknowledge) as (robot, navigator):
+        navigator.on_stop = listener
+        for _ in range(2):
+            assert navigator.submit(GOAL)
+            navigator.cancel()
+            wait_for(lambda: navigator.unstopped() == [])
+        assert len(set(robot.cancels())) == 2 and "an on_stop listener failed" in caplog.text
+
+
+def test_reports_do_not_hasten_the_retries_of_a_refused_cancel():
+    def refuse(payload):
+        return messages.cancel_response(CancelCode.REJECTED, [])
+
+    with robot_and_navigator(timeout=5.0, send_goal=accept, cancel=refuse) as (robot, navigator):
+        assert navigator.submit(GOAL)
+        (goal_id,) = robot.goal_ids()
+        report = messages.feedback_message(goal_id, NavFeedback(GOAL, 1.0, 2.0, 0, 3.0), messages.Stamp.now())
+        navigator.cancel()
+
+        def cancels_in_a_second(report_every=None):
+            began, started = len(robot.cancels()), time.monotonic()
+            while time.monotonic() - started < 1.0:
+                if report_every is not None:
+                    robot.feedback.put(report)
+                time.sleep(report_every or 0.01)
+            return len(robot.cancels()) - began
+
+        quiet, flooded = cancels_in_a_second(), cancels_in_a_second(report_every=0.01)  # feedback at 100 Hz
+        assert flooded <= quiet * 1.5 + 2  # about cancel_every's pace either way (20 a second here), not 100

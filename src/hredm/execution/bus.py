@@ -638,6 +638,7 @@ class BusNavigator:
         self._closed = False
         self._finished = False
         self._warned: dict[GoalId, float] = {}
+        self._generation, self._pause = 0, cancel_every
         self.link = link = RosLink(config)
         self._speech = session.declare_publisher(link.key(SPEECH))
         self._tracked = session.declare_publisher(link.key(FACES_TRACKED))
@@ -703,7 +704,13 @@ class BusNavigator:
     def submit(self, goal: Pose) -> bool:
         """Send ``goal``; True once the robot accepts it. False with ``last_error`` if it refuses or is silent."""
         with self._lock:
+            # A cancel of every goal still on its way would cancel this one too: wait for it (bounded).
+            deadline = time.monotonic() + self.answer_timeout
+            while self._cancel_every_goal is not None and not self._closed and time.monotonic() < deadline:
+                self._lock.wait(deadline - time.monotonic())
             refusal = self._refusal()
+            if refusal is None and self._cancel_every_goal is not None:
+                refusal = "the robot has not confirmed that it stopped what it ran before"
             if refusal is not None:
                 self._current, self.last_error, self.lost = None, refusal, True
                 return False
@@ -742,7 +749,9 @@ class BusNavigator:
                 self._forget(task)
                 self._current, self.last_error = None, "the robot rejected the goal"
                 return False
+            # An rclcpp server answers before it registers the goal: "unknown goal" is no proof for a moment.
             task.phase, task.heard = "active", time.monotonic()
+            task.unproven_until = task.heard + self.answer_timeout
             self._lock.notify_all()
         threading.Thread(target=self._await_result, args=(task,), name="bus-result", daemon=True).start()
         return True
@@ -764,10 +773,12 @@ class BusNavigator:
                     log.warning("ignored a malformed result: %s", exc)
                 else:
                     with self._lock:
-                        if result.status is GoalStatus.UNKNOWN and time.monotonic() < task.unproven_until:
-                            continue  # the goal may not have arrived yet
-                        self._end(task, result, detailed=True)
-                    return
+                        settled = result.status is not GoalStatus.UNKNOWN or time.monotonic() >= task.unproven_until
+                        if settled:
+                            self._end(task, result, detailed=True)
+                    if settled:
+                        return
+                    # The goal may not be registered yet: asked again below.
             time.sleep(0.2)  # the query timed out (renewed: a bridge's own timeout is 10 s) or the robot is away
 
     # -- what the robot reports ------------------------------------------------------------------------------
@@ -880,13 +891,20 @@ class BusNavigator:
                 self._cancel(task.id)
 
     def cancel_any(self) -> None:
-        """Cancel every goal the robot runs (a session taking it over clears what an earlier one left)."""
+        """Cancel every goal the robot runs (a session taking it over clears what an earlier one left). No goal is
+        sent until the robot has acknowledged it: a cancel of every goal also cancels one accepted before it
+        arrives."""
         with self._lock:
             self._cancel_every_goal = self._cancel_every_goal or time.monotonic()
-            self._lock.notify_all()
+            self._kick()
 
     def _cancel(self, goal_id: GoalId) -> None:
         self._cancels.setdefault(goal_id, time.monotonic())
+        self._kick()
+
+    def _kick(self) -> None:
+        """Something new to cancel (under the lock): the canceller goes now, not at its next retry."""
+        self._generation += 1
         self._lock.notify_all()
 
     def unstopped(self) -> list[str]:
@@ -897,26 +915,39 @@ class BusNavigator:
     def _cancel_loop(self) -> None:
         pause = self.cancel_every
         while True:
-            with self._lock:
-                while not self._pending() and not self._closed:
-                    self._lock.wait()
-                if self._closed and not self._pending():
+            try:
+                if not self._cancel_round(pause):
                     break
-                # A goal still being sent is cancelled once its send_goal has ended (answered or not): a cancel
-                # that overtook the goal would be answered "unknown goal" and the goal then driven.
-                wanted = [(g, t) for g, t in self._cancels.items() if self._goals.get(g, _SENT).phase != "sending"]
-                if self._cancel_every_goal is not None:
-                    wanted.append((messages.EVERY_GOAL, self._cancel_every_goal))
-            if self.session.is_closed():
-                self._give_up("the bus closed")
-                return
-            answered = [self._cancel_once(goal_id, asked, min(self.answer_timeout, 1.0)) for goal_id, asked in wanted]
-            # Quick retries while the robot answers (or a goal is still on its way), slower while it does not.
-            pause = self.cancel_every if all(answered) else min(1.0, pause * 1.5)
-            with self._lock:
-                if self._pending():
-                    self._lock.wait(pause)
+                pause = self._pause
+            except Exception:  # the canceller must never die: every stop depends on it
+                log.exception("the canceller failed a round; it goes on")
+                time.sleep(1.0)
         self._finish()
+
+    def _cancel_round(self, pause: float) -> bool:
+        """Wait for something to cancel, then ask the robot once for each; False when nothing is left after close."""
+        with self._lock:
+            while not self._pending() and not self._closed:
+                self._lock.wait()
+            if self._closed and not self._pending():
+                return False
+            # A goal still being sent is cancelled once its send_goal has ended (answered or not): a cancel that
+            # overtook the goal would be answered "unknown goal" and the goal then driven.
+            wanted = [(g, t) for g, t in self._cancels.items() if self._goals.get(g, _SENT).phase != "sending"]
+            if self._cancel_every_goal is not None:
+                wanted.append((messages.EVERY_GOAL, self._cancel_every_goal))
+        if self.session.is_closed():
+            self._give_up("the bus closed")
+            return False
+        answered = [self._cancel_once(goal_id, asked, min(self.answer_timeout, 1.0)) for goal_id, asked in wanted]
+        # Quick retries while the robot answers (or a goal is still on its way), slower while it does not; reports
+        # arriving meanwhile do not hasten them, only something new to cancel does.
+        self._pause = self.cancel_every if all(answered) else min(1.0, pause * 1.5)
+        with self._lock:
+            generation, until = self._generation, time.monotonic() + self._pause
+            while self._pending() and self._generation == generation and time.monotonic() < until:
+                self._lock.wait(until - time.monotonic())
+        return True
 
     def _pending(self) -> bool:
         return bool(self._cancels) or self._cancel_every_goal is not None
@@ -950,9 +981,16 @@ class BusNavigator:
             del self.stops[:-1000]
             self._lock.notify_all()
         log.info("cancel of %s acknowledged (%s)", what, code.name)
-        if self.on_stop is not None:
-            self.on_stop(what, True)
+        self._tell(what, True)
         return True
+
+    def _tell(self, what: str, acknowledged: bool) -> None:
+        """``on_stop``, whose errors are logged: they must not stop the canceller."""
+        if self.on_stop is not None:
+            try:
+                self.on_stop(what, acknowledged)
+            except Exception:
+                log.exception("an on_stop listener failed")
 
     def _warn(self, goal_id: GoalId, message: str) -> None:
         """Log a failed cancel at most every 5 s per goal (it is retried several times a second)."""
@@ -968,8 +1006,7 @@ class BusNavigator:
             log.error(
                 "could not stop the robot: its goal %s was never acknowledged as cancelled (%s)", goal_id.hex(), why
             )
-            if self.on_stop is not None:
-                self.on_stop(f"goal {goal_id.hex()[:8]}", False)
+            self._tell(f"goal {goal_id.hex()[:8]}", False)
         self._finish()
 
     # -- the robot's presence --------------------------------------------------------------------------------
@@ -1002,6 +1039,9 @@ class BusNavigator:
             if self._closed:
                 return
             self._closed = True
+            # What this navigator sent is cancelled until acknowledged; its cancel of every goal (a courtesy to an
+            # earlier session) is not, or it would cancel the next session's goals: that session sends its own.
+            self._cancel_every_goal = None
             for goal_id, task in self._goals.items():
                 if task.result is None:
                     self._cancel(goal_id)
@@ -1012,8 +1052,7 @@ class BusNavigator:
             pending = list(self._cancels)
         for goal_id in pending:
             log.warning("goal %s: the robot has not acknowledged its cancel yet; still trying", goal_id.hex())
-            if self.on_stop is not None:
-                self.on_stop(f"goal {goal_id.hex()[:8]}", False)
+            self._tell(f"goal {goal_id.hex()[:8]}", False)
 
     def _finish(self) -> None:
         """Undeclare the publishers, subscribers and tokens (once; when nothing is left to stop)."""
