@@ -181,6 +181,13 @@ def test_train_on_votes_then_export_calibrated_on_them_and_evaluate_against_both
         document = json.loads(result.stdout)
         assert document["labels"] == labels and document["n"] == 40
     assert "agreement" in document and document["agreement"]["faces_with_majority"] == 40
+    shifted = tmp_path / "shifted.onnx"
+    export = ("emotion", "export", "--checkpoint", run / "best.pt", "--out", shifted, "--prior-shift", "0.5")
+    exported = cli(*export, "--calibrate", data / "val")
+    assert exported.exit_code == 0, exported.output
+    assert read_metadata(shifted)["prior_shift"] == 0.5 and read_metadata(onnx_path)["prior_shift"] == 0.0
+    refused = cli("emotion", "export", "--checkpoint", run / "best.pt", "--out", shifted, "--prior-shift", "nan")
+    assert refused.exit_code == 1 and "--prior-shift must be in [-10, 10]" in refused.stderr
 
 
 @pytest.mark.parametrize(

@@ -231,6 +231,9 @@ def export(
     precision: float = typer.Option(
         0.85, "--precision", help="With --calibrate: the threshold's target share of right readings."
     ),
+    prior_shift: float = typer.Option(
+        0.0, "--prior-shift", help="The class-prior knob the model runs with by default (its calibration includes it)."
+    ),
     calibrate_labels: str | None = typer.Option(
         None,
         "--calibrate-labels",
@@ -254,12 +257,15 @@ def export(
     from hredm.recognition.data import ferplus_majority, load_image_folder
     from hredm.recognition.evaluate import with_votes
     from hredm.recognition.export import checkpoint_logits, export_onnx, read_metadata
+    from hredm.recognition.recognizer import PRIOR_GAP
     from hredm.recognition.train import load_checkpoint
 
     if out.suffix != ".onnx":
         raise ConfigError(f"--out must name a .onnx file, got {out}")
     if not 0 < precision < 1:
         raise ConfigError(f"--precision must be in (0, 1), got {precision}")
+    if not -10 <= prior_shift <= 10:
+        raise ConfigError(f"--prior-shift must be in [-10, 10], got {prior_shift}")
     if calibrate_labels not in (None, "fer2013", "ferplus"):
         raise ConfigError(f"--calibrate-labels must be fer2013 or ferplus, got {calibrate_labels!r}")
     calibration = None
@@ -276,7 +282,8 @@ def export(
             held_out = load_image_folder(calibrate, size, dedupe=False)
             targets = held_out.labels
         logits = checkpoint_logits(checkpoint, held_out.images)
-        calibration = fit(logits, targets, f"{calibrate} ({labels_used} labels)", precision)
+        offset = prior_shift * PRIOR_GAP if prior_shift else None
+        calibration = fit(logits, targets, f"{calibrate} ({labels_used} labels)", precision, offset)
         typer.echo(
             f"calibration on {calibration.faces} faces: temperature {calibration.temperature:.3f}, ECE "
             f"{calibration.ece_before:.4f} -> {calibration.ece_after:.4f} (fit on one half, measured on the other: "
@@ -284,7 +291,7 @@ def export(
             f"threshold {calibration.threshold:.3f} (right {precision:.0%} of the time, "
             f"{calibration.threshold_coverage:.0%} of faces above it)"
         )
-    export_onnx(checkpoint, out, calibration)
+    export_onnx(checkpoint, out, calibration, prior_shift)
     metadata = read_metadata(out)
     accuracy = metadata["validation"].get("accuracy")
     typer.echo(

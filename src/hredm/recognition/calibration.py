@@ -16,26 +16,29 @@ from typing import Any
 import numpy as np
 
 
-def softmax(logits: np.ndarray, temperature: float = 1.0) -> np.ndarray:
-    z = logits / temperature
+def softmax(logits: np.ndarray, temperature: float = 1.0, offset: np.ndarray | None = None) -> np.ndarray:
+    """``softmax(logits / temperature + offset)`` (``offset``: a per-class shift, the class-prior knob's)."""
+    z = logits / temperature if offset is None else logits / temperature + offset
     z = z - z.max(axis=1, keepdims=True)
     e = np.exp(z)
     return e / e.sum(axis=1, keepdims=True)
 
 
-def nll(logits: np.ndarray, labels: np.ndarray, temperature: float) -> float:
-    """Mean negative log-likelihood of ``labels`` under ``softmax(logits / temperature)``."""
-    p = softmax(logits, temperature)[np.arange(len(labels)), labels]
+def nll(logits: np.ndarray, labels: np.ndarray, temperature: float, offset: np.ndarray | None = None) -> float:
+    """Mean negative log-likelihood of ``labels`` under ``softmax(logits / temperature + offset)``."""
+    p = softmax(logits, temperature, offset)[np.arange(len(labels)), labels]
     return float(-np.log(np.clip(p, 1e-12, None)).mean())
 
 
-def fit_temperature(logits: np.ndarray, labels: np.ndarray, low: float = 0.05, high: float = 20.0) -> float:
+def fit_temperature(
+    logits: np.ndarray, labels: np.ndarray, low: float = 0.05, high: float = 20.0, offset: np.ndarray | None = None
+) -> float:
     """The temperature that minimises the NLL (golden-section search on log T; the NLL is unimodal in T)."""
     a, b = np.log(low), np.log(high)
     ratio = (np.sqrt(5) - 1) / 2
     c, d = b - ratio * (b - a), a + ratio * (b - a)
     for _ in range(80):
-        if nll(logits, labels, float(np.exp(c))) < nll(logits, labels, float(np.exp(d))):
+        if nll(logits, labels, float(np.exp(c)), offset) < nll(logits, labels, float(np.exp(d)), offset):
             b = d
         else:
             a = c
@@ -95,15 +98,20 @@ class Calibration:
         return asdict(self)
 
 
-def calibrate(logits: np.ndarray, labels: np.ndarray, fitted_on: str, precision: float = 0.85) -> Calibration:
-    """Fit the temperature on ``logits`` and derive the threshold from the calibrated probabilities."""
-    temperature = fit_temperature(logits, labels)
-    before, after = softmax(logits), softmax(logits, temperature)
+def calibrate(
+    logits: np.ndarray, labels: np.ndarray, fitted_on: str, precision: float = 0.85, offset: np.ndarray | None = None
+) -> Calibration:
+    """Fit the temperature on ``logits`` and derive the threshold from the calibrated probabilities (``offset``:
+    the class-prior shift the model will run with, added after the temperature, as the recogniser does)."""
+    temperature = fit_temperature(logits, labels, offset=offset)
+    before, after = softmax(logits, 1.0, offset), softmax(logits, temperature, offset)
     threshold, coverage = confidence_threshold(after, labels, precision)
     # Two-fold check that the fit is not just memorised: fit on one half, measure on the other, both ways.
     halves = [np.arange(len(labels)) % 2 == k for k in (0, 1)]
     heldout = [
-        expected_calibration_error(softmax(logits[~half], fit_temperature(logits[half], labels[half])), labels[~half])
+        expected_calibration_error(
+            softmax(logits[~half], fit_temperature(logits[half], labels[half], offset=offset), offset), labels[~half]
+        )
         for half in halves
     ]
     return Calibration(
@@ -111,8 +119,8 @@ def calibrate(logits: np.ndarray, labels: np.ndarray, fitted_on: str, precision:
         expected_calibration_error(before, labels),
         expected_calibration_error(after, labels),
         float(np.mean(heldout)),
-        nll(logits, labels, 1.0),
-        nll(logits, labels, temperature),
+        nll(logits, labels, 1.0, offset),
+        nll(logits, labels, temperature, offset),
         len(labels),
         fitted_on,
         threshold,

@@ -117,9 +117,12 @@ def _or_zero(value: float | None) -> float:
     return 0.0 if value is None or value != value else float(value)  # missing, or NaN (no average was kept)
 
 
-def export_onnx(checkpoint: str | Path, out: str | Path, calibration: Calibration | None = None) -> Path:
+def export_onnx(
+    checkpoint: str | Path, out: str | Path, calibration: Calibration | None = None, prior_shift: float = 0.0
+) -> Path:
     """Write ``out`` (one ``.onnx`` file, weights inside) from a training checkpoint; with ``calibration``, its
-    temperature is part of the graph and its findings are in the metadata.
+    temperature is part of the graph and its findings are in the metadata; ``prior_shift`` is the class-prior knob
+    the recogniser applies by default (metadata ``prior_shift``; see ``recognizer.PRIOR_GAP``).
 
     Raises:
         DataFileError: If the checkpoint is missing, corrupt or of another class list.
@@ -148,7 +151,7 @@ def export_onnx(checkpoint: str | Path, out: str | Path, calibration: Calibratio
         proto = onnx.load(str(path))
     metadata = proto.metadata_props.add()
     metadata.key = METADATA_KEY
-    metadata.value = json.dumps(model_metadata(state, calibration))
+    metadata.value = json.dumps(model_metadata(state, calibration) | {"prior_shift": float(prior_shift)})
     proto.doc_string = f"hredm emotion recogniser ({config.model}), classes {', '.join(CLASS_NAMES)}"
     return atomic_write_bytes(out, proto.SerializeToString())
 
