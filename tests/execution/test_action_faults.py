@@ -26,7 +26,7 @@ from hredm.execution.house import Pose
 from hredm.execution.messages import CancelCode, GoalStatus, NavFeedback, Result
 from hredm.execution.tasks import TaskResult
 from tests.execution.helpers import free_port
-from tests.execution.test_router import wait_for
+from tests.execution.test_router import served_robot, wait_for
 
 GOAL = Pose(1.0, 1.0)
 
@@ -79,10 +79,11 @@ def acknowledge(payload):
 
 
 @contextlib.contextmanager
-def robot_and_navigator(timeout=1.0, **answers):
+def robot_and_navigator(timeout=1.0, make_robot=None, **answers):
+    """A robot (by default a :class:`HandWrittenRobot` with these ``answers``) and a navigator, linked on loopback."""
     endpoint = f"tcp/127.0.0.1:{free_port()}"
     with open_session(BusConfig(listen=(endpoint,))) as robot_bus, open_session(BusConfig(connect=(endpoint,))) as bus:
-        robot = HandWrittenRobot(robot_bus, **answers)
+        robot = make_robot(robot_bus) if make_robot is not None else HandWrittenRobot(robot_bus, **answers)
         navigator = BusNavigator(bus, BusConfig(), answer_timeout=timeout, cancel_every=0.05)
         try:
             yield robot, navigator
@@ -236,17 +237,8 @@ class LateRobot:
             entity.undeclare()
 
 
-@contextlib.contextmanager
 def late_robot(delay, timeout):
-    endpoint = f"tcp/127.0.0.1:{free_port()}"
-    with open_session(BusConfig(listen=(endpoint,))) as robot_bus, open_session(BusConfig(connect=(endpoint,))) as bus:
-        robot = LateRobot(robot_bus, delay)
-        navigator = BusNavigator(bus, BusConfig(), answer_timeout=timeout, cancel_every=0.05)
-        try:
-            yield robot, navigator
-        finally:
-            navigator.close(wait=0.5)
-            robot.close()
+    return robot_and_navigator(timeout, make_robot=lambda session: LateRobot(session, delay))
 
 
 def test_a_cancel_that_overtakes_a_late_goal_is_no_proof_the_robot_has_none():
@@ -342,30 +334,11 @@ def test_a_closed_navigator_leaves_no_result_thread_behind():
 # -- what the second review found -------------------------------------------------------------------------------
 
 
-@contextlib.contextmanager
 def simulated_robot_connecting_to(endpoint):
     """The simulated robot (a Nav2 action server) in a thread, connecting to ``endpoint`` (it comes up late)."""
-    from hredm.execution.bus import RobotServer
     from hredm.execution.house import load_house
-    from hredm.execution.speech import LogSpeaker
 
-    config, stop, ready, holder = BusConfig(connect=(endpoint,)), threading.Event(), threading.Event(), {}
-
-    def serve():
-        with open_session(config) as session:
-            server = holder["server"] = RobotServer(session, config, load_house(), LogSpeaker(), speedup=1.0)
-            ready.set()
-            server.serve(stop)
-            server.close()
-
-    thread = threading.Thread(target=serve, daemon=True)
-    thread.start()
-    assert ready.wait(10)
-    try:
-        yield holder["server"]
-    finally:
-        stop.set()
-        thread.join(10)
+    return served_robot(load_house(), BusConfig(connect=(endpoint,)), speedup=1.0)
 
 
 def test_a_cancel_of_every_goal_still_on_its_way_does_not_cancel_the_next_goal():

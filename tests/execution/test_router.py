@@ -50,8 +50,8 @@ def router():
 
 
 @contextlib.contextmanager
-def named_robot(house, endpoint, name, speedup=40.0):
-    config = BusConfig(connect=(endpoint,), mode="client", prefix=robot_prefix(name))
+def served_robot(house, config, name=None, speedup=40.0):
+    """The simulated robot (a Nav2 action server) served in a thread on ``config``'s session; yields it."""
     stop, ready, holder = threading.Event(), threading.Event(), {}
 
     def serve():
@@ -71,6 +71,13 @@ def named_robot(house, endpoint, name, speedup=40.0):
     finally:
         stop.set()
         thread.join(10)
+
+
+@contextlib.contextmanager
+def named_robot(house, endpoint, name, speedup=40.0):
+    config = BusConfig(connect=(endpoint,), mode="client", prefix=robot_prefix(name))
+    with served_robot(house, config, name, speedup) as server:
+        yield server
 
 
 def listening(port):
