@@ -84,6 +84,7 @@ PREFIX = re.compile(rf"{TOKEN}(?:/{TOKEN})*")
 MAX_ROBOTS = 1000  # robots a directory keeps track of
 KEPT_GOALS = 256  # ended goals a robot remembers (for late get_result and cancel requests), the oldest forgotten
 KNOWN_FACES = 64  # faces whose last expression a robot keeps
+HELD_RESULTS = 16  # get_result queries a robot holds open per goal
 # Nav2-style error codes of the simulated robot's aborted goals (in the Jazzy result; Humble's has none).
 NO_VALID_PATH, CONTROLLER_FAILED, PREEMPTED = 308, 105, 9000
 _COVARIANCE = np.zeros(36)  # unknown
@@ -495,6 +496,7 @@ class RobotServer:
             _reply(query, messages.get_result_response(goal.result, self.layout))
         else:
             goal.waiting.append(query)
+            del goal.waiting[:-HELD_RESULTS]  # a client renews its query: the oldest have timed out there
 
     def _end_by_robot(self, goal: _ServerGoal) -> None:
         self._feedback(goal)  # where it ended, before the result
