@@ -20,8 +20,8 @@ key                                             message (request / reply)       
 One goal per task, named by a fresh UUID and never resent as a new goal: :class:`BusNavigator` is the action
 client, :class:`RobotServer` the simulated robot as a Nav2 action server on the same keys, so the simulated robot
 and a real one are interchangeable. **A stop always reaches the robot**: every goal that the robot may still be
-driving is remembered until the robot reports it ended, and a cancel is retried until the robot acknowledges it
-(or is declared offline, and then again when it is back).
+driving is remembered until the robot reports it ended, and a cancel is retried until the robot acknowledges it,
+through its absences and after the session that sent the goal has ended (only the Zenoh session's end stops it).
 
 By default a session is a peer on loopback: multicast scouting off, listening (if at all) on 127.0.0.1 only.
 Endpoints are configurable to join a router network: ``hredm bus router`` runs a Zenoh router, and robots and
