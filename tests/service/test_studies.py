@@ -88,6 +88,10 @@ def test_a_participant_runs_both_conditions_blinded_and_answers_after_each(clien
     # Blinded elsewhere too: the participant's model is not shown, and no plain session can be started for them.
     assert client.get(f"/api/users/{participant['user_id']}/model", headers=AUTH).status_code == 409
     assert client.get(f"/api/users/{participant['user_id']}/model/export", headers=AUTH).status_code == 409
+    assert client.post(f"/api/users/{participant['user_id']}/model/reset", headers=AUTH).status_code == 409
+    paths = client.get("/openapi.json").json()["paths"]  # documented (Schemathesis' ST103 found it was not)
+    for path, method in (("", "get"), ("/export", "get"), ("/reset", "post")):
+        assert "409" in paths[f"/api/users/{{user_id}}/model{path}"][method]["responses"], path
     assert participant["user_id"] not in {u["id"] for u in client.get("/api/users", headers=AUTH).json()}
     plain = client.post("/api/sessions", json={"user_id": participant["user_id"]}, headers=AUTH)
     assert plain.status_code == 409 and "takes part in a study" in plain.json()["detail"]

@@ -39,12 +39,13 @@ def model_view(services: Services, user_id: str, catalog: Catalog) -> ModelOut:
     )
 
 
-@router.get("/users/{user_id}/model")
+# A participant of a blinded study has no model view: 409 (see not_blinded).
+@router.get("/users/{user_id}/model", responses=error_responses(409))
 def get_model(user_id: UserId, services: ServicesDep, catalog: str | None = CatalogName) -> ModelOut:
     return model_view(services, user_id, services.catalog(catalog))
 
 
-@router.post("/users/{user_id}/model/reset")
+@router.post("/users/{user_id}/model/reset", responses=error_responses(409))
 def reset_model(user_id: UserId, services: ServicesDep, catalog: str | None = CatalogName) -> ModelOut:
     behaviors = services.catalog(catalog)
     not_blinded(services, user_id)
@@ -55,7 +56,10 @@ def reset_model(user_id: UserId, services: ServicesDep, catalog: str | None = Ca
 @router.get(
     "/users/{user_id}/model/export",
     response_class=Response,
-    responses={200: {"content": {"application/json": {}}, "description": "The model as a Q-table JSON file"}},
+    responses={
+        200: {"content": {"application/json": {}}, "description": "The model as a Q-table JSON file"},
+        **error_responses(409),
+    },
 )
 def export_model(user_id: UserId, services: ServicesDep, catalog: str | None = CatalogName) -> Response:
     behaviors = services.catalog(catalog)
