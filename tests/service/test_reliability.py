@@ -656,3 +656,11 @@ def test_a_body_that_is_not_utf8_is_a_documented_400_and_405_lists_every_method_
     assert "400" in documented
     allowed = client.options("/api/users/u-1", headers=AUTH)
     assert allowed.status_code == 405 and set(allowed.headers["allow"].split(", ")) == {"GET", "PATCH", "DELETE"}
+
+
+def test_a_405_on_a_concrete_path_lists_its_own_methods_not_a_templated_neighbours_found_by_fuzzing(client):
+    # /api/studies/conditions also matches /api/studies/{study_id} (GET, DELETE): OpenAPI takes the concrete path.
+    for path in ("/api/studies/conditions", "/api/studies/questionnaires"):
+        allowed = client.options(path, headers=AUTH)
+        assert allowed.status_code == 405 and allowed.headers["allow"] == "GET", path
+    assert set(client.options("/api/studies/s-1", headers=AUTH).headers["allow"].split(", ")) == {"GET", "DELETE"}

@@ -153,12 +153,15 @@ def create_app(settings: Settings | None = None) -> FastAPI:
     @app.exception_handler(StarletteHTTPException)
     async def http_error(request: Request, exc: StarletteHTTPException) -> Response:
         if exc.status_code == 405:  # Allow: every method the document gives the path, not only the first route's
-            methods = {
-                method.upper()
+            # As OpenAPI resolves a path: the matching templates with the fewest parameters (a concrete path such
+            # as /api/studies/conditions before /api/studies/{study_id}).
+            matching = [
+                (template.count("{"), operations)
                 for template, operations in app.openapi()["paths"].items()
                 if compile_path(template)[0].fullmatch(request.url.path)
-                for method in operations
-            }
+            ]
+            fewest = min((count for count, _ in matching), default=0)
+            methods = {method.upper() for count, operations in matching if count == fewest for method in operations}
             exc = StarletteHTTPException(405, exc.detail, headers={"Allow": ", ".join(sorted(methods))})
         return await http_exception_handler(request, exc)
 
