@@ -70,7 +70,15 @@ def train(
     from hredm.errors import DataFileError
     from hredm.recognition.augment import AugmentConfig
     from hredm.recognition.data import for_training, load_splits
-    from hredm.recognition.train import LAST, EpochMetrics, TrainConfig, check_init, check_run_folder, native_bf16
+    from hredm.recognition.train import (
+        LAST,
+        EpochMetrics,
+        TrainConfig,
+        check_init,
+        check_run_folder,
+        epoch_score,
+        native_bf16,
+    )
     from hredm.recognition.train import train as run_training
 
     config = TrainConfig(
@@ -138,23 +146,11 @@ def train(
         progress=progress,
     )
     full = [h for h in history if h.size == config.preprocessing.size] or history
-    best = max(full, key=lambda h: _score(config, h))
+    best = max(full, key=lambda h: epoch_score(config, h))
     typer.echo(
         f"best full-size epoch {best.epoch}: validation accuracy {best.val_accuracy:.4f} "
         f"(EMA {best.val_accuracy_ema:.4f}), FER+ {best.val_accuracy_ferplus:.4f} "
         f"(EMA {best.val_accuracy_ferplus_ema:.4f}); checkpoint {out / 'best.pt'}"
-    )
-
-
-def _score(config: object, h: object) -> float:
-    """What best.pt was chosen by (``train.selection_score``), of an epoch's weights or their average."""
-    from hredm.recognition.train import EpochMetrics, TrainConfig, selection_score
-
-    assert isinstance(config, TrainConfig) and isinstance(h, EpochMetrics)
-    ema = h.val_accuracy_ema if h.val_accuracy_ema == h.val_accuracy_ema else -1.0
-    return max(
-        selection_score(config, h.val_accuracy, h.val_accuracy_ferplus),
-        selection_score(config, ema, h.val_accuracy_ferplus_ema),
     )
 
 

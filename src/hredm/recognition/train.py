@@ -260,6 +260,14 @@ def selection_score(config: TrainConfig, fer_accuracy: float, ferplus: float) ->
     return (fer_accuracy + ferplus) / 2
 
 
+def epoch_score(config: TrainConfig, epoch: EpochMetrics) -> float:
+    """The better of an epoch's two scores (its weights', their average's): what ``best.pt`` was chosen by."""
+    return max(
+        selection_score(config, epoch.val_accuracy, epoch.val_accuracy_ferplus),
+        selection_score(config, _or(epoch.val_accuracy_ema), epoch.val_accuracy_ferplus_ema),
+    )
+
+
 def save_checkpoint(path: Path, state: dict[str, Any]) -> None:
     """``torch.save`` through a temporary file and a rename: an interruption never leaves a broken checkpoint."""
     buffer = io.BytesIO()
@@ -373,17 +381,7 @@ def train(
         lr=config.learning_rate,
     )
     full = config.preprocessing.size
-    best = max(
-        (
-            max(
-                selection_score(config, h.val_accuracy, h.val_accuracy_ferplus),
-                selection_score(config, _or(h.val_accuracy_ema), h.val_accuracy_ferplus_ema),
-            )
-            for h in history
-            if h.size == full
-        ),
-        default=-1.0,
-    )
+    best = max((epoch_score(config, h) for h in history if h.size == full), default=-1.0)
     if state is not None:
         model.load_state_dict(state["model"])
         optimizer.load_state_dict(state["optimizer"])
