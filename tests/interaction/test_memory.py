@@ -6,6 +6,7 @@ import pytest
 from hredm.catalogs import load_catalog
 from hredm.decision.qtable import QTable
 from hredm.errors import ConfigError, ConflictError, DataFileError
+from hredm.interaction.consent import ConsentSettings
 from hredm.interaction.memory import SCHEMA_VERSION, Interaction, Memory, NotFoundError
 
 
@@ -127,9 +128,10 @@ def test_a_version_1_file_is_migrated_and_keeps_its_data(tmp_path):
     raw.commit()
     raw.close()
     memory = Memory(path)
-    assert memory.schema_version == SCHEMA_VERSION == 6
+    assert memory.schema_version == SCHEMA_VERSION == 7
     user = memory.user("u-0000000001")
     assert user.display_name == "Ann" and user.learner == "paper_q"
+    assert user.answering == ConsentSettings()  # a user from before answering settings existed: the defaults
     assert memory.update_user(user.id, learner="bayes").learner == "bayes"
     with pytest.raises(ConfigError, match="unknown learner 'magic'"):
         memory.create_user("Bo", learner="magic")

@@ -208,7 +208,7 @@ def test_malformed_websocket_commands_get_errors_not_crashes(client, user):
             ("{", "expected a JSON object"),
             (json.dumps({"type": "fly"}), "unknown command"),
             (json.dumps({"type": "emotion", "emotion": "joy"}), "joy"),
-            (json.dumps({"type": "consent", "accept": True, "proposal": 1}), "not the one being asked"),
+            (json.dumps({"type": "consent", "accept": True, "proposal": 1}), "nothing is being asked"),
         ]:
             ws.send_text(text)
             error, _ = until(ws, "error")

@@ -37,7 +37,7 @@ def train(
     seed: int = typer.Option(0, "--seed", help="Random seed."),
     threads: int | None = typer.Option(None, "--threads", help="CPU threads for torch (default: all cores)."),
     bf16: bool | None = typer.Option(
-        None, "--bf16/--no-bf16", help="bf16 autocast, or float32 [bf16 where the CPU computes it natively]."
+        None, "--bf16/--no-bf16", help="bf16 autocast, or float32 (default: bf16 where the CPU computes it natively)."
     ),
     low_res_size: int = typer.Option(48, "--low-res-size", help="Input side of all but the last epochs (0: none)."),
     full_res_epochs: int = typer.Option(3, "--full-res-epochs", help="Last epochs at the model's size (64)."),

@@ -13,12 +13,14 @@ from hredm.errors import ConfigError
 
 @reports_errors
 def serve(
-    host: str | None = typer.Option(None, "--host", help="Address to bind [default: 127.0.0.1, or HREDM_HOST]."),
-    port: int | None = typer.Option(None, "--port", help="TCP port [default: 8765, or HREDM_PORT]."),
+    host: str | None = typer.Option(None, "--host", help="Address to bind (default: 127.0.0.1, or HREDM_HOST)."),
+    port: int | None = typer.Option(None, "--port", help="TCP port (default: 8765, or HREDM_PORT)."),
     db: str | None = typer.Option(
-        None, "--db", help="The memory: an SQLite file or a postgresql:// URL [default: hredm.db, or HREDM_DB]."
+        None, "--db", help="The memory: an SQLite file or a postgresql:// URL (default: hredm.db, or HREDM_DB)."
     ),
-    catalog: str | None = typer.Option(None, "--behaviors", help="Behavior catalog of new sessions [simulation]."),
+    catalog: str | None = typer.Option(
+        None, "--behaviors", help="Behavior catalog of new sessions (default: simulation, or HREDM_CATALOG)."
+    ),
     prior: Path | None = typer.Option(
         None, "--prior", help="Population prior (hredm policy prior) for new users of the personalised learner."
     ),
@@ -27,10 +29,12 @@ def serve(
     ),
     robot_prefix: str | None = typer.Option(None, "--robot-prefix", help="The robot's ROS namespace on the bus."),
     ros_transport: str | None = typer.Option(
-        None, "--ros-transport", help="How the robot is reached: bridge (zenoh-bridge-ros2dds) or rmw_zenoh [bridge]."
+        None,
+        "--ros-transport",
+        help="How the robot is reached: bridge (zenoh-bridge-ros2dds) or rmw_zenoh (default: bridge).",
     ),
     domain_id: int | None = typer.Option(
-        None, "--domain-id", help="ROS domain id, with --ros-transport rmw_zenoh [0]."
+        None, "--domain-id", help="ROS domain id, with --ros-transport rmw_zenoh (default: 0)."
     ),
     robot_router: str | None = typer.Option(
         None, "--robot-router", help="A Zenoh router with named robots (hredm robot serve --name); one per session."
@@ -41,13 +45,17 @@ def serve(
         False, "--allow-insecure-remote", help="Bind beyond loopback without TLS (tokens cross the network in clear)."
     ),
     detector: str | None = typer.Option(
-        None, "--detector", help="Face detector of camera sessions: retinaface or haar [retinaface, or HREDM_DETECTOR]."
+        None,
+        "--detector",
+        help="Face detector of camera sessions: retinaface or haar (default: retinaface, or HREDM_DETECTOR).",
     ),
     detect_width: int | None = typer.Option(
-        None, "--detect-width", help="Width of the frame the detector scans [its own, or HREDM_DETECT_WIDTH]."
+        None, "--detect-width", help="Width of the frame the detector scans (default: its own, or HREDM_DETECT_WIDTH)."
     ),
     zooms: str | None = typer.Option(
-        None, "--zooms", help="Crops per face, their readings averaged [1,1.08,1.16, or HREDM_ZOOMS]; 1: one crop."
+        None,
+        "--zooms",
+        help="Crops per face, their readings averaged (default: 1,1.08,1.16, or HREDM_ZOOMS); 1: one crop.",
     ),
     questionnaires: list[Path] | None = typer.Option(
         None, "--questionnaire", help="A questionnaire file studies may name (repeat for more; docs/study.md)."
@@ -106,7 +114,12 @@ def serve(
         typer.echo(f"API token (shown once, keep it): {app.state.new_token}", err=True)
         typer.echo(f"console: {url}#token={app.state.new_token}", err=True)
     else:
-        typer.echo(f"console: {url} (token: HREDM_API_TOKEN or the one printed on first start)", err=True)
+        # The token is not printed again (it is a secret); the console opens with it in the URL's fragment.
+        typer.echo(
+            f"console: {url}#token=<your token> (HREDM_API_TOKEN, or the one printed on first start; "
+            "or paste it into the console's token field)",
+            err=True,
+        )
     uvicorn.run(
         app,
         host=settings.host,

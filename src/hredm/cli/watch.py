@@ -22,7 +22,7 @@ def watch(
         "retinaface", "--detector", help="Face detector: retinaface (learned, with landmarks) or haar."
     ),
     detect_width: int | None = typer.Option(
-        None, "--detect-width", help="Width of the frame the detector scans [retinaface 960, haar 400]."
+        None, "--detect-width", help="Width of the frame the detector scans (default: retinaface 960, haar 400)."
     ),
     zooms: str | None = typer.Option(
         None, "--zooms", help="Crops per face, their readings averaged (faces with landmarks) [1,1.08,1.16]; 1: one."

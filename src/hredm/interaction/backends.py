@@ -21,7 +21,7 @@ from typing import Any, Protocol
 
 from hredm.errors import ConflictError, DataFileError, StorageError
 
-SCHEMA_VERSION = 6
+SCHEMA_VERSION = 7
 # A session is held by one service process (``owner``) until ``lease_until`` (ISO time), which that process
 # renews while the session lives: a session whose lease ran out was left by a process that is gone.
 LEASE_COLUMNS = """
@@ -51,6 +51,10 @@ STUDY_TABLES = """
         UNIQUE (user_id, study_condition));
     ALTER TABLE sessions ADD COLUMN study_condition TEXT;
     ALTER TABLE sessions ADD COLUMN completed TEXT;
+    """
+# How each user says yes or no (``interaction/consent.py``), as JSON; '{}' is the defaults.
+CONSENT_COLUMN = """
+    ALTER TABLE users ADD COLUMN answering TEXT NOT NULL DEFAULT '{}';
     """
 SQLITE_MIGRATIONS: dict[int, str] = {
     1: """
@@ -95,6 +99,7 @@ SQLITE_MIGRATIONS: dict[int, str] = {
     4: LEASE_COLUMNS,
     5: ROBOT_COLUMN,
     6: STUDY_TABLES.format(auto="INTEGER PRIMARY KEY AUTOINCREMENT"),
+    7: CONSENT_COLUMN,
 }
 NO_FOREIGN_KEYS = {3}  # SQLite migrations that rebuild a table another one refers to
 
@@ -132,6 +137,7 @@ POSTGRES_MIGRATIONS: dict[int, str] = {
     4: LEASE_COLUMNS,
     5: ROBOT_COLUMN,
     6: STUDY_TABLES.format(auto="BIGINT GENERATED ALWAYS AS IDENTITY PRIMARY KEY"),
+    7: CONSENT_COLUMN,
 }
 MIGRATION_LOCK = 0x68_72_65_64_6D  # "hredm": the advisory lock replicas that start together migrate under
 

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import threading
 import time
+from collections.abc import Callable
 from typing import Any
 
 import numpy as np
@@ -11,9 +12,12 @@ import numpy as np
 from hredm.catalogs import Behavior, Catalog
 from hredm.decision.users import UserModel
 from hredm.emotions import EMOTIONS, GOAL, Emotion
-from hredm.errors import ConfigError
+from hredm.errors import ConfigError, ConflictError
+from hredm.interaction.consent import MAX_EXTENSION, ConsentSettings
 from hredm.interaction.engine import Consent, Reading
 
+ASK_AGAIN = "Please say yes or no."
+"""What the robot says when an answer was not understood."""
 ENTERED = "entered"
 """The reason of a reading a person entered (a button, a simulated user's emotion), not perceived."""
 
@@ -54,16 +58,41 @@ class SimulatedUser:
 
 class ConsoleUser:
     """A person at the console: emotions come from the camera (perception) or from buttons (simulation mode);
-    consent from Accept/Decline clicks or a nod/shake. Thread-safe: the service pushes, the loop waits.
+    consent from the user's own channels (:class:`~hredm.interaction.consent.ConsentSettings`): the on-screen
+    buttons, a switch, their voice, a nod or shake. Thread-safe: the service pushes, the loop waits.
+
+    Args:
+        settings: Called at each proposal for the user's current way of answering (a change counts from the next
+            proposal); the defaults when ``None``.
+        on_event: Called with the ``answer_time`` and ``ask_again`` events (dicts with a ``type``).
+        speak: Says the prompt of an answer that was not understood ("Please say yes or no").
+        default_seconds: The answer time of a user who has none of their own (the loop's consent timeout).
     """
 
-    def __init__(self) -> None:
+    def __init__(
+        self,
+        settings: Callable[[], ConsentSettings] | None = None,
+        on_event: Callable[[dict[str, Any]], None] | None = None,
+        speak: Callable[[str], None] | None = None,
+        default_seconds: float = 20.0,
+    ) -> None:
+        self._settings_source = settings or ConsentSettings
+        self._default_seconds = default_seconds
+        self.settings: ConsentSettings = self._settings_source()
+        self._on_event = on_event or (lambda event: None)
+        self._speak = speak or (lambda text: None)
         self._cond = threading.Condition()
         self._reading: Reading | None = None
         self._fresh = False
         self._answer: tuple[bool, str] | None = None
         self._asking: Behavior | None = None
         self._proposal = 0  # the id of the latest proposal offered; an answer must name it
+        self._deadline: float | None = None  # while asked: when silence becomes a no
+        self.offered_at = 0.0
+        """When the latest proposal was shown (``time.monotonic``): an answer given before it is not for it."""
+        self._extended = 0.0  # seconds added to this proposal's answer time
+        self._unclear = 0  # answers to this proposal that were not understood
+        self._answer_time = self.settings.answer_seconds or default_seconds
         self._closed = False
 
     def push_reading(self, reading: Reading) -> None:
@@ -80,17 +109,85 @@ class ConsoleUser:
     def set_emotion(self, emotion: Emotion) -> None:
         self.push_reading(Reading(emotion, 1.0, ENTERED))
 
-    def answer(self, accept: bool, via: str, proposal: int | None = None) -> bool:
-        """The user's yes or no to the proposal being asked; False if nothing is being asked, or if ``proposal``
-        names another one (an answer meant for an earlier proposal never answers a later one). Only ``True``
-        itself is a yes. ``proposal=None`` answers whatever is asked: for nods and shakes seen while it is asked."""
+    def refusal(self, via: str, proposal: int | None = None) -> str | None:
+        """Why an answer by ``via`` naming ``proposal`` would answer nothing now, or ``None`` if it would count."""
         with self._cond:
-            if self._asking is None or (proposal is not None and proposal != self._proposal):
+            return self._refusal(via, proposal)
+
+    def _refusal(self, via: str, proposal: int | None) -> str | None:
+        if self._asking is None:
+            return "nothing is being asked right now"
+        if proposal is not None and proposal != self._proposal:
+            return f"proposal {proposal} is not the one being asked right now"
+        if not self.settings.allows(via):
+            return f"this user does not answer by {via} (their channels: {', '.join(self.settings.channels)})"
+        return None
+
+    def answer(self, accept: bool, via: str, proposal: int | None = None) -> bool:
+        """The user's yes or no to the proposal being asked; False if nothing is being asked, if ``proposal``
+        names another one (an answer meant for an earlier proposal never answers a later one), or if ``via`` is
+        not one of the user's channels. Only ``True`` itself is a yes. ``proposal=None`` answers whatever is
+        asked: for nods and shakes, and words, perceived while it is asked."""
+        with self._cond:
+            if self._refusal(via, proposal) is not None:
                 return False
             if self._answer is None:  # the first answer counts
                 self._answer = (accept is True, via)
                 self._cond.notify_all()
             return True
+
+    def press(self, key: str, proposal: int | None = None) -> bool:
+        """A switch press: yes for the user's yes keys, no for their no keys, within the answer window only (a
+        press while nothing is asked, or for an earlier proposal, answers nothing)."""
+        meaning = self.settings.switch_answer(key)
+        return meaning is not None and self.answer(meaning, "switch", proposal)
+
+    def unclear(self, via: str, heard: str = "") -> bool:
+        """An answer that was not understood (a word that is neither yes nor no, a mumble): the first one asks once
+        more with a fresh answer time; a second one ends the proposal as a no (``unclear``). Never a yes.
+        False if nothing is being asked or ``via`` is not one of the user's channels."""
+        with self._cond:
+            if self._refusal(via, None) is not None or self._answer is not None:
+                return False
+            self._unclear += 1
+            if self._unclear >= 2:
+                self._answer = (False, "unclear")
+                self._cond.notify_all()
+                return True
+            seconds = self._answer_time + self._extended
+            self._deadline = time.monotonic() + seconds
+            proposal = self._proposal
+            self._cond.notify_all()
+        self._on_event({"type": "ask_again", "proposal": proposal, "via": via, "heard": heard[:40]})
+        self._on_event({"type": "answer_time", "proposal": proposal, "seconds_left": round(seconds, 1)})
+        self._speak(ASK_AGAIN)
+        return True
+
+    def extend(self, seconds: float, proposal: int | None = None) -> float:
+        """More time to answer the proposal being asked (the user or a caregiver asked for it); the seconds now
+        left. At most :data:`~hredm.interaction.consent.MAX_EXTENSION` seconds in all per proposal.
+
+        Raises:
+            ConflictError: If nothing is being asked, ``proposal`` names another one, or the extension is spent.
+            ConfigError: If ``seconds`` is not a positive number.
+        """
+        if isinstance(seconds, bool) or not isinstance(seconds, int | float) or not 0 < seconds <= MAX_EXTENSION:
+            raise ConfigError(f"an extension must be 1 to {MAX_EXTENSION:g} seconds")
+        with self._cond:
+            if self._asking is None or (proposal is not None and proposal != self._proposal):
+                raise ConflictError(f"proposal {proposal} is not the one being asked right now")
+            if self._extended + seconds > MAX_EXTENSION:
+                raise ConflictError(
+                    f"this proposal was extended by {self._extended:g} s already, the most is {MAX_EXTENSION:g} s"
+                )
+            self._extended += seconds
+            if self._deadline is not None:
+                self._deadline += seconds
+            left = (self._deadline - time.monotonic()) if self._deadline is not None else seconds
+            number = self._proposal
+            self._cond.notify_all()
+        self._on_event({"type": "answer_time", "proposal": number, "seconds_left": round(left, 1)})
+        return left
 
     @property
     def asking(self) -> Behavior | None:
@@ -100,6 +197,20 @@ class ConsoleUser:
     def proposal(self) -> int | None:
         """The id of the proposal being asked, or ``None``."""
         return self._proposal if self._asking is not None else None
+
+    @property
+    def answer_seconds(self) -> float:
+        """The answer time of the proposal being asked, or of the next (without extensions)."""
+        return self._answer_time
+
+    def seconds_left(self) -> float | None:
+        """Seconds until silence is a no, while a proposal is asked."""
+        with self._cond:
+            if self._asking is None:
+                return None
+            if self._deadline is None:
+                return self._answer_time + self._extended
+            return max(0.0, self._deadline - time.monotonic())
 
     def observe(self, timeout: float) -> Reading:
         deadline = time.monotonic() + timeout
@@ -115,28 +226,41 @@ class ConsoleUser:
 
     def offer(self, behavior: Behavior) -> int:
         """The proposal is about to be shown: from now on an answer naming its id (the one returned, sent with the
-        ``proposal`` event) answers it, even before :meth:`ask`."""
+        ``proposal`` event) answers it, even before :meth:`ask`. The user's way of answering is read now."""
+        settings = self._settings_source()
         with self._cond:
-            self._proposal += 1
-            self._asking, self._answer = behavior, None
+            self.settings = settings
+            self._answer_time = settings.answer_seconds or self._default_seconds
+            self._start(behavior)
             return self._proposal
 
+    def _start(self, behavior: Behavior) -> None:
+        self.offered_at = time.monotonic()
+        self._proposal += 1
+        self._asking, self._answer = behavior, None
+        self._deadline, self._extended, self._unclear = None, 0.0, 0
+
     def ask(self, behavior: Behavior, timeout: float) -> tuple[Consent, str]:
-        deadline = time.monotonic() + timeout
+        """Wait for the answer: the user's answer time from now (``timeout`` when the user has no settings of
+        their own), plus any extension; silence is a no (``timeout``)."""
         with self._cond:
             if self._asking is not behavior:  # not offered first: answers count from now
-                self._proposal += 1
-                self._asking, self._answer = behavior, None
+                self._start(behavior)
+            seconds = self._answer_time = self.settings.answer_seconds or timeout
+            self._deadline = time.monotonic() + seconds + self._extended
+            number, left = self._proposal, seconds + self._extended
+        self._on_event({"type": "answer_time", "proposal": number, "seconds_left": round(left, 1)})
+        with self._cond:
             try:
                 while self._answer is None:
-                    left = deadline - time.monotonic()
+                    left = self._deadline - time.monotonic()
                     if left <= 0 or self._closed:
                         return Consent.TIMEOUT, "timeout"
                     self._cond.wait(left)
                 accept, via = self._answer
                 return (Consent.ACCEPTED if accept else Consent.DECLINED), via
             finally:
-                self._asking = None
+                self._asking, self._deadline = None, None
 
     def executed(self, behavior: Behavior) -> None:
         # The person's next emotion is observed, not predicted: a reading from before the behavior is stale.

@@ -230,6 +230,7 @@ class InteractionEngine:
             name=behavior.name,
             text=behavior.proposal,
             emotion=state.label,
+            answer_seconds=getattr(self.channel, "answer_seconds", self.config.consent_timeout),
         )
         self.speaker.speak(behavior.proposal)
         consent, via = self.channel.ask(behavior, self.config.consent_timeout)
@@ -262,6 +263,8 @@ class InteractionEngine:
         self._emit("outcome", **outcome.to_dict())
         executed = outcome.result.value in ("succeeded", "failed")
         stopped = self.stopped.is_set()
+        if not stopped:  # the reward waits on the emotion after the behavior: say so (simulation mode asks for it)
+            self._emit("after", behavior=behavior.id, seconds=self.config.after_timeout)
         after = Reading(None, 0.0, "stopped") if stopped else self.channel.observe(self.config.after_timeout)
         self._emit("observation", **_reading(after))
         reward = None

@@ -4,7 +4,9 @@ default) or on a PostgreSQL server shared by several service processes (``backen
 Schema (SQLite's ``PRAGMA user_version`` or PostgreSQL's ``hredm_schema`` table holds its version; the backends'
 migrations bring an older database up to date)::
 
-    users(id, display_name, consent, store_frames, created, learner)     learner: paper_q or bayes (since version 2)
+    users(id, display_name, consent, store_frames, created, learner,    learner: paper_q or bayes (since version 2)
+          answering)                                                   answering: how they say yes or no, JSON
+                                                                         (``consent.py``; since version 7)
     models(id, user_id, version, kind, catalog, qtable, created)        one row per version of a user's model; the
                                                                          document is a Q-table JSON (paper_q) or a
                                                                          learner state (bayes)
@@ -37,7 +39,7 @@ import contextlib
 import logging
 import secrets
 from collections.abc import Mapping
-from dataclasses import asdict, dataclass
+from dataclasses import asdict, dataclass, field
 from datetime import UTC, datetime, timedelta
 from pathlib import Path
 from typing import Any
@@ -48,6 +50,7 @@ from hredm.decision.qtable import QTable
 from hredm.errors import CapacityError, ConfigError, ConflictError, NotFoundError
 from hredm.interaction.backends import SCHEMA_VERSION as SCHEMA_VERSION
 from hredm.interaction.backends import Backend, Transaction, open_backend
+from hredm.interaction.consent import ConsentSettings
 
 log = logging.getLogger(__name__)
 FRAMES_PER_USER = 500  # stored frames kept per user (the oldest go first)
@@ -61,6 +64,8 @@ class User:
     store_frames: bool
     created: str
     learner: str = "paper_q"
+    answering: ConsentSettings = field(default_factory=ConsentSettings)
+    """How the user says yes or no (their consent channels and answer time)."""
 
 
 @dataclass(frozen=True)
@@ -82,7 +87,7 @@ class Interaction:
     confidence_before: float
     behavior: str
     accepted: bool
-    consent_via: str  # click, nod, shake, timeout, paused, stopped, simulated
+    consent_via: str  # click, switch, voice, nod, shake, timeout, unclear, paused, stopped, simulated
     executed: bool
     outcome: str  # succeeded, failed, canceled, declined, unknown (the robot did not answer: not executed)
     emotion_after: str | None
@@ -156,6 +161,7 @@ class Memory:
         consent: bool = True,
         store_frames: bool = False,
         learner: str = "paper_q",
+        answering: ConsentSettings | None = None,
         max_users: int | None = None,
     ) -> User:
         """A new user with a pseudonymous id (``u-`` and 10 hex digits); the display name is theirs to choose.
@@ -169,16 +175,25 @@ class Memory:
         if any(ord(c) < 32 or ord(c) == 127 for c in name):
             raise ConfigError("display name must not contain control characters")
         learner_kind(learner)
-        user = User(f"u-{secrets.token_hex(5)}", name, consent, store_frames, now(), learner)
+        answering = answering or ConsentSettings()
+        user = User(f"u-{secrets.token_hex(5)}", name, consent, store_frames, now(), learner, answering)
         with self._transaction() as tx:
             if max_users is not None:
                 self.backend.lock_name(tx, "users")  # replicas count and insert one at a time
             if max_users is not None and tx.execute("SELECT COUNT(*) AS n FROM users").fetchone()["n"] >= max_users:
                 raise CapacityError(f"{max_users} users are stored, the most this service keeps")
             tx.execute(
-                "INSERT INTO users (id, display_name, consent, store_frames, created, learner)"
-                " VALUES (?, ?, ?, ?, ?, ?)",
-                (user.id, user.display_name, user.consent, user.store_frames, user.created, user.learner),
+                "INSERT INTO users (id, display_name, consent, store_frames, created, learner, answering)"
+                " VALUES (?, ?, ?, ?, ?, ?, ?)",
+                (
+                    user.id,
+                    user.display_name,
+                    user.consent,
+                    user.store_frames,
+                    user.created,
+                    user.learner,
+                    user.answering.to_json(),
+                ),
             )
         return user
 
@@ -200,12 +215,16 @@ class Memory:
         consent: bool | None = None,
         store_frames: bool | None = None,
         learner: str | None = None,
+        answering: ConsentSettings | None = None,
     ) -> User:
-        """Change a user's settings; a new learner starts afresh at their next session (their old models stay)."""
+        """Change a user's settings; a new learner starts afresh at their next session (their old models stay), a
+        new way of answering counts from the next proposal."""
         self.user(user_id)
         if learner is not None:
             learner_kind(learner)
         with self._transaction() as tx:
+            if answering is not None:
+                tx.execute("UPDATE users SET answering = ? WHERE id = ?", (answering.to_json(), user_id))
             if learner is not None:
                 tx.execute("UPDATE users SET learner = ? WHERE id = ?", (learner, user_id))
             if consent is not None:
@@ -458,7 +477,13 @@ class RobotBusyError(ConflictError):
 
 def _user(row: Mapping[str, Any]) -> User:
     return User(
-        row["id"], row["display_name"], bool(row["consent"]), bool(row["store_frames"]), row["created"], row["learner"]
+        row["id"],
+        row["display_name"],
+        bool(row["consent"]),
+        bool(row["store_frames"]),
+        row["created"],
+        row["learner"],
+        ConsentSettings.from_json(row["answering"]),
     )
 
 

@@ -26,6 +26,7 @@ from pydantic import (
 from hredm.decision.models import LEARNERS
 from hredm.emotions import Emotion, emotion_names
 from hredm.errors import ConfigError
+from hredm.interaction.consent import ANSWER_SECONDS, DEFAULT_CHANNELS, KEY, MAX_EXTENSION, ConsentSettings
 from hredm.studies.conditions import condition_names
 from hredm.studies.store import STUDY_NAME
 
@@ -66,6 +67,19 @@ def _integral(value: Any) -> Any:
 
 
 JsonInt = Annotated[StrictInt, BeforeValidator(_integral)]
+
+
+def _number(value: Any) -> Any:
+    """A JSON number (an integer or a float), never a string or a boolean."""
+    if isinstance(value, bool) or not isinstance(value, int | float):
+        raise ValueError("expected a number")
+    return float(value)
+
+
+JsonNumber = Annotated[float, BeforeValidator(_number)]
+SwitchKey = Annotated[str, Field(min_length=1, max_length=12, pattern=KEY.pattern)]
+
+
 UserId = Annotated[str, Path(min_length=1, max_length=40)]
 
 
@@ -78,17 +92,45 @@ class Strict(BaseModel):
 # -- requests --------------------------------------------------------------------------------------------------
 
 
+Channel = Literal["nod", "voice", "switch", "buttons"]
+
+
+def _default_channels() -> list[Channel]:
+    return [c for c in ("nod", "voice", "switch", "buttons") if c in DEFAULT_CHANNELS]
+
+
+class Answering(Strict):
+    """How the user says yes or no (``interaction/consent.py``): their channels, answer time and switch keys."""
+
+    channels: list[Channel] = Field(default_factory=_default_channels, min_length=1, max_length=4)
+    answer_seconds: JsonNumber | None = Field(
+        None, ge=ANSWER_SECONDS[0], le=ANSWER_SECONDS[1], description="Seconds to answer; null: the service's default."
+    )
+    switch_yes: list[SwitchKey] = Field(default_factory=lambda: ["Space", "Enter"], min_length=1, max_length=4)
+    switch_no: list[SwitchKey] = Field(default_factory=list, max_length=4)
+
+    def settings(self) -> ConsentSettings:
+        """As the memory keeps them.
+
+        Raises:
+            ConfigError: For settings that contradict each other (a channel twice, a key both yes and no).
+        """
+        return ConsentSettings.from_dict(self.model_dump())
+
+
 class NewUser(Strict):
     display_name: str = Field(min_length=1, max_length=80, pattern=r"^\s*[^\s\x00-\x1f\x7f][^\x00-\x1f\x7f]*$")
     consent: StrictBool = True
     store_frames: StrictBool = False
     learner: Learner = "paper_q"
+    answering: Answering | None = None
 
 
 class UserChange(Strict):
     consent: StrictBool | None = None
     store_frames: StrictBool | None = None
     learner: Learner | None = None
+    answering: Answering | None = None
 
 
 class NewSession(Strict):
@@ -198,13 +240,32 @@ class ConsentCommand(Strict):
     proposal: JsonInt = Field(ge=1)
 
 
+class SwitchCommand(Strict):
+    """A switch press (the user's ``switch`` channel): their yes key is yes, their no key no, and only within the
+    answer window of the proposal it names; a press outside it answers nothing."""
+
+    type: Literal["switch"] = "switch"
+    key: SwitchKey
+    proposal: JsonInt = Field(ge=1)
+
+
+class ExtendCommand(Strict):
+    """More time to answer the proposal named (the user or a caregiver asked for it)."""
+
+    type: Literal["extend"] = "extend"
+    seconds: JsonNumber = Field(30.0, gt=0, le=MAX_EXTENSION)
+    proposal: JsonInt = Field(ge=1)
+
+
 class ControlCommand(Strict):
     type: Literal["control"] = "control"
     action: Literal["pause", "resume", "stop"]
 
 
-Command = Annotated[EmotionCommand | ConsentCommand | ControlCommand, Field(discriminator="type")]
-COMMANDS: TypeAdapter[EmotionCommand | ConsentCommand | ControlCommand] = TypeAdapter(Command)
+AnyCommand = EmotionCommand | ConsentCommand | SwitchCommand | ExtendCommand | ControlCommand
+Command = Annotated[AnyCommand, Field(discriminator="type")]
+COMMANDS: TypeAdapter[AnyCommand] = TypeAdapter(Command)
+COMMAND_TYPES = ("emotion", "consent", "switch", "extend", "control")
 
 
 # -- responses -------------------------------------------------------------------------------------------------
@@ -227,6 +288,19 @@ class UserOut(BaseModel):
     store_frames: bool
     created: str
     learner: str
+    answering: AnsweringOut
+
+    @classmethod
+    def of(cls, user: Any) -> UserOut:
+        """A memory's :class:`~hredm.interaction.memory.User` as the API shows it."""
+        return cls(**{**vars(user), "answering": AnsweringOut(**user.answering.to_dict())})
+
+
+class AnsweringOut(BaseModel):
+    channels: list[str]
+    answer_seconds: float | None
+    switch_yes: list[str]
+    switch_no: list[str]
 
 
 class BehaviorOut(BaseModel):
@@ -295,6 +369,8 @@ class SessionOut(BaseModel):
     robot_name: str | None = None
     failure: str | None = None
     study: dict[str, Any] | None = Field(None, description="A study session: its neutral label and progress.")
+    answering: AnsweringOut | None = Field(None, description="How the session's user says yes or no.")
+    seconds_left: float | None = Field(None, description="While a proposal is asked: seconds until silence is a no.")
 
 
 class StepOut(BaseModel):

@@ -37,9 +37,11 @@ from hredm.execution.bus import BusConfig, BusNavigator, BusSpeaker, RobotDirect
 from hredm.execution.house import House
 from hredm.execution.speech import LogSpeaker, Speaker
 from hredm.interaction.channels import ConsoleUser
+from hredm.interaction.consent import ConsentSettings
 from hredm.interaction.engine import InteractionEngine, LoopConfig, Reading
 from hredm.interaction.memory import Memory, RobotBusyError
 from hredm.interaction.robots import BusRobot, HouseRobot
+from hredm.interaction.voice import NO, YES, Heard, VoiceListener
 from hredm.perception.gestures import Gesture
 from hredm.perception.pipeline import PerceptionConfig, PerceptionPipeline
 from hredm.perception.sources import Frame, decode_image
@@ -169,7 +171,14 @@ class Session:
         lease): after it no goal is sent, even while the renewal hangs (another replica may take over)."""
         self._slots = perception_slots or threading.Semaphore(1)
         self.robot, self.speaker, self.events, self.navigator = robot, speaker, events, navigator
-        self.channel = ConsoleUser()
+        self.channel = ConsoleUser(
+            settings=self._answering,
+            on_event=events.publish,
+            speak=speaker.speak,
+            default_seconds=config.consent_timeout,
+        )
+        self.voice: VoiceListener | None = None  # started by the first audio of a user who answers by voice
+        self._voice_lock = threading.Lock()
         self.engine = InteractionEngine(
             memory,
             user_id,
@@ -196,6 +205,14 @@ class Session:
         self._frame_lock = threading.Lock()  # the pipeline is not thread-safe; several sockets may feed one session
         self._started = time.monotonic()
         self._thread = threading.Thread(target=self._loop, name=f"session-{self.id}", daemon=True)
+
+    def _answering(self) -> ConsentSettings:
+        """The user's way of answering, read at each proposal (a change counts from the next one); the last one
+        known while the memory cannot be read (the loop's own check refuses to act then anyway)."""
+        try:
+            return self.memory.user(self.user_id).answering
+        except HredmError:
+            return self.channel.settings if hasattr(self, "channel") else ConsentSettings()
 
     def lease_refusal(self) -> str | None:
         if time.monotonic() < self.held_until:
@@ -260,6 +277,44 @@ class Session:
         ``True`` itself is a yes."""
         return self.channel.answer(accept, via, proposal)  # the channel takes only True itself as a yes
 
+    def press(self, key: str, proposal: int | None = None) -> bool:
+        """A switch press (see :meth:`ConsoleUser.press`); False when it answered nothing."""
+        return self.channel.press(key, proposal)
+
+    def extend(self, seconds: float, proposal: int | None = None) -> float:
+        """More time for the proposal being asked; the seconds now left (see :meth:`ConsoleUser.extend`)."""
+        return self.channel.extend(seconds, proposal)
+
+    def hear(self, chunk: bytes) -> None:
+        """One chunk of the user's microphone (16 kHz mono 16-bit PCM), decoded on the voice thread: a clear yes or
+        no said while a proposal is asked answers it, anything unclear asks once more, the rest answers nothing.
+
+        Raises:
+            ConflictError: If the user does not answer by voice.
+            SourceError: If the chunk is malformed (nothing of it is used).
+        """
+        if "voice" not in self.channel.settings.channels:
+            raise ConflictError("this user does not answer by voice: add the voice channel to their settings first")
+        if self.ended:
+            raise ConflictError("the session has ended")
+        with self._voice_lock:
+            if self.voice is None:
+                self.voice = VoiceListener(self._heard)
+            voice = self.voice
+        voice.feed(chunk)
+
+    def _heard(self, heard: Heard) -> None:
+        asked = self.channel.proposal
+        # Said before this proposal was shown (decoded late, or meant for the last one): it answers nothing.
+        late = asked is not None and heard.ended_at < self.channel.offered_at
+        self.events.publish({"type": "heard", **heard.to_dict(), "proposal": None if late else asked})
+        if asked is None or late:
+            return
+        if heard.answer in (YES, NO):
+            self.channel.answer(heard.answer == YES, "voice", asked)
+        elif heard.kind == "unclear":
+            self.channel.unclear("voice", heard.reason)
+
     def control(self, action: str) -> None:
         if action == "pause":
             self.engine.pause()
@@ -272,6 +327,10 @@ class Session:
         """Stop the loop (cancelling the robot's task); with ``wait``, until its thread has finished."""
         self.engine.stop()
         self.channel.close()
+        with self._voice_lock:
+            voice, self.voice = self.voice, None
+        if voice is not None:
+            voice.close(wait=0.5)
         if wait and self._thread.is_alive() and threading.current_thread() is not self._thread:
             self._thread.join(wait)
 
@@ -337,6 +396,8 @@ class Session:
             "robot_name": self.robot_name,
             "failure": self.failure,
             "study": self.study.public() if self.study is not None else None,
+            "answering": self.channel.settings.to_dict(),
+            "seconds_left": self.channel.seconds_left(),
         }
 
 

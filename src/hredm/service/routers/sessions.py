@@ -2,10 +2,12 @@
 
 The WebSocket is opened with a single-use ticket from ``POST /api/sessions/{id}/ticket`` (the API token never
 travels in a URL) and only from the console's own origin or a configured one. Over it, the browser sends camera
-frames (binary JPEG) and commands (JSON text, the same strict models as REST); it receives every event of the
-session. Frames are perceived latest-first: a frame that arrives while the previous one is still being perceived
-replaces any frame waiting, and the one replaced is dropped (counted in the ``faces`` events' ``dropped``), so
-a fast camera never builds a backlog.
+frames (binary JPEG), microphone audio (binary: the 4 bytes ``PCM1``, then 16 kHz mono 16-bit little-endian PCM,
+at most one second a message; a JPEG never starts so) and commands (JSON text, the same strict models as REST);
+it receives every event of the session. Frames are perceived latest-first: a frame that arrives while the
+previous one is still being perceived replaces any frame waiting, and the one replaced is dropped (counted in the
+``faces`` events' ``dropped``), so a fast camera never builds a backlog. Audio is decoded on the session's voice
+thread (``interaction/voice.py``), never on the socket's.
 """
 
 from __future__ import annotations
@@ -23,12 +25,15 @@ from hredm.emotions import Emotion
 from hredm.errors import ConflictError, HredmError, NotFoundError
 from hredm.service.deps import Services, ServicesDep
 from hredm.service.schemas import (
+    COMMAND_TYPES,
     COMMANDS,
     ConsentCommand,
     ControlCommand,
     EmotionCommand,
+    ExtendCommand,
     NewSession,
     SessionOut,
+    SwitchCommand,
     TicketOut,
     error_responses,
 )
@@ -36,6 +41,8 @@ from hredm.service.security import origin_allowed
 from hredm.service.sessions import Session
 
 log = logging.getLogger(__name__)
+AUDIO_TAG = b"PCM1"
+"""The first bytes of a binary WebSocket message that carries audio rather than a camera frame."""
 router = APIRouter(tags=["sessions"], responses=error_responses(404))
 socket_router = APIRouter(tags=["sessions"])  # outside the token check: the socket authenticates by ticket
 
@@ -62,8 +69,33 @@ def enter_emotion(session_id: int, body: EmotionCommand, services: ServicesDep) 
 def give_consent(session_id: int, body: ConsentCommand, services: ServicesDep) -> SessionOut:
     session = services.sessions.get(session_id)
     if not session.answer(body.accept, "click", body.proposal):
-        raise ConflictError(f"proposal {body.proposal} is not the one being asked right now")
+        raise ConflictError(session.channel.refusal("click", body.proposal) or "the proposal was answered already")
     return SessionOut(**session.state())
+
+
+@router.post("/sessions/{session_id}/switch", responses=error_responses(409))
+def press_switch(session_id: int, body: SwitchCommand, services: ServicesDep) -> SessionOut:
+    """A switch press: the user's yes key is yes, their no key no, within the answer window of the proposal named."""
+    session = services.sessions.get(session_id)
+    _press(session, body)
+    return SessionOut(**session.state())
+
+
+@router.post("/sessions/{session_id}/extend", responses=error_responses(409))
+def extend_answer_time(session_id: int, body: ExtendCommand, services: ServicesDep) -> SessionOut:
+    """More time to answer the proposal named."""
+    session = services.sessions.get(session_id)
+    session.extend(body.seconds, body.proposal)
+    return SessionOut(**session.state())
+
+
+def _press(session: Session, body: SwitchCommand) -> None:
+    """Raises ConflictError when the press answered nothing, saying why."""
+    if session.press(body.key, body.proposal):
+        return
+    if session.channel.settings.switch_answer(body.key) is None:
+        raise ConflictError(f"{body.key} is not one of this user's switch keys")
+    raise ConflictError(session.channel.refusal("switch", body.proposal) or "the proposal was answered already")
 
 
 @router.post("/sessions/{session_id}/control")
@@ -168,7 +200,9 @@ async def _receive(websocket: WebSocket, services: Services, session: Session, f
             raise WebSocketDisconnect(message.get("code", 1000))
         data, text = message.get("bytes"), message.get("text")
         try:
-            if data is not None:
+            if data is not None and data[:4] == AUDIO_TAG:
+                session.hear(data[4:])
+            elif data is not None:
                 if len(data) > limit:
                     await websocket.send_json({"type": "error", "detail": f"frame over {limit} bytes"})
                     await websocket.close(code=1009, reason="frame too large")
@@ -194,7 +228,7 @@ async def _command(websocket: WebSocket, services: Services, session: Session, t
     if not isinstance(raw, dict) or "type" not in raw:
         await websocket.send_json({"type": "error", "detail": "expected a JSON object with a 'type'"})
         return
-    if raw["type"] not in ("emotion", "consent", "control"):
+    if raw["type"] not in COMMAND_TYPES:
         kind = raw["type"] if isinstance(raw["type"], str) else type(raw["type"]).__name__
         await websocket.send_json({"type": "error", "detail": f"unknown command {kind[:40]!r}"})
         return
@@ -208,8 +242,12 @@ async def _command(websocket: WebSocket, services: Services, session: Session, t
         session.set_emotion(Emotion.parse(command.emotion))
     elif isinstance(command, ConsentCommand):
         if not session.answer(command.accept, "click", command.proposal):
-            detail = f"proposal {command.proposal} is not the one being asked right now"
+            detail = session.channel.refusal("click", command.proposal) or "the proposal was answered already"
             await websocket.send_json({"type": "error", "detail": detail})
+    elif isinstance(command, SwitchCommand):
+        _press(session, command)  # a ConflictError becomes an error event
+    elif isinstance(command, ExtendCommand):
+        session.extend(command.seconds, command.proposal)
     elif command.action == "stop":
         await asyncio.to_thread(services.sessions.stop, session.id)
     else:

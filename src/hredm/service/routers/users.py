@@ -14,7 +14,7 @@ router = APIRouter(tags=["users"])
 def list_users(services: ServicesDep) -> list[UserOut]:
     """The people served, without the participants of studies (``/api/studies`` lists those, by pseudonym)."""
     participants = services.sessions.studies.participant_ids()
-    return [UserOut(**vars(u)) for u in services.memory.users() if u.id not in participants]
+    return [UserOut.of(u) for u in services.memory.users() if u.id not in participants]
 
 
 @router.post("/users", status_code=201)
@@ -24,23 +24,28 @@ def create_user(body: NewUser, services: ServicesDep) -> UserOut:
         consent=body.consent,
         store_frames=body.store_frames,
         learner=body.learner,
+        answering=body.answering.settings() if body.answering is not None else None,
         max_users=services.settings.max_users,
     )
-    return UserOut(**vars(user))
+    return UserOut.of(user)
 
 
 @router.get("/users/{user_id}", responses=error_responses(404))
 def get_user(user_id: UserId, services: ServicesDep) -> UserOut:
-    return UserOut(**vars(services.memory.user(user_id)))
+    return UserOut.of(services.memory.user(user_id))
 
 
 @router.patch("/users/{user_id}", responses=error_responses(404))
 def change_user(user_id: UserId, body: UserChange, services: ServicesDep) -> UserOut:
     # Withdrawing consent ends the user's live session at once: no further proposal is made to them.
     user = services.sessions.change_user(
-        user_id, consent=body.consent, store_frames=body.store_frames, learner=body.learner
+        user_id,
+        consent=body.consent,
+        store_frames=body.store_frames,
+        learner=body.learner,
+        answering=body.answering.settings() if body.answering is not None else None,
     )
-    return UserOut(**vars(user))
+    return UserOut.of(user)
 
 
 @router.delete("/users/{user_id}", status_code=204, response_class=Response, responses=error_responses(404))

@@ -96,6 +96,8 @@ async function startSession() {
 async function driveSession(session, mode) {
   state.session = session;
   await openSocket(session.id);
+  // The user view opens on another screen with the session and the token in its fragment (never sent to a server).
+  $("user-view").href = `/static/user.html#session=${session.id}&token=${encodeURIComponent(state.token)}`;
   for (const id of ["pause", "resume", "stop"]) $(id).disabled = false;
   if (mode === "camera") await startCamera();
 }
@@ -118,9 +120,16 @@ async function openSocket(sessionId) {
 
 function handle(event) {
   switch (event.type) {
-    case "hello": if (event.robot) { state.robot = event.robot; drawHouse(); } break;
+    case "hello":
+      if (event.robot) { state.robot = event.robot; drawHouse(); }
+      Answering.setSettings(event.answering ?? null);
+      break;
     case "proposal": showProposal(event); break;
-    case "consent": hideProposal(`${event.consent} (${event.via})`); break;
+    case "consent": hideProposal(`answer: ${event.consent === "accepted" ? "yes" : "no"} (${event.via})`); break;
+    case "answer_time": Answering.timeLeft(event); break;
+    case "ask_again": setStatus("not understood: please say yes or no"); Answering.announce("Please say yes or no."); break;
+    case "heard": if (event.kind !== "ignored") setStatus(`heard: ${event.answer ?? event.reason}`); break;
+    case "after": askFeelingNow(); break;
     case "robot": state.robot = event; drawHouse(); break;
     case "robot_stop":
       if (!event.acknowledged) setStatus(`the robot did not confirm it stopped (${event.what}): check it`);
@@ -131,7 +140,7 @@ function handle(event) {
     case "faces": drawFaces(event); break;
     case "observation": if (event.emotion) drawBars(event); break;
     case "waiting": setStatus(`waiting: ${event.reason}`); break;
-    case "goal": setStatus("the user is happy: nothing to propose"); break;
+    case "goal": if (Answering.proposal === null) setStatus("the user is happy: nothing to propose"); break;
     case "state": setStatus(`session ${event.state}`); break;
     case "error": setStatus(`error: ${event.detail}`); break;
   }
@@ -140,29 +149,47 @@ function handle(event) {
 
 function showProposal(event) {
   state.proposal = event.id;  // an answer names the proposal it answers
-  $("proposal-text").textContent = event.text;
-  $("accept").disabled = $("decline").disabled = false;
-  if ("speechSynthesis" in window) speechSynthesis.speak(new SpeechSynthesisUtterance(event.text));
+  $("emotion-prompt").textContent = "";
+  Answering.show(event);
 }
 
-function hideProposal(answer) {
-  $("proposal-text").textContent = `answer: ${answer}`;
-  $("accept").disabled = $("decline").disabled = true;
+function hideProposal(text) { Answering.hide(text); }
+
+/** Simulation mode: the reward waits on the emotion after the behavior; ask for it (the loop is not hung). */
+function askFeelingNow() {
+  if (!state.session || state.session.mode !== "simulation") return;
+  $("emotion-prompt").textContent = "How does the user feel now? Choose their emotion.";
+  Answering.announce("How does the user feel now? Choose their emotion.");
+  $("emotion-prompt").focus();
 }
 
-function answer(accept) {
-  if (state.socket && state.socket.readyState === WebSocket.OPEN) {
-    state.socket.send(JSON.stringify({ type: "consent", accept, proposal: state.proposal }));
-  }
+function send(command) {
+  if (state.socket && state.socket.readyState === WebSocket.OPEN) state.socket.send(JSON.stringify(command));
 }
 
 function control(action) {
-  if (state.socket) state.socket.send(JSON.stringify({ type: "control", action }));
-  if (action === "stop") endControls();
+  send({ type: "control", action });
+  if (action === "stop") { endControls(); $("start").focus(); }
+  if (action === "pause") $("resume").focus();
+  if (action === "resume") $("pause").focus();
+}
+
+async function toggleMic() {
+  const button = $("mic");
+  if (Answering.micOn) {
+    Answering.stopMic();
+  } else {
+    try {
+      await Answering.startMic((buffer) => { if (state.socket?.readyState === WebSocket.OPEN) state.socket.send(buffer); });
+    } catch (error) { setStatus(`no microphone: ${error.message}`); }
+  }
+  button.setAttribute("aria-pressed", String(Answering.micOn));
+  button.textContent = Answering.micOn ? "Microphone on" : "Microphone off";
 }
 
 function enterEmotion(emotion) {
   if (!state.socket) { setStatus("start a session first"); return; }
+  $("emotion-prompt").textContent = "";
   state.socket.send(JSON.stringify({ type: "emotion", emotion }));
 }
 
@@ -250,22 +277,36 @@ function drawHouse() {
     ? `, ${robot.distance_remaining.toFixed(1)} m${robot.time_remaining != null ? `, about ${Math.round(robot.time_remaining)} s` : ""} to go`
     : "";
   $("robot-pos").textContent = `robot at (${robot.x.toFixed(2)}, ${robot.y.toFixed(2)})${robot.behavior ? ` for ${robot.behavior}` : ""}${left}`;
+  canvas.setAttribute("aria-label", `map of the house: ${$("robot-pos").textContent}`);
 }
 
 // -- model, rewards, log -----------------------------------------------------------------------------------
 
 async function refreshModel() { if (state.user) drawModel(await api("GET", `/api/users/${state.user}/model`)); }
 
+/** A cell's colour for a value (red above zero, blue below), and the text colour that reads on it (AA). */
+function cellColors(v, scale) {
+  const base = v >= 0 ? [200, 60, 40] : [40, 90, 200];
+  const a = Math.min(1, Math.abs(v) / scale);
+  const rgb = base.map((c) => Math.round(255 + (c - 255) * a));  // the colour over the white page
+  const lum = (c) => { c /= 255; return c <= 0.03928 ? c / 12.92 : ((c + 0.055) / 1.055) ** 2.4; };
+  const l = 0.2126 * lum(rgb[0]) + 0.7152 * lum(rgb[1]) + 0.0722 * lum(rgb[2]);
+  const text = (l + 0.05) / 0.05 >= 1.05 / (l + 0.05) ? "#000" : "#fff";
+  return { background: `rgb(${rgb.join(",")})`, color: text };
+}
+
+function formatValue(v) { return (Math.abs(v) < 0.0005 ? 0 : v).toFixed(3); }  // never "-0.000"
+
 function drawModel(model) {
   // one scale for the whole table (at least 0.1, so that a fresh table's tiny values stay pale)
   const scale = Math.max(0.1, ...model.values.flat().map(Math.abs));
-  const color = (v) => v >= 0 ? `rgba(200,60,40,${v / scale})` : `rgba(40,90,200,${-v / scale})`;
-  let html = `<tr><th></th>${model.behaviors.map((b) => `<th title="${b}">${b.replaceAll("_", " ").slice(0, 12)}</th>`).join("")}</tr>`;
-  model.emotions.forEach((emotion, s) => {
-    html += `<tr><th>${emotion}</th>${model.values[s].map((v) => `<td style="background:${color(v)}">${v.toFixed(3)}</td>`).join("")}</tr>`;
-  });
-  $("qtable").innerHTML = html;
-  $("qtable").dataset.version = model.version;
+  const table = $("qtable");
+  const head = el("tr", {}, el("th", { scope: "col" }, "emotion"),
+                  ...model.behaviors.map((b) => el("th", { scope: "col", title: b }, b.replaceAll("_", " "))));
+  const rows = model.emotions.map((emotion, s) => el("tr", {}, el("th", { scope: "row" }, emotion),
+    ...model.values[s].map((v) => { const td = el("td", {}, formatValue(v)); Object.assign(td.style, cellColors(v, scale)); return td; })));
+  table.replaceChildren(el("caption", { className: "visually-hidden" }, "Expected value of each behavior in each emotion"), head, ...rows);
+  table.dataset.version = model.version;
 }
 
 function addLogRow(row) {
@@ -287,6 +328,10 @@ function drawRewards() {
   const rewards = state.rewards.slice(-120), step = canvas.width / Math.max(rewards.length, 1);
   ctx.fillStyle = "#48c";
   rewards.forEach((r, i) => ctx.fillRect(i * step, Math.min(y(r), y(0)), Math.max(step - 1, 1), Math.abs(y(r) - y(0))));
+  const mean = rewards.length ? rewards.reduce((a, b) => a + b, 0) / rewards.length : 0;
+  canvas.setAttribute("aria-label", rewards.length
+    ? `rewards of the last ${rewards.length} interactions: mean ${mean.toFixed(2)}, last ${rewards[rewards.length - 1].toFixed(2)}`
+    : "no rewards yet");
 }
 
 // -- wiring ------------------------------------------------------------------------------------------------
@@ -298,8 +343,12 @@ window.addEventListener("DOMContentLoaded", () => {
   $("create-user").onclick = createUser;
   $("user-select").onchange = (e) => selectUser(e.target.value);
   $("start").onclick = startSession;
-  $("accept").onclick = () => answer(true);
-  $("decline").onclick = () => answer(false);
+  Answering.attach(send);
+  $("accept").onclick = () => Answering.reply(true);
+  $("decline").onclick = () => Answering.reply(false);
+  $("more-time").onclick = () => Answering.moreTime();
+  $("mic").onclick = toggleMic;
+  document.addEventListener("keydown", Answering.onKey);
   $("pause").onclick = () => control("pause");
   $("resume").onclick = () => control("resume");
   $("stop").onclick = () => control("stop");

@@ -208,7 +208,9 @@ function hideQuestionnaire() {
 function questionItem(item) {
   const legend = el("legend", {}, item.text, item.required === false ? " (optional)" : "");
   if (item.free_text) {
-    const box = el("textarea", { id: `item-${item.id}`, maxLength: item.free_text, rows: 3, cols: 60 });
+    const box = el("textarea", { id: `item-${item.id}`, maxLength: item.free_text, rows: 3 });
+    box.setAttribute("aria-label", item.text);  // its fieldset's legend names it for the eye; this for the ear
+    box.style.width = "100%";
     return el("fieldset", { dataset: { item: item.id } }, legend, box);
   }
   const [low, high] = item.scale, [lowest, highest] = item.anchors ?? ["", ""], points = [];

@@ -1,0 +1,85 @@
+"""The voice channel's recall and false accepts, on synthetic voices (espeak-ng) and noise.
+
+Each sample goes through what the console's microphone goes through: the voice activity detector finds its
+utterances, the recogniser decides each one (``interaction/voice.py``). A "yes" sample is recognised when an
+utterance is heard as yes; any other sample is a false accept when an utterance is heard as yes. Intervals are
+Clopper-Pearson 95 %. The voices are split in two halves (``voice_samples.voices``): tune the settings on
+``--half tune``, report ``--half test``.
+
+Run: .venv/bin/python benchmarks/voice_consent.py [--half test] [--voices N] [--filler-weight W]
+     [--word-weight W] [--seed S] [--show-false-accepts]
+"""
+
+from __future__ import annotations
+
+import argparse
+import time
+from collections import Counter, defaultdict
+
+import numpy as np
+from scipy.stats import binomtest
+
+from hredm.interaction.voice import RATE, Utterances, VoiceSettings, YesNoRecognizer
+from hredm.interaction.voice_samples import voice_set, voices
+
+
+def interval(k: int, n: int) -> str:
+    if n == 0:
+        return "n/a"
+    ci = binomtest(k, n).proportion_ci(0.95, method="exact")
+    return f"{k / n:.4f} [{ci.low:.4f}, {ci.high:.4f}] ({k}/{n})"
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--half", choices=("tune", "test"), default="test")
+    parser.add_argument("--voices", type=int, default=0, help="only the first N voices of the half (0: all)")
+    parser.add_argument("--filler-weight", type=float, default=VoiceSettings.filler_weight)
+    parser.add_argument("--word-weight", type=float, default=VoiceSettings.word_weight)
+    parser.add_argument("--noises", type=int, default=200, help="noises alone")
+    parser.add_argument("--seed", type=int, default=0)
+    parser.add_argument("--show-false-accepts", action="store_true")
+    args = parser.parse_args()
+    settings = VoiceSettings(filler_weight=args.filler_weight, word_weight=args.word_weight)
+    recognizer = YesNoRecognizer(settings)
+    rng = np.random.default_rng(args.seed)
+    chosen = voices(args.half)[: args.voices or None]
+    print(f"{args.half} half: {len(chosen)} voices; filler weight {args.filler_weight:g}, word weight "
+          f"{args.word_weight:g}")  # fmt: skip
+    counts: dict[str, Counter[str]] = defaultdict(Counter)
+    false_accepts: list[str] = []
+    cpu = audio = 0.0
+    for sample in voice_set(args.half, rng, noises=args.noises, first=args.voices):
+        pad = np.zeros(RATE // 2, np.int16)
+        start = time.process_time()
+        finder = Utterances()
+        heard = [recognizer.hear(u) for u in [*finder.feed(np.concatenate([pad, sample.audio, pad])), *finder.end()]]
+        cpu += time.process_time() - start
+        audio += (len(sample.audio) + 2 * len(pad)) / RATE
+        answers = {h.answer for h in heard}
+        kinds = {h.kind for h in heard}
+        counts[sample.truth]["n"] += 1
+        counts[sample.truth]["yes"] += "yes" in answers
+        counts[sample.truth]["no"] += "no" in answers and "yes" not in answers
+        counts[sample.truth]["unclear"] += "unclear" in kinds and not answers - {None}
+        counts[sample.truth]["nothing"] += not heard or kinds == {"ignored"}
+        if sample.truth != "yes" and "yes" in answers:
+            false_accepts.append(sample.name)
+            if args.show_false_accepts:
+                print("  false accept:", sample.name, flush=True)
+    print(f"decoding: {cpu:.1f} CPU s for {audio:.1f} s of audio ({cpu / max(audio, 1e-9):.3f} CPU s per second)")
+    yes = counts["yes"]
+    print(f"yes recognised:           {interval(yes['yes'], yes['n'])}  (heard as no {yes['no']}, unclear "
+          f"{yes['unclear']}, nothing {yes['nothing']})")  # fmt: skip
+    total_k = total_n = 0
+    for truth in ("no", "other", "noise"):
+        c = counts[truth]
+        total_k, total_n = total_k + c["yes"], total_n + c["n"]
+        print(f"false accept, {truth:6s}:     {interval(c['yes'], c['n'])}")
+    print(f"false accept, all:        {interval(total_k, total_n)}")
+    no = counts["no"]
+    print(f"no recognised:            {interval(no['no'], no['n'])}")
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,384 @@
+"""Spoken yes and no, offline, that never says yes for the user.
+
+A closed ``yes | no`` grammar forces every sound into one of its two words: the recogniser has nowhere else to put
+a cough, a "guess" or a radio. Here "yes" and "no" compete, in one search, with what else a person may say or a
+room may sound like:
+
+- **words that sound like them** (:data:`SOUND_ALIKES`: "yet", "less", "guess", "know", "nose", …) and everyday
+  words (:data:`OTHER_WORDS`), each a path of its own;
+- **a phone loop**, any sequence of English phones: the filler that takes whatever no word matches better.
+
+Only an utterance whose best path is the single word "yes" (or "no") is an answer; anything else is ``unclear``
+(a word, several words) or ``noise`` (only filler). Before decoding, an utterance must sound like one short
+answer: long enough (:attr:`VoiceSettings.min_seconds`), short enough (a sentence is not a yes), loud enough,
+and not clipped (distorted audio is never trusted). The filler's weight and the paths' weights were tuned on
+synthetic voices (espeak-ng, ``benchmarks/voice_consent.py``; docs/consent.md gives the numbers and their limits).
+
+Audio is 16 kHz mono 16-bit PCM. :class:`VoiceListener` takes it in chunks (the console's microphone over the
+session WebSocket, or a file), finds utterances with pocketsphinx's voice activity detector, and decodes them on
+a thread of its own, so a session's loop never waits on the decoder.
+
+Uses the pocketsphinx wheel's own US English acoustic model and dictionary: nothing is downloaded.
+"""
+
+from __future__ import annotations
+
+import logging
+import os
+import queue
+import threading
+import time
+import wave
+from collections.abc import Callable, Iterator
+from dataclasses import dataclass, replace
+from pathlib import Path
+
+import numpy as np
+
+from hredm.errors import DataFileError, SourceError
+
+log = logging.getLogger(__name__)
+
+RATE = 16_000
+"""Samples per second of all audio here."""
+MAX_CHUNK_BYTES = 2 * RATE
+"""The longest chunk one message may carry: one second."""
+YES, NO = "yes", "no"
+SOUND_ALIKES = (
+    "yet", "yell", "yeah", "yep", "less", "mess", "guess", "chess", "dress", "press", "bless", "test", "rest",
+    "best", "west", "yellow", "yesterday", "says", "said", "excess", "address", "success", "kiss", "this", "these",
+    "us", "just", "ease", "yours", "years", "jazz", "ask", "go", "so", "oh", "nose", "note", "nope", "now",
+    "knew", "new", "snow", "toe", "low", "own",
+)  # fmt: skip
+"""Words close to "yes" or "no" in sound: a yes must beat each of them."""
+OTHER_WORDS = (
+    "hello", "maybe", "stop", "okay", "please", "thank", "you", "what", "help", "water", "later", "wait", "sorry",
+    "here", "there", "where", "why", "good", "bad", "fine", "right", "wrong", "up", "down", "one", "two", "three",
+    "i", "me", "my", "the", "a", "and", "to", "it", "is", "not", "do", "don't", "want",
+)  # fmt: skip
+"""Everyday words, as their own paths: a sentence decodes as words, not as a yes."""
+FILLERS = {"noise_": "+NSN+", "speech_": "+SPN+"}
+"""The acoustic model's own noise and unintelligible-speech models, as words: what no word matches goes here."""
+
+
+@dataclass(frozen=True)
+class VoiceSettings:
+    """Attributes:
+    filler_weight: The noise models' weight against one answer word's (higher: more is rejected as noise).
+    word_weight: The other words' weight against one answer word's.
+    min_seconds: Shorter speech is ignored (a click, a breath).
+    max_seconds: Longer speech is unclear (a sentence, not a one-word answer).
+    min_dbfs: Quieter speech is ignored (RMS level in dB below full scale).
+    max_clipped: Fraction of samples at full scale above which the audio is distorted: unclear.
+    """
+
+    filler_weight: float = 1.0
+    word_weight: float = 1.0
+    min_seconds: float = 0.15
+    max_seconds: float = 1.6
+    min_dbfs: float = -50.0
+    max_clipped: float = 0.005
+
+
+@dataclass(frozen=True)
+class Heard:
+    """What one utterance was taken for.
+
+    Attributes:
+        answer: ``"yes"``, ``"no"``, or ``None`` (never a yes).
+        kind: ``answer``, ``unclear`` (speech that is not one clear yes or no: ask again), or ``ignored`` (too
+            short, too quiet, or only noise: nothing was said to the robot).
+        reason: Why, in words.
+        words: The decoder's best path (the sound-alike or filler that won, for the record).
+        seconds: The utterance's length.
+        ended_at: When the audio that ended it arrived (``time.monotonic``; 0 when decided from a file): what
+            is said before a proposal is shown never answers it.
+    """
+
+    answer: str | None
+    kind: str
+    reason: str
+    words: str = ""
+    seconds: float = 0.0
+    ended_at: float = 0.0
+
+    def to_dict(self) -> dict[str, object]:
+        return {
+            "answer": self.answer,
+            "kind": self.kind,
+            "reason": self.reason,
+            "words": self.words,
+            "seconds": round(self.seconds, 2),
+        }
+
+
+def _model_dir() -> Path:
+    from pocketsphinx import get_model_path
+
+    return Path(get_model_path()) / "en-us"
+
+
+def grammar(settings: VoiceSettings) -> str:
+    """The JSGF grammar: one answer word, or one other word, or noise, with noise allowed around each."""
+    words = [w for w in dict.fromkeys((*SOUND_ALIKES, *OTHER_WORDS)) if w not in (YES, NO)]
+    alternatives = " | ".join(_token(w) for w in words)
+    return (
+        "#JSGF V1.0; grammar answer; "
+        f"public <utterance> = [<noise>] (/1/ {YES} | /1/ {NO} | /{settings.word_weight:g}/ <other> | "
+        f"/{settings.filler_weight:g}/ <noise>) [<noise>]; "
+        f"<other> = {alternatives}; <noise> = {' | '.join(FILLERS)};"
+    )
+
+
+def _token(word: str) -> str:
+    return word.replace("'", "_")
+
+
+class YesNoRecognizer:
+    """Decides what one utterance (int16 samples at 16 kHz) says: yes, no, unclear, or nothing.
+
+    Not thread-safe (one pocketsphinx decoder): :class:`VoiceListener` gives each its own thread.
+
+    Raises:
+        DataFileError: If pocketsphinx or its model is missing.
+    """
+
+    def __init__(self, settings: VoiceSettings | None = None) -> None:
+        self.settings = settings or VoiceSettings()
+        try:
+            from pocketsphinx import Decoder
+        except ImportError as exc:  # pragma: no cover - a dependency of the package
+            raise DataFileError("pocketsphinx", "not installed: pip install pocketsphinx") from exc
+        model = _model_dir()
+        if not (model / "en-us" / "mdef").exists():
+            raise DataFileError(str(model), "pocketsphinx's US English model is missing")
+        self._decoder = Decoder(
+            hmm=str(model / "en-us"), dict=str(model / "cmudict-en-us.dict"), lm=None, loglevel="FATAL"
+        )
+        added = list(FILLERS.items())
+        added += [(_token(w), self._decoder.lookup_word(w) or "") for w in (*SOUND_ALIKES, *OTHER_WORDS) if "'" in w]
+        for i, (word, pronunciation) in enumerate(added):
+            self._decoder.add_word(word, pronunciation, i == len(added) - 1)  # the last one commits them all
+        self._decoder.add_jsgf_string("answer", grammar(self.settings).encode())
+        self._decoder.activate_search("answer")
+
+    def hear(self, samples: np.ndarray) -> Heard:
+        """What ``samples`` (one utterance, int16) say."""
+        settings = self.settings
+        x = np.asarray(samples)
+        if x.dtype != np.int16 or x.ndim != 1:
+            raise SourceError("audio must be one channel of 16-bit samples")
+        seconds = len(x) / RATE
+        if seconds < settings.min_seconds:
+            return Heard(None, "ignored", f"too short ({seconds:.2f} s)", seconds=seconds)
+        level = _dbfs(x)
+        if level < settings.min_dbfs:
+            return Heard(None, "ignored", f"too quiet ({level:.0f} dBFS)", seconds=seconds)
+        clipped = float(np.mean(np.abs(x.astype(np.int32)) >= 32_700))
+        if clipped > settings.max_clipped:
+            return Heard(None, "unclear", f"distorted ({clipped:.1%} of samples clipped)", seconds=seconds)
+        if seconds > settings.max_seconds:
+            return Heard(None, "unclear", f"too long for one word ({seconds:.1f} s)", seconds=seconds)
+        words = self._decode(x)
+        said = " ".join(w for w in words.split() if w not in FILLERS)  # noise around a word is allowed
+        if said == YES:
+            return Heard(YES, "answer", "yes", words, seconds)
+        if said == NO:
+            return Heard(NO, "answer", "no", words, seconds)
+        if not said:
+            return Heard(None, "ignored", "no word, only noise", words[:60], seconds)
+        return Heard(None, "unclear", f"heard {said[:40]!r}, not yes or no", words[:60], seconds)
+
+    def _decode(self, x: np.ndarray) -> str:
+        pad = np.zeros(RATE // 10, np.int16)  # the model expects silence around a word
+        self._decoder.start_utt()
+        self._decoder.process_raw(np.concatenate([pad, x, pad]).tobytes(), full_utt=True)
+        self._decoder.end_utt()
+        hypothesis = self._decoder.hyp()
+        return hypothesis.hypstr.strip() if hypothesis is not None else ""
+
+
+def _dbfs(x: np.ndarray) -> float:
+    rms = float(np.sqrt(np.mean(x.astype(np.float64) ** 2)))
+    return 20 * np.log10(max(rms, 1e-9) / 32768)
+
+
+def pcm_samples(chunk: bytes) -> np.ndarray:
+    """The samples of one chunk of 16-bit little-endian PCM.
+
+    Raises:
+        SourceError: For an empty chunk, an odd number of bytes, or one over a second long.
+    """
+    if not chunk:
+        raise SourceError("an audio chunk is empty")
+    if len(chunk) % 2:
+        raise SourceError(f"an audio chunk must be whole 16-bit samples, got {len(chunk)} bytes")
+    if len(chunk) > MAX_CHUNK_BYTES:
+        raise SourceError(f"an audio chunk may hold at most one second ({MAX_CHUNK_BYTES} bytes), got {len(chunk)}")
+    return np.frombuffer(chunk, dtype="<i2").astype(np.int16)
+
+
+def read_wav(path: str | Path) -> np.ndarray:
+    """A WAV file's samples: 16 kHz, mono, 16-bit.
+
+    Raises:
+        DataFileError: If it is missing, not a WAV file, or another format.
+    """
+    path = Path(path)
+    try:
+        with wave.open(str(path), "rb") as w:
+            rate, channels, width, n = w.getframerate(), w.getnchannels(), w.getsampwidth(), w.getnframes()
+            data = w.readframes(n)
+    except FileNotFoundError as exc:
+        raise DataFileError(str(path), "no such file") from exc
+    except (wave.Error, EOFError, OSError) as exc:
+        raise DataFileError(str(path), f"not a readable WAV file ({exc})") from exc
+    if (rate, channels, width) != (RATE, 1, 2):
+        raise DataFileError(
+            str(path), f"expected 16 kHz mono 16-bit audio, got {rate} Hz, {channels} channel(s), {8 * width}-bit"
+        )
+    return np.frombuffer(data, dtype="<i2").astype(np.int16)
+
+
+def wav_files(path: str | Path) -> list[Path]:
+    """One WAV file, or the WAV files of a folder (sorted).
+
+    Raises:
+        DataFileError: If the path is missing or a folder has none.
+    """
+    path = Path(path)
+    if path.is_dir():
+        files = sorted(p for p in path.iterdir() if p.suffix.lower() == ".wav")
+        if not files:
+            raise DataFileError(str(path), "no .wav files in this folder")
+        return files
+    if not path.exists():
+        raise DataFileError(str(path), "no such file or folder")
+    return [path]
+
+
+class Utterances:
+    """Finds utterances in a stream of samples: pocketsphinx's voice activity detector, a little audio kept from
+    before speech starts, and a cut at :data:`MAX_UTTERANCE` seconds (speech that long is no one-word answer)."""
+
+    MAX_UTTERANCE = 3.0
+
+    def __init__(self) -> None:
+        from pocketsphinx import Endpointer
+
+        self._endpointer = Endpointer(window=0.3, ratio=0.9, sample_rate=RATE)
+        self._frame = self._endpointer.frame_bytes
+        self._pending = b""
+        self._speech: list[bytes] = []
+
+    def feed(self, samples: np.ndarray) -> Iterator[np.ndarray]:
+        """Add samples; yields each utterance that ended."""
+        self._pending += samples.astype("<i2").tobytes()
+        while len(self._pending) >= self._frame:
+            frame, self._pending = self._pending[: self._frame], self._pending[self._frame :]
+            was = self._endpointer.in_speech
+            speech = self._endpointer.process(frame)
+            if speech is not None:
+                self._speech.append(speech)
+            too_long = sum(map(len, self._speech)) >= 2 * RATE * self.MAX_UTTERANCE
+            if (was and not self._endpointer.in_speech) or too_long:
+                yield from self._flush()
+
+    def end(self) -> Iterator[np.ndarray]:
+        """The stream ended: the utterance under way, if any."""
+        if self._endpointer.in_speech:
+            rest = self._endpointer.end_stream(self._pending[: self._frame])
+            if rest is not None:
+                self._speech.append(rest)
+        self._pending = b""
+        yield from self._flush()
+
+    def _flush(self) -> Iterator[np.ndarray]:
+        if self._speech:
+            data, self._speech = b"".join(self._speech), []
+            yield np.frombuffer(data, dtype="<i2").astype(np.int16)
+
+
+class VoiceListener:
+    """Audio chunks in (any thread), decisions out (``on_heard``, called on the listener's own thread).
+
+    Chunks wait in a bounded queue; when the decoder falls behind, the oldest audio is dropped (counted in
+    :attr:`dropped`), never decoded late as an answer to a later proposal. :attr:`cpu_seconds` and
+    :attr:`audio_seconds` measure the decoder's cost.
+    """
+
+    def __init__(
+        self,
+        on_heard: Callable[[Heard], None],
+        settings: VoiceSettings | None = None,
+        recognizer: YesNoRecognizer | None = None,
+        max_queue: int = 50,
+    ) -> None:
+        self.on_heard = on_heard
+        self.recognizer = recognizer or YesNoRecognizer(settings)
+        self.dropped = 0
+        self.cpu_seconds = 0.0
+        self.audio_seconds = 0.0
+        self._queue: queue.Queue[tuple[np.ndarray, float] | None] = queue.Queue(max_queue)
+        self._utterances = Utterances()
+        self._thread = threading.Thread(target=self._run, name="voice", daemon=True)
+        self._thread.start()
+
+    def feed(self, chunk: bytes) -> None:
+        """One chunk of 16-bit little-endian PCM at 16 kHz.
+
+        Raises:
+            SourceError: For a malformed chunk (see :func:`pcm_samples`); nothing of it is used.
+        """
+        item = (pcm_samples(chunk), time.monotonic())
+        while True:
+            try:
+                self._queue.put_nowait(item)
+                return
+            except queue.Full:
+                try:
+                    self._queue.get_nowait()
+                    self.dropped += 1
+                except queue.Empty:
+                    pass
+
+    def flush(self) -> None:
+        """The stream paused or ended: decide the utterance under way now."""
+        self._queue.put((np.zeros(0, np.int16), time.monotonic()))
+
+    def close(self, wait: float = 5.0) -> None:
+        self._queue.put(None)
+        self._thread.join(wait)
+
+    def _run(self) -> None:
+        while True:
+            item = self._queue.get()
+            if item is None:
+                return
+            samples, fed_at = item
+            start = time.thread_time()
+            self.audio_seconds += len(samples) / RATE
+            utterances = list(self._utterances.end() if len(samples) == 0 else self._utterances.feed(samples))
+            for utterance in utterances:
+                heard = replace(self.recognizer.hear(utterance), ended_at=fed_at)
+                self.cpu_seconds += time.thread_time() - start
+                start = time.thread_time()
+                try:
+                    self.on_heard(heard)
+                except Exception:  # a failing consumer must not silence the listener
+                    log.exception("voice: a decision could not be delivered")
+            self.cpu_seconds += time.thread_time() - start
+
+
+def hear_file(path: str | Path, recognizer: YesNoRecognizer | None = None) -> list[Heard]:
+    """Every utterance of a WAV file, decided."""
+    recognizer = recognizer or YesNoRecognizer()
+    samples = read_wav(path)
+    utterances = Utterances()
+    found = list(utterances.feed(samples)) + list(utterances.end())
+    return [recognizer.hear(u) for u in found]
+
+
+def espeak_available() -> bool:
+    """Whether espeak-ng (for synthetic test voices) is on the PATH."""
+    return any((Path(d) / "espeak-ng").exists() for d in os.environ.get("PATH", "").split(os.pathsep))

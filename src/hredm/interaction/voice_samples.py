@@ -1,0 +1,177 @@
+"""Synthetic speech and noise to measure the voice channel with (espeak-ng's voices; numpy's noises).
+
+A voice channel is judged by two numbers: how often a real "yes" is heard as yes (recall), and how often anything
+else is (false accept: "no", other words, noise). Without many speakers' recordings, this module makes a set from
+espeak-ng's voices: English accents and voice variants, several speeds and pitches, mixed with noise at several
+levels; plus noises alone. :func:`voice_set` splits the voices into a tuning half and a test half, so that the
+numbers reported are on voices the tuning never saw. Synthetic voices are not people: docs/consent.md says what
+this does and does not show.
+"""
+
+from __future__ import annotations
+
+import io
+import shutil
+import subprocess
+import wave
+from collections.abc import Iterator
+from dataclasses import dataclass
+
+import numpy as np
+from scipy.signal import resample_poly
+
+from hredm.errors import ConfigError
+from hredm.interaction.voice import RATE
+
+ACCENTS = ("en-us", "en-gb", "en-gb-scotland", "en-029", "en-gb-x-rp", "en-gb-x-gbclan", "en-gb-x-gbcwmd")
+VARIANTS = (
+    "", "+f1", "+f2", "+f3", "+f4", "+f5", "+m1", "+m2", "+m3", "+m4", "+m5", "+m6", "+m7",
+    "+klatt", "+klatt3", "+croak", "+robert", "+linda", "+steph", "+paul", "+Andy", "+annie", "+edward", "+john",
+)  # fmt: skip
+YES_WORDS = ("yes",)
+NO_WORDS = ("no",)
+OTHER_SPEECH = (
+    # sound-alikes of yes
+    "yet", "yell", "yeah", "less", "mess", "guess", "chess", "dress", "press", "bless", "test", "rest", "yellow",
+    "yesterday", "says", "excess", "address", "success", "this", "just", "ease", "years", "ask", "S",
+    # of no
+    "know", "go", "so", "oh", "nose", "note", "nope", "now", "snow", "toe", "low",
+    # everyday words and phrases
+    "hello", "maybe", "stop", "okay", "please", "thank you", "not now", "later", "what", "help", "water",
+    "I don't know", "good morning", "is it time", "where is my phone", "turn on the television", "one two three",
+)  # fmt: skip
+NOISES = ("white", "pink", "brown", "hum", "clicks", "babble", "tones", "silence")
+SNRS = (None, 20.0, 10.0, 5.0)
+"""Speech alone, and mixed with noise at these signal-to-noise ratios (dB)."""
+
+
+def espeak(text: str, voice: str = "en-us", speed: int = 160, pitch: int = 50) -> np.ndarray:
+    """``text`` spoken by espeak-ng, as int16 samples at 16 kHz.
+
+    Raises:
+        ConfigError: If espeak-ng is not installed or fails.
+    """
+    program = shutil.which("espeak-ng")
+    if program is None:
+        raise ConfigError("espeak-ng is not installed (apt-get install espeak-ng)")
+    done = subprocess.run(
+        [program, "-v", voice, "-s", str(speed), "-p", str(pitch), "--stdout", text],
+        capture_output=True,
+        timeout=30,
+        check=False,
+    )
+    if done.returncode != 0 or not done.stdout:
+        raise ConfigError(f"espeak-ng could not speak {text!r} with {voice}: {done.stderr.decode()[:200]}")
+    with wave.open(io.BytesIO(done.stdout)) as w:
+        rate = w.getframerate()
+        x = np.frombuffer(w.readframes(w.getnframes()), dtype="<i2").astype(np.float64)
+    if rate != RATE:
+        g = np.gcd(RATE, rate)
+        x = resample_poly(x, RATE // g, rate // g)
+    return np.clip(np.round(x), -32768, 32767).astype(np.int16)
+
+
+def noise(kind: str, seconds: float, rng: np.random.Generator, level_dbfs: float = -30.0) -> np.ndarray:
+    """A noise of ``kind`` (:data:`NOISES`), int16 at ``level_dbfs`` RMS."""
+    n = max(round(seconds * RATE), 1)
+    t = np.arange(n) / RATE
+    if kind == "white":
+        x = rng.standard_normal(n)
+    elif kind in ("pink", "brown"):
+        spectrum = np.fft.rfft(rng.standard_normal(n))
+        f = np.maximum(np.fft.rfftfreq(n, 1 / RATE), 1.0)
+        x = np.fft.irfft(spectrum / (np.sqrt(f) if kind == "pink" else f), n)
+    elif kind == "hum":
+        x = np.sum([np.sin(2 * np.pi * 50 * k * t + rng.uniform(0, 6.3)) / k for k in range(1, 8)], axis=0)
+    elif kind == "clicks":
+        x = np.zeros(n)
+        for at in rng.integers(0, max(n - 200, 1), size=max(int(seconds * 6), 1)):
+            x[at : at + 200] += rng.standard_normal(min(200, n - at)) * np.exp(-np.arange(min(200, n - at)) / 30)
+    elif kind == "tones":  # a melody of pure tones, like music from another room
+        x = np.zeros(n)
+        step = RATE // 4
+        for start in range(0, n, step):
+            f0 = 220 * 2 ** (rng.integers(0, 24) / 12)
+            seg = t[start : start + step]
+            x[start : start + step] = np.sin(2 * np.pi * f0 * seg) + 0.3 * np.sin(4 * np.pi * f0 * seg)
+    elif kind == "babble":  # several voices at once, none of them an answer
+        x = np.zeros(n)
+        for sentence, voice in zip(
+            ("the weather is nice today", "where did you put the keys", "dinner will be ready soon"),
+            ("en-gb", "en-us+f2", "en-029+m3"),
+            strict=True,
+        ):
+            s = espeak(sentence, voice, 170, 50).astype(np.float64)
+            s = np.tile(s, int(np.ceil(n / max(len(s), 1))))[:n]
+            x = x + np.roll(s, int(rng.integers(0, n)))
+    elif kind == "silence":
+        x = rng.standard_normal(n) * 1e-3
+    else:
+        raise ConfigError(f"unknown noise {kind!r}; expected one of {', '.join(NOISES)}")
+    return _at_level(np.asarray(x, dtype=np.float64), level_dbfs)
+
+
+def _at_level(x: np.ndarray, level_dbfs: float) -> np.ndarray:
+    rms = np.sqrt(np.mean(x**2)) or 1.0
+    y = x / rms * 32768 * 10 ** (level_dbfs / 20)
+    return np.clip(np.round(y), -32768, 32767).astype(np.int16)
+
+
+def mix(speech: np.ndarray, kind: str, snr_db: float, rng: np.random.Generator) -> np.ndarray:
+    """``speech`` with ``kind`` of noise under it at ``snr_db`` (dB, by RMS over the speech)."""
+    s = speech.astype(np.float64)
+    level = 20 * np.log10(max(np.sqrt(np.mean(s**2)), 1e-9) / 32768)
+    n = noise(kind, len(s) / RATE, rng, level - snr_db).astype(np.float64)
+    n = np.resize(n, len(s))
+    return np.clip(np.round(s + n), -32768, 32767).astype(np.int16)
+
+
+@dataclass(frozen=True)
+class Sample:
+    """One item of the set: what was said (``yes``, ``no``, ``other`` or ``noise``) and its audio."""
+
+    truth: str
+    text: str
+    voice: str
+    speed: int
+    pitch: int
+    noise: str | None
+    snr: float | None
+    audio: np.ndarray
+
+    @property
+    def name(self) -> str:
+        where = f"{self.noise}@{self.snr:g}dB" if self.snr is not None else (self.noise or "clean")
+        return f"{self.truth}|{self.text}|{self.voice}|s{self.speed}|p{self.pitch}|{where}"
+
+
+def voices(half: str) -> list[str]:
+    """The voices of one half (``tune`` or ``test``): each accent with alternate variants, so that both halves
+    have every accent and no voice is in both."""
+    if half not in ("tune", "test"):
+        raise ConfigError(f"half must be tune or test, got {half!r}")
+    keep = 0 if half == "tune" else 1
+    return [a + v for i, a in enumerate(ACCENTS) for j, v in enumerate(VARIANTS) if (i + j) % 2 == keep]
+
+
+def voice_set(
+    half: str, rng: np.random.Generator, per_voice: int = 1, noises: int = 60, first: int = 0
+) -> Iterator[Sample]:
+    """The samples of one half: every word of :data:`YES_WORDS`, :data:`NO_WORDS` and :data:`OTHER_SPEECH` by
+    each voice (a random speed and pitch, clean or mixed with a random noise at a random level of :data:`SNRS`),
+    ``per_voice`` times; then ``noises`` noises alone at random levels. ``first``: only that many voices."""
+    for voice in voices(half)[: first or None]:
+        for _ in range(per_voice):
+            speed, pitch = int(rng.integers(110, 221)), int(rng.integers(20, 81))
+            for truth, texts in (("yes", YES_WORDS), ("no", NO_WORDS), ("other", OTHER_SPEECH)):
+                for text in texts:
+                    snr = SNRS[int(rng.integers(len(SNRS)))]
+                    kind = None if snr is None else NOISES[int(rng.integers(len(NOISES) - 1))]
+                    audio = espeak(text, voice, speed, pitch)
+                    if kind is not None and snr is not None:
+                        audio = mix(audio, kind, snr, rng)
+                    yield Sample(truth, text, voice, speed, pitch, kind, snr, audio)
+    for _ in range(noises):
+        kind = NOISES[int(rng.integers(len(NOISES)))]
+        level = float(rng.uniform(-45, -10))
+        yield Sample("noise", kind, "-", 0, 0, kind, None, noise(kind, float(rng.uniform(0.3, 2.0)), rng, level))

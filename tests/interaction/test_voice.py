@@ -1,0 +1,119 @@
+"""The voice channel on real decoding (pocketsphinx's own model) of espeak-ng's speech: yes and no are heard, and
+noise, silence, other words, distorted or malformed audio never give a yes. Skipped without espeak-ng."""
+
+import shutil
+import threading
+import wave
+
+import numpy as np
+import pytest
+
+from hredm.errors import DataFileError, SourceError
+from hredm.interaction.voice import (
+    MAX_CHUNK_BYTES,
+    RATE,
+    Heard,
+    VoiceListener,
+    YesNoRecognizer,
+    hear_file,
+    pcm_samples,
+    read_wav,
+)
+
+needs_espeak = pytest.mark.skipif(shutil.which("espeak-ng") is None, reason="espeak-ng is not installed")
+VOICE = ("en-us+f2", 150, 50)  # a voice pocketsphinx's model hears well (docs/consent.md: most it hears less well)
+
+
+@pytest.fixture(scope="module")
+def recognizer():
+    return YesNoRecognizer()
+
+
+def spoken(text):
+    from hredm.interaction.voice_samples import espeak
+
+    pad = np.zeros(RATE // 2, np.int16)
+    return np.concatenate([pad, espeak(text, *VOICE), pad])
+
+
+def write_wav(path, samples, rate=RATE, channels=1):
+    with wave.open(str(path), "wb") as w:
+        w.setnchannels(channels)
+        w.setsampwidth(2)
+        w.setframerate(rate)
+        w.writeframes(samples.astype("<i2").tobytes())
+    return path
+
+
+@needs_espeak
+def test_yes_and_no_are_heard_from_a_file(tmp_path, recognizer):
+    assert [h.answer for h in hear_file(write_wav(tmp_path / "yes.wav", spoken("yes")), recognizer)] == ["yes"]
+    assert [h.answer for h in hear_file(write_wav(tmp_path / "no.wav", spoken("no")), recognizer)] == ["no"]
+
+
+@needs_espeak
+def test_other_words_and_noise_are_never_a_yes(recognizer):
+    from hredm.interaction.voice_samples import noise
+
+    rng = np.random.default_rng(0)
+    for text in ("hello", "maybe", "stop", "where is my phone", "thank you", "I don't know"):
+        heard = recognizer.hear(spoken(text)[RATE // 2 : -RATE // 2])
+        assert heard.answer is None and heard.kind in ("unclear", "ignored"), (text, heard)
+    for kind in ("white", "pink", "hum", "clicks", "tones", "babble"):
+        heard = recognizer.hear(noise(kind, 0.8, rng, -20))
+        assert heard.answer != "yes", (kind, heard)
+    quiet = recognizer.hear((spoken("yes") * 0.001).astype(np.int16))
+    assert quiet.answer is None and "too quiet" in quiet.reason
+    long = recognizer.hear(np.tile(spoken("yes"), 3))
+    assert long.answer is None and "too long" in long.reason
+
+
+@needs_espeak
+def test_a_clipped_yes_is_not_trusted(recognizer):
+    yes = spoken("yes")[RATE // 2 : -RATE // 2].astype(np.int32) * 40
+    heard = recognizer.hear(np.clip(yes, -32768, 32767).astype(np.int16))
+    assert heard.answer is None and heard.kind == "unclear" and "clipped" in heard.reason
+
+
+def test_malformed_audio_gets_a_clear_error(tmp_path, recognizer):
+    with pytest.raises(SourceError, match="whole 16-bit samples"):
+        pcm_samples(b"\x00\x01\x02")
+    with pytest.raises(SourceError, match="empty"):
+        pcm_samples(b"")
+    with pytest.raises(SourceError, match="at most one second"):
+        pcm_samples(b"\x00" * (MAX_CHUNK_BYTES + 2))
+    with pytest.raises(SourceError, match="16-bit"):
+        recognizer.hear(np.zeros(100, np.float32))
+    with pytest.raises(DataFileError, match="expected 16 kHz mono"):
+        read_wav(write_wav(tmp_path / "cd.wav", np.zeros(44100, np.int16), rate=44100))
+    (tmp_path / "junk.wav").write_bytes(b"RIFF nonsense")
+    with pytest.raises(DataFileError, match="not a readable WAV"):
+        read_wav(tmp_path / "junk.wav")
+    with pytest.raises(DataFileError, match="no such file"):
+        read_wav(tmp_path / "missing.wav")
+    silence = recognizer.hear(np.zeros(RATE, np.int16))
+    assert silence.answer is None and silence.kind == "ignored"
+
+
+@needs_espeak
+def test_the_listener_decodes_on_its_own_thread_from_chunks(recognizer):
+    heard: list[Heard] = []
+    done = threading.Event()
+    threads = []
+
+    def on_heard(h):
+        threads.append(threading.current_thread().name)
+        heard.append(h)
+        done.set()
+
+    listener = VoiceListener(on_heard, recognizer=recognizer)
+    audio = np.concatenate([spoken("yes"), np.zeros(RATE, np.int16)]).astype("<i2").tobytes()
+    for start in range(0, len(audio), 8000):  # quarter-second chunks, as the console sends
+        listener.feed(audio[start : start + 8000])
+    assert done.wait(20)
+    listener.close()
+    assert [h.answer for h in heard] == ["yes"] and threads == ["voice"]
+    assert heard[0].ended_at > 0 and listener.audio_seconds > 1
+    assert listener.cpu_seconds < listener.audio_seconds  # faster than real time
+    with pytest.raises(SourceError):
+        listener.feed(b"\x01")

@@ -1,0 +1,160 @@
+"""Consent channels through the service: a user's settings over the API (bad ones refused, nothing changed),
+espeak-ng's voice saying yes and no into the session WebSocket, malformed audio, a switch press outside the
+answer window, the per-user answer time, and more time."""
+
+import json
+import shutil
+import time
+
+import numpy as np
+import pytest
+
+from tests.service.conftest import AUTH, ws_url
+from tests.service.test_api import until
+
+needs_espeak = pytest.mark.skipif(shutil.which("espeak-ng") is None, reason="espeak-ng is not installed")
+
+
+def make_user(client, **answering):
+    response = client.post("/api/users", json={"display_name": "Di", "answering": answering}, headers=AUTH)
+    assert response.status_code == 201, response.text
+    return response.json()
+
+
+def start(client, user_id):
+    response = client.post("/api/sessions", json={"user_id": user_id}, headers=AUTH)
+    assert response.status_code == 201, response.text
+    return response.json()
+
+
+def pcm(text):
+    from hredm.interaction.voice import RATE
+    from hredm.interaction.voice_samples import espeak
+
+    audio = np.concatenate([np.zeros(RATE // 2, np.int16), espeak(text, "en-us+f2", 150, 50), np.zeros(RATE, np.int16)])
+    data = audio.astype("<i2").tobytes()
+    return [b"PCM1" + data[i : i + 8000] for i in range(0, len(data), 8000)]
+
+
+def test_answering_settings_round_trip_and_bad_ones_change_nothing(client):
+    user = make_user(client, channels=["voice", "switch"], answer_seconds=40, switch_no=["Escape"])
+    assert user["answering"] == {
+        "channels": ["voice", "switch"],
+        "answer_seconds": 40.0,
+        "switch_yes": ["Space", "Enter"],
+        "switch_no": ["Escape"],
+    }
+    for bad, message in [
+        ({"channels": []}, "at least 1"),
+        ({"channels": ["telepathy"]}, "channels"),
+        ({"channels": ["voice", "voice"]}, "listed twice"),
+        ({"answer_seconds": 2}, "greater than or equal to 5"),
+        ({"answer_seconds": "20"}, "expected a number"),
+        ({"switch_yes": ["Space"], "switch_no": ["Space"]}, "both yes and no"),
+        ({"switch_yes": ["<script>"]}, "pattern"),
+    ]:
+        response = client.patch(f"/api/users/{user['id']}", json={"answering": bad}, headers=AUTH)
+        assert response.status_code == 422 and message in response.text, (bad, response.text)
+    assert client.get(f"/api/users/{user['id']}", headers=AUTH).json()["answering"] == user["answering"]
+    changed = client.patch(f"/api/users/{user['id']}", json={"answering": {"channels": ["nod"]}}, headers=AUTH)
+    assert changed.json()["answering"]["channels"] == ["nod"]
+
+
+@needs_espeak
+def test_a_spoken_yes_and_no_into_the_websocket_are_recorded_with_their_channel(client):
+    user = make_user(client, channels=["voice"])
+    session = start(client, user["id"])
+    with client.websocket_connect(ws_url(client, session["id"])) as ws:
+        ws.receive_json()
+        ws.send_text(json.dumps({"type": "emotion", "emotion": "sadness"}))
+        until(ws, "answer_time")
+        for chunk in pcm("no"):
+            ws.send_bytes(chunk)
+        record, seen = until(ws, "interaction")
+        assert record["accepted"] is False and record["consent_via"] == "voice"
+        assert any(e["type"] == "heard" and e["answer"] == "no" for e in seen)
+        ws.send_text(json.dumps({"type": "emotion", "emotion": "sadness"}))
+        until(ws, "answer_time")
+        for chunk in pcm("yes"):
+            ws.send_bytes(chunk)
+        consent, _ = until(ws, "consent")
+        assert consent["consent"] == "accepted" and consent["via"] == "voice"
+
+
+@needs_espeak
+def test_other_words_ask_again_and_never_accept(client):
+    user = make_user(client, channels=["voice"], answer_seconds=30)
+    session = start(client, user["id"])
+    with client.websocket_connect(ws_url(client, session["id"])) as ws:
+        ws.receive_json()
+        ws.send_text(json.dumps({"type": "emotion", "emotion": "sadness"}))
+        until(ws, "answer_time")
+        for text in ("maybe", "hello"):
+            for chunk in pcm(text):
+                ws.send_bytes(chunk)
+            if text == "maybe":
+                again, _ = until(ws, "ask_again")
+                assert "maybe" in again["heard"]
+        record, seen = until(ws, "interaction")
+    assert record["accepted"] is False and record["consent_via"] == "unclear"
+    assert not any(e["type"] == "outcome" for e in seen)
+
+
+def test_malformed_audio_and_audio_from_a_user_who_does_not_speak_get_errors(client):
+    talker = make_user(client, channels=["voice"])
+    session = start(client, talker["id"])
+    with client.websocket_connect(ws_url(client, session["id"])) as ws:
+        ws.receive_json()
+        ws.send_bytes(b"PCM1" + b"\x00\x01\x02")  # half a sample
+        error, _ = until(ws, "error")
+        assert "whole 16-bit samples" in error["detail"]
+        ws.send_bytes(b"PCM1" + b"\x00" * 40_000)  # over a second
+        error, _ = until(ws, "error")
+        assert "at most one second" in error["detail"]
+        ws.send_bytes(b"PCM1" + np.full(4000, 32767, np.int16).tobytes())  # still works after the errors
+    client.post(f"/api/sessions/{session['id']}/control", json={"action": "stop"}, headers=AUTH)
+    clicker = make_user(client, channels=["buttons"])
+    session = start(client, clicker["id"])
+    with client.websocket_connect(ws_url(client, session["id"])) as ws:
+        ws.receive_json()
+        ws.send_bytes(b"PCM1" + b"\x00\x00" * 1600)
+        error, _ = until(ws, "error")
+        assert "does not answer by voice" in error["detail"]
+
+
+def test_a_switch_press_outside_the_answer_window_answers_nothing_and_inside_it_does(client):
+    user = make_user(client, channels=["switch"], switch_no=["Escape"])
+    session = start(client, user["id"])
+    sid = session["id"]
+    outside = client.post(f"/api/sessions/{sid}/switch", json={"key": "Space", "proposal": 1}, headers=AUTH)
+    assert outside.status_code == 409 and "nothing is being asked" in outside.json()["detail"]
+    with client.websocket_connect(ws_url(client, sid)) as ws:
+        ws.receive_json()
+        ws.send_text(json.dumps({"type": "emotion", "emotion": "sadness"}))
+        proposal, _ = until(ws, "proposal")
+        click = client.post(
+            f"/api/sessions/{sid}/consent", json={"accept": True, "proposal": proposal["id"]}, headers=AUTH
+        )
+        assert click.status_code == 409 and "does not answer by click" in click.json()["detail"]
+        wrong = client.post(f"/api/sessions/{sid}/switch", json={"key": "x", "proposal": proposal["id"]}, headers=AUTH)
+        assert wrong.status_code == 409 and "not one of this user's switch keys" in wrong.json()["detail"]
+        ws.send_text(json.dumps({"type": "switch", "key": "Escape", "proposal": proposal["id"]}))
+        record, _ = until(ws, "interaction")
+    assert record["accepted"] is False and record["consent_via"] == "switch"
+
+
+def test_the_users_answer_time_counts_and_more_time_extends_it(client):
+    user = make_user(client, channels=["buttons"], answer_seconds=5)
+    session = start(client, user["id"])
+    with client.websocket_connect(ws_url(client, session["id"])) as ws:
+        ws.receive_json()
+        ws.send_text(json.dumps({"type": "emotion", "emotion": "sadness"}))
+        proposal, _ = until(ws, "proposal")
+        assert proposal["answer_seconds"] == 5
+        started = time.monotonic()
+        until(ws, "answer_time")
+        ws.send_text(json.dumps({"type": "extend", "seconds": 2, "proposal": proposal["id"]}))
+        extended, _ = until(ws, "answer_time")
+        assert 6 < extended["seconds_left"] <= 7.1
+        record, _ = until(ws, "interaction")
+    assert record["consent_via"] == "timeout" and 6.5 < time.monotonic() - started < 9
