@@ -5,7 +5,7 @@ from __future__ import annotations
 import typer
 
 from hredm import __version__
-from hredm.cli import bus, demo, emotion, fleet, policy, robot, serve, sim, study, watch
+from hredm.cli import bus, demo, emotion, fleet, policy, robot, serve, sim, study, voice, watch
 
 app = typer.Typer(
     name="hredm",
@@ -23,6 +23,7 @@ app.command("demo")(demo.demo)
 app.command("watch")(watch.watch)
 app.command("serve")(serve.serve)
 app.add_typer(study.app, name="study")
+app.add_typer(voice.app, name="voice")
 app.command("fleet")(fleet.fleet)
 
 

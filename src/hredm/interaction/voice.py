@@ -180,13 +180,15 @@ class YesNoRecognizer:
         if seconds > settings.max_seconds:
             return Heard(None, "unclear", f"too long for one word ({seconds:.1f} s)", seconds=seconds)
         words = self._decode(x)
-        said = " ".join(w for w in words.split() if w not in FILLERS)  # noise around a word is allowed
+        said = " ".join(w for w in words.split() if w != "noise_")  # noise around a word is allowed
         if said == YES:
             return Heard(YES, "answer", "yes", words, seconds)
         if said == NO:
             return Heard(NO, "answer", "no", words, seconds)
         if not said:
             return Heard(None, "ignored", "no word, only noise", words[:60], seconds)
+        # More speech than the word ("yes" and an unintelligible rest: "yesterday", "yes, but") is not a clear yes.
+        said = " ".join(w if w != "speech_" else "…" for w in said.split())
         return Heard(None, "unclear", f"heard {said[:40]!r}, not yes or no", words[:60], seconds)
 
     def _decode(self, x: np.ndarray) -> str:
