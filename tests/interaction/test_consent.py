@@ -118,3 +118,36 @@ def test_without_settings_of_their_own_the_loops_timeout_counts():
     result, thread = asked(user, timeout=0.3)
     thread.join(2)
     assert result == [(Consent.TIMEOUT, "timeout")]
+
+
+def test_found_by_the_hostile_review():
+    # a second answer answers nothing (and says so), an answer after the answer time is refused
+    user = ConsoleUser(settings=lambda: ConsentSettings(channels=("voice", "buttons"), answer_seconds=5))
+    result, thread = asked(user)
+    assert user.answer(True, "voice", user.proposal)
+    assert not user.answer(False, "click", user.proposal)
+    thread.join(2)
+    assert result == [(Consent.ACCEPTED, "voice")]
+    # a channel taken away while a proposal is asked stops counting at once
+    result, thread = asked(user)
+    user.restrict(ConsentSettings(channels=("buttons",)))
+    assert not user.answer(True, "voice", user.proposal) and not user.counts("voice")
+    assert "does not answer by voice" in user.refusal("voice", user.proposal)
+    assert user.answer(False, "click", user.proposal)
+    thread.join(2)
+    assert result == [(Consent.DECLINED, "click")]
+    # more time before the loop asks adds to the full answer time
+    user = ConsoleUser(settings=lambda: ConsentSettings(answer_seconds=60))
+    user.offer(BEHAVIOR)
+    assert user.extend(30, user.proposal) == 90
+    with pytest.raises(ConfigError):
+        user.extend(float("nan"))
+
+
+def test_an_answer_after_the_answer_time_is_refused():
+    user = ConsoleUser(settings=lambda: ConsentSettings(answer_seconds=5))
+    user.offer(BEHAVIOR)
+    with user._cond:  # the loop's clock ran out while the answer was on its way
+        user._deadline = time.monotonic() - 0.1
+    assert user.refusal("click", user.proposal) == "the answer time is over"
+    assert not user.answer(True, "click", user.proposal)

@@ -27,6 +27,13 @@ def start(client, user_id):
     return response.json()
 
 
+def speak_into(ws, text):
+    """``text`` into the socket as the console sends it: after the proposal is shown, in quarter seconds."""
+    time.sleep(0.4)  # a person starts to answer after the proposal appears (earlier speech answers nothing)
+    for chunk in pcm(text):
+        ws.send_bytes(chunk)
+
+
 def pcm(text):
     from hredm.interaction.voice import RATE
     from hredm.interaction.voice_samples import espeak
@@ -68,15 +75,13 @@ def test_a_spoken_yes_and_no_into_the_websocket_are_recorded_with_their_channel(
         ws.receive_json()
         ws.send_text(json.dumps({"type": "emotion", "emotion": "sadness"}))
         until(ws, "answer_time")
-        for chunk in pcm("no"):
-            ws.send_bytes(chunk)
+        speak_into(ws, "no")
         record, seen = until(ws, "interaction")
         assert record["accepted"] is False and record["consent_via"] == "voice"
         assert any(e["type"] == "heard" and e["answer"] == "no" for e in seen)
         ws.send_text(json.dumps({"type": "emotion", "emotion": "sadness"}))
         until(ws, "answer_time")
-        for chunk in pcm("yes"):
-            ws.send_bytes(chunk)
+        speak_into(ws, "yes")
         consent, _ = until(ws, "consent")
         assert consent["consent"] == "accepted" and consent["via"] == "voice"
 
@@ -90,8 +95,7 @@ def test_other_words_ask_again_and_never_accept(client):
         ws.send_text(json.dumps({"type": "emotion", "emotion": "sadness"}))
         until(ws, "answer_time")
         for text in ("maybe", "hello"):
-            for chunk in pcm(text):
-                ws.send_bytes(chunk)
+            speak_into(ws, text)
             if text == "maybe":
                 again, _ = until(ws, "ask_again")
                 assert "maybe" in again["heard"]
@@ -158,3 +162,15 @@ def test_the_users_answer_time_counts_and_more_time_extends_it(client):
         assert 6 < extended["seconds_left"] <= 7.1
         record, _ = until(ws, "interaction")
     assert record["consent_via"] == "timeout" and 6.5 < time.monotonic() - started < 9
+
+
+def test_a_change_to_one_answering_setting_keeps_the_others(client):
+    user = make_user(client, channels=["switch"], answer_seconds=120, switch_yes=["F1"], switch_no=["Escape"])
+    changed = client.patch(
+        f"/api/users/{user['id']}", json={"answering": {"channels": ["switch", "buttons"]}}, headers=AUTH
+    ).json()["answering"]
+    assert changed == {**user["answering"], "channels": ["switch", "buttons"]}
+    changed = client.patch(
+        f"/api/users/{user['id']}", json={"answering": {"switch_no": ["Space"]}}, headers=AUTH
+    ).json()["answering"]
+    assert changed["switch_yes"] == ["F1"] and changed["switch_no"] == ["Space"]

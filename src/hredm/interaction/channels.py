@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import math
 import threading
 import time
 from collections.abc import Callable
@@ -13,11 +14,12 @@ from hredm.catalogs import Behavior, Catalog
 from hredm.decision.users import UserModel
 from hredm.emotions import EMOTIONS, GOAL, Emotion
 from hredm.errors import ConfigError, ConflictError
-from hredm.interaction.consent import MAX_EXTENSION, ConsentSettings
+from hredm.interaction.consent import MAX_EXTENSION, VIA_OF_CHANNEL, ConsentSettings
 from hredm.interaction.engine import Consent, Reading
 
-ASK_AGAIN = "Please say yes or no."
-"""What the robot says when an answer was not understood."""
+ASK_AGAIN = "Sorry, I did not understand. Please answer again."
+"""What the robot says when an answer was not understood (without the words "yes" or "no": its own voice, heard
+by the user's microphone, must not answer; "Please say yes or no" was heard as a yes by the hostile review)."""
 ENTERED = "entered"
 """The reason of a reading a person entered (a button, a simulated user's emotion), not perceived."""
 
@@ -93,6 +95,7 @@ class ConsoleUser:
         self._extended = 0.0  # seconds added to this proposal's answer time
         self._unclear = 0  # answers to this proposal that were not understood
         self._answer_time = self.settings.answer_seconds or default_seconds
+        self._revoked: set[str] = set()  # answers (``via``) of channels taken away during this proposal
         self._closed = False
 
     def push_reading(self, reading: Reading) -> None:
@@ -119,9 +122,26 @@ class ConsoleUser:
             return "nothing is being asked right now"
         if proposal is not None and proposal != self._proposal:
             return f"proposal {proposal} is not the one being asked right now"
-        if not self.settings.allows(via):
-            return f"this user does not answer by {via} (their channels: {', '.join(self.settings.channels)})"
+        if not self.settings.allows(via) or via in self._revoked:
+            channels = [c for c in self.settings.channels if not set(VIA_OF_CHANNEL[c]) & self._revoked]
+            return f"this user does not answer by {via} (their channels: {', '.join(channels) or 'none now'})"
+        if self._answer is not None:
+            return "the proposal was answered already"
+        if self._deadline is not None and time.monotonic() > self._deadline:
+            return "the answer time is over"
         return None
+
+    def counts(self, via: str) -> bool:
+        """Whether an answer by ``via`` would come from one of the user's channels now."""
+        with self._cond:
+            return self.settings.allows(via) and via not in self._revoked
+
+    def restrict(self, settings: ConsentSettings) -> None:
+        """The user's channels changed: one taken away stops counting at once, even for the proposal being asked
+        (a caregiver who turns off a misfiring channel must not have to wait); a new one counts from the next."""
+        with self._cond:
+            removed = set(self.settings.channels) - set(settings.channels)
+            self._revoked |= {via for c in removed for via in VIA_OF_CHANNEL[c]}
 
     def answer(self, accept: bool, via: str, proposal: int | None = None) -> bool:
         """The user's yes or no to the proposal being asked; False if nothing is being asked, if ``proposal``
@@ -130,10 +150,9 @@ class ConsoleUser:
         asked: for nods and shakes, and words, perceived while it is asked."""
         with self._cond:
             if self._refusal(via, proposal) is not None:
-                return False
-            if self._answer is None:  # the first answer counts
-                self._answer = (accept is True, via)
-                self._cond.notify_all()
+                return False  # the first answer counts; a later one, or one after the answer time, answers nothing
+            self._answer = (accept is True, via)
+            self._cond.notify_all()
             return True
 
     def press(self, key: str, proposal: int | None = None) -> bool:
@@ -142,12 +161,12 @@ class ConsoleUser:
         meaning = self.settings.switch_answer(key)
         return meaning is not None and self.answer(meaning, "switch", proposal)
 
-    def unclear(self, via: str, heard: str = "") -> bool:
+    def unclear(self, via: str, heard: str = "", proposal: int | None = None) -> bool:
         """An answer that was not understood (a word that is neither yes nor no, a mumble): the first one asks once
         more with a fresh answer time; a second one ends the proposal as a no (``unclear``). Never a yes.
         False if nothing is being asked or ``via`` is not one of the user's channels."""
         with self._cond:
-            if self._refusal(via, None) is not None or self._answer is not None:
+            if self._refusal(via, proposal) is not None:
                 return False
             self._unclear += 1
             if self._unclear >= 2:
@@ -171,10 +190,13 @@ class ConsoleUser:
             ConflictError: If nothing is being asked, ``proposal`` names another one, or the extension is spent.
             ConfigError: If ``seconds`` is not a positive number.
         """
-        if isinstance(seconds, bool) or not isinstance(seconds, int | float) or not 0 < seconds <= MAX_EXTENSION:
-            raise ConfigError(f"an extension must be 1 to {MAX_EXTENSION:g} seconds")
+        number_ok = not isinstance(seconds, bool) and isinstance(seconds, int | float) and math.isfinite(seconds)
+        if not number_ok or not 0 < seconds <= MAX_EXTENSION:
+            raise ConfigError(f"an extension must be more than 0 and at most {MAX_EXTENSION:g} seconds")
         with self._cond:
-            if self._asking is None or (proposal is not None and proposal != self._proposal):
+            if self._asking is None or self._answer is not None:
+                raise ConflictError("nothing is being asked right now")
+            if proposal is not None and proposal != self._proposal:
                 raise ConflictError(f"proposal {proposal} is not the one being asked right now")
             if self._extended + seconds > MAX_EXTENSION:
                 raise ConflictError(
@@ -183,7 +205,8 @@ class ConsoleUser:
             self._extended += seconds
             if self._deadline is not None:
                 self._deadline += seconds
-            left = (self._deadline - time.monotonic()) if self._deadline is not None else seconds
+            base = self._deadline - time.monotonic() if self._deadline is not None else self._answer_time
+            left = base if self._deadline is not None else base + self._extended
             number = self._proposal
             self._cond.notify_all()
         self._on_event({"type": "answer_time", "proposal": number, "seconds_left": round(left, 1)})
@@ -239,6 +262,7 @@ class ConsoleUser:
         self._proposal += 1
         self._asking, self._answer = behavior, None
         self._deadline, self._extended, self._unclear = None, 0.0, 0
+        self._revoked = set()
 
     def ask(self, behavior: Behavior, timeout: float) -> tuple[Consent, str]:
         """Wait for the answer: the user's answer time from now (``timeout`` when the user has no settings of
@@ -253,6 +277,7 @@ class ConsoleUser:
         with self._cond:
             try:
                 while self._answer is None:
+                    assert self._deadline is not None
                     left = self._deadline - time.monotonic()
                     if left <= 0 or self._closed:
                         return Consent.TIMEOUT, "timeout"

@@ -68,7 +68,7 @@ class ConsentSettings:
         if seconds is not None and not low <= seconds <= high:
             raise ConfigError(f"answer time must be {low:g} to {high:g} seconds, got {str(seconds)[:20]}")
         for key in (*self.switch_yes, *self.switch_no):
-            if not isinstance(key, str) or not KEY.match(key):
+            if not isinstance(key, str) or not KEY.fullmatch(key):
                 raise ConfigError(f"unknown switch key {str(key)[:20]!r}: a letter, a digit, Space, Enter, Escape, …")
         if set(self.switch_yes) & set(self.switch_no):
             raise ConfigError("a switch key cannot be both yes and no")

@@ -23,6 +23,7 @@ Uses the pocketsphinx wheel's own US English acoustic model and dictionary: noth
 
 from __future__ import annotations
 
+import contextlib
 import logging
 import os
 import queue
@@ -54,7 +55,8 @@ SOUND_ALIKES = (
 OTHER_WORDS = (
     "hello", "maybe", "stop", "okay", "please", "thank", "you", "what", "help", "water", "later", "wait", "sorry",
     "here", "there", "where", "why", "good", "bad", "fine", "right", "wrong", "up", "down", "one", "two", "three",
-    "i", "me", "my", "the", "a", "and", "to", "it", "is", "not", "do", "don't", "want",
+    "i", "me", "my", "the", "a", "and", "to", "it", "is", "not", "do", "don't", "want", "say", "or", "but", "never",
+    "nah",
 )  # fmt: skip
 """Everyday words, as their own paths: a sentence decodes as words, not as a yes."""
 FILLERS = {"noise_": "+NSN+", "speech_": "+SPN+"}
@@ -75,7 +77,7 @@ class VoiceSettings:
     filler_weight: float = 1.0
     word_weight: float = 1.0
     min_seconds: float = 0.15
-    max_seconds: float = 1.6
+    max_seconds: float = 1.1
     min_dbfs: float = -50.0
     max_clipped: float = 0.005
 
@@ -91,8 +93,9 @@ class Heard:
         reason: Why, in words.
         words: The decoder's best path (the sound-alike or filler that won, for the record).
         seconds: The utterance's length.
-        ended_at: When the audio that ended it arrived (``time.monotonic``; 0 when decided from a file): what
-            is said before a proposal is shown never answers it.
+        started_at: When the audio in which it began arrived (``time.monotonic``; 0 when decided from a file):
+            what was begun before a proposal was shown never answers it.
+        ended_at: When the audio that ended it arrived.
     """
 
     answer: str | None
@@ -100,6 +103,7 @@ class Heard:
     reason: str
     words: str = ""
     seconds: float = 0.0
+    started_at: float = 0.0
     ended_at: float = 0.0
 
     def to_dict(self) -> dict[str, object]:
@@ -119,7 +123,8 @@ def _model_dir() -> Path:
 
 
 def grammar(settings: VoiceSettings) -> str:
-    """The JSGF grammar: one answer word, or one other word, or noise, with noise allowed around each."""
+    """The JSGF grammar: one answer word, or one other word, or noise, with noise allowed around each. (A loop of
+    words, to catch "not yes" as two words, split a plain "yes" into "yeah us": not used.)"""
     words = [w for w in dict.fromkeys((*SOUND_ALIKES, *OTHER_WORDS)) if w not in (YES, NO)]
     alternatives = " | ".join(_token(w) for w in words)
     return (
@@ -180,15 +185,15 @@ class YesNoRecognizer:
         if seconds > settings.max_seconds:
             return Heard(None, "unclear", f"too long for one word ({seconds:.1f} s)", seconds=seconds)
         words = self._decode(x)
-        said = " ".join(w for w in words.split() if w != "noise_")  # noise around a word is allowed
-        if said == YES:
+        # Only the word alone: noise or unintelligible speech beside it ("not yes", "yes or no", "say yes") is not
+        # a clear answer, however the decoder labels the rest.
+        if words == YES:
             return Heard(YES, "answer", "yes", words, seconds)
-        if said == NO:
+        if words == NO:
             return Heard(NO, "answer", "no", words, seconds)
-        if not said:
+        said = " ".join("…" if w in FILLERS else w for w in words.split())
+        if not words or all(w == "noise_" for w in words.split()):
             return Heard(None, "ignored", "no word, only noise", words[:60], seconds)
-        # More speech than the word ("yes" and an unintelligible rest: "yesterday", "yes, but") is not a clear yes.
-        said = " ".join(w if w != "speech_" else "…" for w in said.split())
         return Heard(None, "unclear", f"heard {said[:40]!r}, not yes or no", words[:60], seconds)
 
     def _decode(self, x: np.ndarray) -> str:
@@ -272,15 +277,20 @@ class Utterances:
         self._frame = self._endpointer.frame_bytes
         self._pending = b""
         self._speech: list[bytes] = []
+        self.started_at = 0.0
+        """When the chunk in which the last utterance began was fed (the ``at`` given to :meth:`feed`)."""
+        self._start = 0.0
 
-    def feed(self, samples: np.ndarray) -> Iterator[np.ndarray]:
-        """Add samples; yields each utterance that ended."""
+    def feed(self, samples: np.ndarray, at: float = 0.0) -> Iterator[np.ndarray]:
+        """Add samples (fed at time ``at``); yields each utterance that ended."""
         self._pending += samples.astype("<i2").tobytes()
         while len(self._pending) >= self._frame:
             frame, self._pending = self._pending[: self._frame], self._pending[self._frame :]
             was = self._endpointer.in_speech
             speech = self._endpointer.process(frame)
             if speech is not None:
+                if not self._speech:
+                    self._start = at
                 self._speech.append(speech)
             too_long = sum(map(len, self._speech)) >= 2 * RATE * self.MAX_UTTERANCE
             if (was and not self._endpointer.in_speech) or too_long:
@@ -298,6 +308,7 @@ class Utterances:
     def _flush(self) -> Iterator[np.ndarray]:
         if self._speech:
             data, self._speech = b"".join(self._speech), []
+            self.started_at = self._start
             yield np.frombuffer(data, dtype="<i2").astype(np.int16)
 
 
@@ -349,7 +360,14 @@ class VoiceListener:
         self._queue.put((np.zeros(0, np.int16), time.monotonic()))
 
     def close(self, wait: float = 5.0) -> None:
-        self._queue.put(None)
+        """Stop listening: audio not yet decoded is dropped, and the thread ends after the utterance under way."""
+        while True:
+            try:
+                self._queue.get_nowait()
+            except queue.Empty:
+                break
+        with contextlib.suppress(queue.Full):
+            self._queue.put_nowait(None)
         self._thread.join(wait)
 
     def _run(self) -> None:
@@ -360,9 +378,14 @@ class VoiceListener:
             samples, fed_at = item
             start = time.thread_time()
             self.audio_seconds += len(samples) / RATE
-            utterances = list(self._utterances.end() if len(samples) == 0 else self._utterances.feed(samples))
-            for utterance in utterances:
-                heard = replace(self.recognizer.hear(utterance), ended_at=fed_at)
+            found = self._utterances.end() if len(samples) == 0 else self._utterances.feed(samples, fed_at)
+            for utterance in found:
+                began = self._utterances.started_at
+                try:
+                    heard = replace(self.recognizer.hear(utterance), started_at=began, ended_at=fed_at)
+                except Exception:  # a decoder failure must not silence the listener: this utterance is lost
+                    log.exception("voice: an utterance could not be decoded")
+                    continue
                 self.cpu_seconds += time.thread_time() - start
                 start = time.thread_time()
                 try:

@@ -117,6 +117,10 @@ class Answering(Strict):
         """
         return ConsentSettings.from_dict(self.model_dump())
 
+    def merged(self, current: ConsentSettings) -> ConsentSettings:
+        """``current`` with only the settings this request gave changed (the rest stay as they were)."""
+        return ConsentSettings.from_dict({**current.to_dict(), **self.model_dump(exclude_unset=True)})
+
 
 class NewUser(Strict):
     display_name: str = Field(min_length=1, max_length=80, pattern=r"^\s*[^\s\x00-\x1f\x7f][^\x00-\x1f\x7f]*$")

@@ -246,6 +246,7 @@ class Session:
                 self.engine.close()
             except HredmError as exc:  # the database may still be unavailable: the session row stays open
                 log.warning("session %s: could not record its end: %s", self.id, exc)
+            self._close_voice()  # however the loop ended (a finished study, a refusal, a failure)
             self.events.publish({"type": "state", "state": "failed" if self.failure else "ended"})
             if self._on_end is not None:
                 self._on_end(self)
@@ -293,27 +294,34 @@ class Session:
             ConflictError: If the user does not answer by voice.
             SourceError: If the chunk is malformed (nothing of it is used).
         """
-        if "voice" not in self.channel.settings.channels:
+        if not self.channel.counts("voice"):
             raise ConflictError("this user does not answer by voice: add the voice channel to their settings first")
-        if self.ended:
-            raise ConflictError("the session has ended")
         with self._voice_lock:
+            if self.ended:
+                raise ConflictError("the session has ended")
             if self.voice is None:
                 self.voice = VoiceListener(self._heard)
             voice = self.voice
         voice.feed(chunk)
 
+    def _close_voice(self) -> None:
+        with self._voice_lock:
+            voice, self.voice = self.voice, None
+        if voice is not None:
+            voice.close(wait=0.5)
+
     def _heard(self, heard: Heard) -> None:
         asked = self.channel.proposal
-        # Said before this proposal was shown (decoded late, or meant for the last one): it answers nothing.
-        late = asked is not None and heard.ended_at < self.channel.offered_at
+        # Begun before this proposal was shown (decoded late, or meant for the last one): it answers nothing. The
+        # voice detector decides on 0.3 s of audio, so speech may have begun that much before its chunk arrived.
+        late = asked is not None and heard.started_at - 0.3 < self.channel.offered_at
         self.events.publish({"type": "heard", **heard.to_dict(), "proposal": None if late else asked})
         if asked is None or late:
             return
         if heard.answer in (YES, NO):
             self.channel.answer(heard.answer == YES, "voice", asked)
         elif heard.kind == "unclear":
-            self.channel.unclear("voice", heard.reason)
+            self.channel.unclear("voice", heard.reason, asked)
 
     def control(self, action: str) -> None:
         if action == "pause":
@@ -327,10 +335,7 @@ class Session:
         """Stop the loop (cancelling the robot's task); with ``wait``, until its thread has finished."""
         self.engine.stop()
         self.channel.close()
-        with self._voice_lock:
-            voice, self.voice = self.voice, None
-        if voice is not None:
-            voice.close(wait=0.5)
+        self._close_voice()
         if wait and self._thread.is_alive() and threading.current_thread() is not self._thread:
             self._thread.join(wait)
 
@@ -795,6 +800,10 @@ class SessionManager:
             user = self.memory.update_user(user_id, **changes)
             if changes.get("consent") is False:
                 self.stop_user(user_id)
+            if changes.get("answering") is not None:  # a channel taken away stops counting at once
+                for session in self.live():
+                    if session.user_id == user_id:
+                        session.channel.restrict(user.answering)
             return user
 
     def stop_all(self, wait: float = 10.0) -> None:

@@ -38,12 +38,11 @@ def get_user(user_id: UserId, services: ServicesDep) -> UserOut:
 @router.patch("/users/{user_id}", responses=error_responses(404))
 def change_user(user_id: UserId, body: UserChange, services: ServicesDep) -> UserOut:
     # Withdrawing consent ends the user's live session at once: no further proposal is made to them.
+    answering = None
+    if body.answering is not None:  # only what the request names changes
+        answering = body.answering.merged(services.memory.user(user_id).answering)
     user = services.sessions.change_user(
-        user_id,
-        consent=body.consent,
-        store_frames=body.store_frames,
-        learner=body.learner,
-        answering=body.answering.settings() if body.answering is not None else None,
+        user_id, consent=body.consent, store_frames=body.store_frames, learner=body.learner, answering=answering
     )
     return UserOut.of(user)
 
