@@ -122,9 +122,8 @@ def test_the_listener_decodes_on_its_own_thread_from_chunks(recognizer):
 @needs_espeak
 def test_a_yes_inside_a_phrase_is_not_a_yes(recognizer):
     """Found by the hostile review: "not yes" reduced to yes when the rest was taken for noise."""
-    from hredm.interaction.voice_samples import espeak
-
     from hredm.interaction.channels import ASK_AGAIN
+    from hredm.interaction.voice_samples import espeak
 
     # Known and documented (docs/consent.md): short phrases with a yes in them ("not yes", "yes or no", "say yes"),
     # spoken fast, can still be heard as a yes. The robot's own prompt never is.
