@@ -55,13 +55,17 @@ def test_answering_settings_round_trip_and_bad_ones_change_nothing(client):
         ({"channels": []}, "at least 1"),
         ({"channels": ["telepathy"]}, "channels"),
         ({"channels": ["voice", "voice"]}, "listed twice"),
-        ({"answer_seconds": 2}, "greater than or equal to 5"),
+        ({"answer_seconds": 2}, "5 to 300 seconds"),
+        ({"answer_seconds": 1e308}, "5 to 300 seconds"),
         ({"answer_seconds": "20"}, "expected a number"),
-        ({"switch_yes": ["Space"], "switch_no": ["Space"]}, "both yes and no"),
         ({"switch_yes": ["<script>"]}, "pattern"),
     ]:
         response = client.patch(f"/api/users/{user['id']}", json={"answering": bad}, headers=AUTH)
         assert response.status_code == 422 and message in response.text, (bad, response.text)
+    # valid by the schema, but contradicting itself or the stored settings: a 409 that says why
+    for bad in ({"switch_yes": ["Space"], "switch_no": ["Space"]}, {"switch_no": ["Enter"]}):
+        response = client.patch(f"/api/users/{user['id']}", json={"answering": bad}, headers=AUTH)
+        assert response.status_code == 409 and "both yes and no" in response.text, (bad, response.text)
     assert client.get(f"/api/users/{user['id']}", headers=AUTH).json()["answering"] == user["answering"]
     changed = client.patch(f"/api/users/{user['id']}", json={"answering": {"channels": ["nod"]}}, headers=AUTH)
     assert changed.json()["answering"]["channels"] == ["nod"]

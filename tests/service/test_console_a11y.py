@@ -228,5 +228,17 @@ def test_consent_and_emotion_controls_are_large_and_apart(service, tmp_path):
                 # reflow: no sideways scrolling on a phone
                 assert page.evaluate("() => document.documentElement.scrollWidth") <= viewport["width"] + 1
                 page.close()
+            # reflow at 320 CSS px (a 1280 px screen at 400 %), and text at 200 %: the controls grow with it
+            page = browser.new_page(viewport={"width": 320, "height": 640})
+            missing = []
+            page.on("response", lambda r: r.status == 404 and missing.append(r.url))
+            connect(page, service)
+            assert page.evaluate("() => document.documentElement.scrollWidth") <= 321
+            size = "e => parseFloat(getComputedStyle(e).fontSize)"
+            before = [page.eval_on_selector(s, size) for s in ("#mode", "#new-user-name", "#accept")]
+            page.evaluate("() => { document.documentElement.style.fontSize = '200%'; }")
+            after = [page.eval_on_selector(s, size) for s in ("#mode", "#new-user-name", "#accept")]
+            assert all(a >= 1.9 * b for a, b in zip(after, before, strict=True)), (before, after)
+            assert missing == []  # no favicon (or anything else) 404
         finally:
             browser.close()

@@ -25,7 +25,7 @@ from pydantic import (
 
 from hredm.decision.models import LEARNERS
 from hredm.emotions import Emotion, emotion_names
-from hredm.errors import ConfigError
+from hredm.errors import ConfigError, ConflictError
 from hredm.interaction.consent import ANSWER_SECONDS, DEFAULT_CHANNELS, KEY, MAX_EXTENSION, ConsentSettings
 from hredm.studies.conditions import condition_names
 from hredm.studies.store import STUDY_NAME
@@ -95,6 +95,25 @@ class Strict(BaseModel):
 Channel = Literal["nod", "voice", "switch", "buttons"]
 
 
+def _answer_seconds(value: Any) -> Any:
+    if value is None:
+        return None
+    seconds = _number(value)
+    if not ANSWER_SECONDS[0] <= seconds <= ANSWER_SECONDS[1]:
+        raise ValueError(f"must be {ANSWER_SECONDS[0]:g} to {ANSWER_SECONDS[1]:g} seconds")
+    return seconds
+
+
+def _answer_seconds_schema(schema: dict[str, Any]) -> None:
+    schema.clear()  # pydantic cannot say a range inside a union: written out
+    low, high = ANSWER_SECONDS
+    schema["anyOf"] = [{"type": "number", "minimum": low, "maximum": high}, {"type": "null"}]
+
+
+AnswerSeconds = Annotated[float | None, BeforeValidator(_answer_seconds)]
+UNIQUE: dict[str, JsonValue] = {"uniqueItems": True}
+
+
 def _default_channels() -> list[Channel]:
     return [c for c in ("nod", "voice", "switch", "buttons") if c in DEFAULT_CHANNELS]
 
@@ -102,24 +121,46 @@ def _default_channels() -> list[Channel]:
 class Answering(Strict):
     """How the user says yes or no (``interaction/consent.py``): their channels, answer time and switch keys."""
 
-    channels: list[Channel] = Field(default_factory=_default_channels, min_length=1, max_length=4)
-    answer_seconds: JsonNumber | None = Field(
-        None, ge=ANSWER_SECONDS[0], le=ANSWER_SECONDS[1], description="Seconds to answer; null: the service's default."
+    channels: list[Channel] = Field(
+        default_factory=_default_channels, min_length=1, max_length=4, json_schema_extra=UNIQUE
     )
-    switch_yes: list[SwitchKey] = Field(default_factory=lambda: ["Space", "Enter"], min_length=1, max_length=4)
-    switch_no: list[SwitchKey] = Field(default_factory=list, max_length=4)
+    answer_seconds: AnswerSeconds = Field(None, json_schema_extra=_answer_seconds_schema)
+    """Seconds to answer; ``None``: the service's default."""
+    switch_yes: list[SwitchKey] = Field(
+        default_factory=lambda: ["Space", "Enter"], min_length=1, max_length=4, json_schema_extra=UNIQUE
+    )
+    switch_no: list[SwitchKey] = Field(default_factory=list, max_length=4, json_schema_extra=UNIQUE)
+
+    @field_validator("channels", "switch_yes", "switch_no")
+    @classmethod
+    def _unique(cls, items: list[str]) -> list[str]:
+        if len(set(items)) != len(items):
+            raise ValueError("an item is listed twice")
+        return items
 
     def settings(self) -> ConsentSettings:
         """As the memory keeps them.
 
         Raises:
-            ConfigError: For settings that contradict each other (a channel twice, a key both yes and no).
+            ConflictError: For settings that contradict each other (a key both yes and no), which a schema cannot
+                say: a valid request that cannot be carried out.
         """
-        return ConsentSettings.from_dict(self.model_dump())
+        return _consistent(self.model_dump())
 
     def merged(self, current: ConsentSettings) -> ConsentSettings:
-        """``current`` with only the settings this request gave changed (the rest stay as they were)."""
-        return ConsentSettings.from_dict({**current.to_dict(), **self.model_dump(exclude_unset=True)})
+        """``current`` with only the settings this request gave changed (the rest stay as they were).
+
+        Raises:
+            ConflictError: If the result contradicts itself (a new no key that is one of the stored yes keys).
+        """
+        return _consistent({**current.to_dict(), **self.model_dump(exclude_unset=True)})
+
+
+def _consistent(data: dict[str, Any]) -> ConsentSettings:
+    try:
+        return ConsentSettings.from_dict(data)
+    except ConfigError as exc:
+        raise ConflictError(str(exc)) from None
 
 
 class NewUser(Strict):

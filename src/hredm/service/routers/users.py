@@ -17,7 +17,7 @@ def list_users(services: ServicesDep) -> list[UserOut]:
     return [UserOut.of(u) for u in services.memory.users() if u.id not in participants]
 
 
-@router.post("/users", status_code=201)
+@router.post("/users", status_code=201, responses=error_responses(409))
 def create_user(body: NewUser, services: ServicesDep) -> UserOut:
     user = services.memory.create_user(
         body.display_name,
@@ -35,7 +35,7 @@ def get_user(user_id: UserId, services: ServicesDep) -> UserOut:
     return UserOut.of(services.memory.user(user_id))
 
 
-@router.patch("/users/{user_id}", responses=error_responses(404))
+@router.patch("/users/{user_id}", responses=error_responses(404, 409))
 def change_user(user_id: UserId, body: UserChange, services: ServicesDep) -> UserOut:
     # Withdrawing consent ends the user's live session at once: no further proposal is made to them.
     answering = None
