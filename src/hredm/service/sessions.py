@@ -365,8 +365,12 @@ class Session:
                 self.navigator.show_expression(face_id(target.track_id), target.ros4hri, target.confidence)
         if self.navigator is not None:
             self.navigator.show_faces([face_id(f.track_id) for f in result.faces if f.track_id is not None])
+        # A nod or shake answers the proposal being asked only if all of its motion came after the proposal was
+        # shown (the detector reads a window of motion: a nod begun before must not accept what follows).
+        shown = self.channel.offered_at - self._started
+        window = self.pipeline.config.gestures.window
         for gesture in result.gestures:
-            if self.channel.asking is not None:
+            if self.channel.asking is not None and gesture.timestamp - window >= shown:
                 self.answer(gesture.gesture is Gesture.NOD, gesture.gesture.value)
         event = {
             "type": "faces",
