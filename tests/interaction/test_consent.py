@@ -151,3 +151,38 @@ def test_an_answer_after_the_answer_time_is_refused():
         user._deadline = time.monotonic() - 0.1
     assert user.refusal("click", user.proposal) == "the answer time is over"
     assert not user.answer(True, "click", user.proposal)
+
+
+def test_found_by_the_second_review():
+    # more time after the answer time is over does not bring the proposal back
+    user = ConsoleUser(settings=lambda: ConsentSettings(answer_seconds=5))
+    user.offer(BEHAVIOR)
+    with user._cond:
+        user._deadline = time.monotonic() - 0.1
+    with pytest.raises(ConflictError, match="the answer time is over"):
+        user.extend(30, user.proposal)
+    # switch keys changed while a proposal is open: the switch stops counting for it (Space was yes, is no now)
+    user = ConsoleUser(settings=lambda: ConsentSettings(channels=("switch",), switch_yes=("Space",)))
+    result, thread = asked(user, timeout=0.5)
+    user.restrict(ConsentSettings(channels=("switch",), switch_yes=("Enter",), switch_no=("Space",)))
+    assert not user.press("Space", user.proposal) and not user.press("Enter", user.proposal)
+    thread.join(2)
+    assert result == [(Consent.TIMEOUT, "timeout")]
+    # a channel removed while the next proposal's settings were being read is not brought back by them
+    stored = {"now": ConsentSettings(channels=("voice", "buttons"))}
+    reading = threading.Event()
+
+    def slow_read():
+        old = stored["now"]
+        reading.set()
+        time.sleep(0.3)  # the caregiver's change lands meanwhile
+        return old
+
+    user = ConsoleUser(settings=slow_read)
+    offering = threading.Thread(target=user.offer, args=(BEHAVIOR,))
+    offering.start()
+    reading.wait(2)
+    stored["now"] = ConsentSettings(channels=("buttons",))
+    user.restrict(stored["now"])
+    offering.join(2)
+    assert not user.answer(True, "voice", user.proposal) and user.settings.channels == ("buttons",)

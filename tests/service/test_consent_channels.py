@@ -178,3 +178,27 @@ def test_a_change_to_one_answering_setting_keeps_the_others(client):
         f"/api/users/{user['id']}", json={"answering": {"switch_no": ["Space"]}}, headers=AUTH
     ).json()["answering"]
     assert changed["switch_yes"] == ["F1"] and changed["switch_no"] == ["Space"]
+
+
+@needs_espeak
+def test_a_yes_begun_before_the_proposal_answers_nothing_even_sent_in_one_chunk(client):
+    """Found by the second review: speech is dated by the stream's own clock, not by when its chunk arrived."""
+    from hredm.interaction.voice import RATE
+    from hredm.interaction.voice_samples import espeak
+
+    user = make_user(client, channels=["voice"], answer_seconds=10)
+    session = start(client, user["id"])
+    with client.websocket_connect(ws_url(client, session["id"])) as ws:
+        ws.receive_json()
+        ws.send_text(json.dumps({"type": "emotion", "emotion": "sadness"}))
+        until(ws, "proposal")
+        time.sleep(0.3)
+        second = np.zeros(RATE, np.int16)
+        yes = espeak("yes", "en-us+f2", 150, 50)
+        second[: len(yes)] = yes[:RATE]  # "yes" at the start of one second of audio: begun 0.7 s before it arrived
+        ws.send_bytes(b"PCM1" + second.tobytes())
+        ws.send_bytes(b"PCM1" + np.zeros(RATE, np.int16).tobytes())
+        heard, _ = until(ws, "heard")
+        record, _ = until(ws, "interaction")
+    assert heard["answer"] == "yes" and heard["proposal"] is None  # heard, and taken as said before
+    assert record["accepted"] is False and record["consent_via"] == "timeout"

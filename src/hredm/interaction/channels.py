@@ -96,6 +96,8 @@ class ConsoleUser:
         self._unclear = 0  # answers to this proposal that were not understood
         self._answer_time = self.settings.answer_seconds or default_seconds
         self._revoked: set[str] = set()  # answers (``via``) of channels taken away during this proposal
+        self._pushed: ConsentSettings | None = None  # the newest settings :meth:`restrict` was told of
+        self._pushes = 0
         self._closed = False
 
     def push_reading(self, reading: Reading) -> None:
@@ -138,10 +140,15 @@ class ConsoleUser:
 
     def restrict(self, settings: ConsentSettings) -> None:
         """The user's channels changed: one taken away stops counting at once, even for the proposal being asked
-        (a caregiver who turns off a misfiring channel must not have to wait); a new one counts from the next."""
+        (a caregiver who turns off a misfiring channel must not have to wait), and so does the switch when its
+        keys changed (a key that was yes may be no now); a new channel counts from the next proposal."""
         with self._cond:
             removed = set(self.settings.channels) - set(settings.channels)
+            keys = (self.settings.switch_yes, self.settings.switch_no) != (settings.switch_yes, settings.switch_no)
+            if keys:
+                removed.add("switch")
             self._revoked |= {via for c in removed for via in VIA_OF_CHANNEL[c]}
+            self._pushed, self._pushes = settings, self._pushes + 1
 
     def answer(self, accept: bool, via: str, proposal: int | None = None) -> bool:
         """The user's yes or no to the proposal being asked; False if nothing is being asked, if ``proposal``
@@ -196,6 +203,8 @@ class ConsoleUser:
         with self._cond:
             if self._asking is None or self._answer is not None:
                 raise ConflictError("nothing is being asked right now")
+            if self._deadline is not None and time.monotonic() > self._deadline:
+                raise ConflictError("the answer time is over")
             if proposal is not None and proposal != self._proposal:
                 raise ConflictError(f"proposal {proposal} is not the one being asked right now")
             if self._extended + seconds > MAX_EXTENSION:
@@ -250,8 +259,12 @@ class ConsoleUser:
     def offer(self, behavior: Behavior) -> int:
         """The proposal is about to be shown: from now on an answer naming its id (the one returned, sent with the
         ``proposal`` event) answers it, even before :meth:`ask`. The user's way of answering is read now."""
+        with self._cond:
+            pushes = self._pushes
         settings = self._settings_source()
         with self._cond:
+            if self._pushes != pushes and self._pushed is not None:  # changed while it was read: the newer one
+                settings = self._pushed
             self.settings = settings
             self._answer_time = settings.answer_seconds or self._default_seconds
             self._start(behavior)

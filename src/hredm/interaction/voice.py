@@ -278,19 +278,26 @@ class Utterances:
         self._pending = b""
         self._speech: list[bytes] = []
         self.started_at = 0.0
-        """When the chunk in which the last utterance began was fed (the ``at`` given to :meth:`feed`)."""
+        """When the last utterance began, by the stream's own clock: the time its audio was fed (the ``at`` given
+        to :meth:`feed`) less the audio fed after its first sample (a chunk, or a burst, of speech begun earlier
+        is dated back to its start)."""
         self._start = 0.0
+        self._fed = 0  # samples fed so far
+        self._processed = 0  # samples the voice detector has seen
 
     def feed(self, samples: np.ndarray, at: float = 0.0) -> Iterator[np.ndarray]:
         """Add samples (fed at time ``at``); yields each utterance that ended."""
         self._pending += samples.astype("<i2").tobytes()
+        self._fed += len(samples)
         while len(self._pending) >= self._frame:
             frame, self._pending = self._pending[: self._frame], self._pending[self._frame :]
+            self._processed += len(frame) // 2
             was = self._endpointer.in_speech
             speech = self._endpointer.process(frame)
             if speech is not None:
-                if not self._speech:
-                    self._start = at
+                if not self._speech:  # its first sample: this many samples before the end of what was fed
+                    first = self._processed - len(speech) // 2
+                    self._start = at - (self._fed - first) / RATE
                 self._speech.append(speech)
             too_long = sum(map(len, self._speech)) >= 2 * RATE * self.MAX_UTTERANCE
             if (was and not self._endpointer.in_speech) or too_long:

@@ -312,9 +312,9 @@ class Session:
 
     def _heard(self, heard: Heard) -> None:
         asked = self.channel.proposal
-        # Begun before this proposal was shown (decoded late, or meant for the last one): it answers nothing. The
-        # voice detector decides on 0.3 s of audio, so speech may have begun that much before its chunk arrived.
-        late = asked is not None and heard.started_at - 0.3 < self.channel.offered_at
+        # Begun before this proposal was shown (decoded late, sent in a burst, or meant for the last one): it answers
+        # nothing. ``started_at`` dates the utterance's first sample by the stream's own clock.
+        late = asked is not None and heard.started_at < self.channel.offered_at
         self.events.publish({"type": "heard", **heard.to_dict(), "proposal": None if late else asked})
         if asked is None or late:
             return
