@@ -33,3 +33,13 @@ def test_shipped_model_reads_the_astronauts_smile(no_network):
     face = data.astronaut()[56:171, 167:282]  # the face as OpenCV's Haar cascade finds it, with a 10 % margin
     prediction = EmotionRecognizer().predict_one(face)
     assert prediction.emotion is Emotion.HAPPINESS, prediction.probabilities
+
+
+def test_inference_and_the_service_need_no_torch():
+    """The recogniser runs on onnxruntime alone (torch is the train extra): importing it, or the service, must not
+    import torch (it did, through the exporter's metadata reader, until the metadata got a module of its own)."""
+    import subprocess
+    import sys
+
+    code = "import sys, hredm.recognition.recognizer, hredm.service.app; print('torch' in sys.modules)"
+    assert subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True).stdout == "False\n"

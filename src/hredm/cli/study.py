@@ -62,11 +62,12 @@ def study(
     from hredm.catalogs import load_catalog
     from hredm.interaction.memory import Memory
     from hredm.interaction.study import population_prior
+    from hredm.service.local import local_service
     from hredm.studies.conditions import check_conditions
     from hredm.studies.questionnaire import load_questionnaire
     from hredm.studies.report import build_report, report_text, write_report
     from hredm.studies.store import StudyStore, check_questionnaire
-    from hredm.studies.volunteers import Client, local_service, run_volunteers
+    from hredm.studies.volunteers import Client, run_volunteers
 
     if volunteers < 1 or episodes < 1:
         raise ConfigError(f"--volunteers and --episodes must be at least 1, got {volunteers} and {episodes}")

@@ -8,7 +8,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from hredm.emotions import EMOTIONS, Emotion
-from hredm.perception.faces import Box
+from hredm.perception.boxes import Box
 
 
 @dataclass(frozen=True)

@@ -22,7 +22,7 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
-from hredm.perception.faces import Point
+from hredm.perception.boxes import Point
 
 NOSE_DEPTH = 30 / 62  # nose tip in front of the eyes, per eye distance
 NOSE_DROP = 33 / 62  # nose tip below the eye line, per eye distance

@@ -18,7 +18,7 @@ import numpy as np
 
 from hredm.errors import ConfigError
 from hredm.onnx_session import open_session
-from hredm.perception.faces import Box
+from hredm.perception.boxes import Box
 
 SHIPPED_DETECTOR = "retinaface_mnet025.onnx"
 MEAN = 104.0, 117.0, 123.0  # per-channel (B, G, R) means the network was trained with

@@ -16,15 +16,14 @@ import numpy as np
 import torch
 from torch import nn
 
-from hredm.errors import DataFileError
 from hredm.files import atomic_write_bytes
 from hredm.recognition.calibration import Calibration
 from hredm.recognition.data import CLASS_NAMES
+from hredm.recognition.metadata import METADATA_KEY, MODEL_FORMAT, MODEL_VERSION, read_metadata
+
+__all__ = ["METADATA_KEY", "export_onnx", "model_metadata", "read_metadata"]
 from hredm.recognition.train import load_checkpoint, model_from_checkpoint, native_bf16, predict_logits
 
-MODEL_FORMAT = "hredm.emotion-model"
-MODEL_VERSION = 1
-METADATA_KEY = "hredm"
 OPSET = 18
 
 
@@ -154,32 +153,3 @@ def export_onnx(
     metadata.value = json.dumps(model_metadata(state, calibration) | {"prior_shift": float(prior_shift)})
     proto.doc_string = f"hredm emotion recogniser ({config.model}), classes {', '.join(CLASS_NAMES)}"
     return atomic_write_bytes(out, proto.SerializeToString())
-
-
-def read_metadata(path: str | Path) -> dict[str, Any]:
-    """The metadata embedded in an exported model.
-
-    Raises:
-        DataFileError: If the file is not an ONNX model exported by hredm.
-    """
-    import onnx
-
-    path = Path(path)
-    try:
-        proto = onnx.load(str(path), load_external_data=False)
-    except Exception as exc:  # onnx raises DecodeError and others for a corrupt file
-        raise DataFileError(path, f"not a readable ONNX model ({type(exc).__name__})") from None
-    return parse_metadata(path, {p.key: p.value for p in proto.metadata_props})
-
-
-def parse_metadata(path: str | Path, props: dict[str, str]) -> dict[str, Any]:
-    """Validate the ``hredm`` metadata entry of a model's properties."""
-    try:
-        metadata = json.loads(props[METADATA_KEY])
-    except (KeyError, json.JSONDecodeError):
-        raise DataFileError(path, "ONNX model has no hredm metadata; export it with 'hredm emotion export'") from None
-    if metadata.get("format") != MODEL_FORMAT or metadata.get("version") != MODEL_VERSION:
-        raise DataFileError(path, f"not an {MODEL_FORMAT} version {MODEL_VERSION} model")
-    if tuple(metadata.get("class_names", ())) != CLASS_NAMES:
-        raise DataFileError(path, f"model classes {metadata.get('class_names')} differ from {list(CLASS_NAMES)}")
-    return metadata

@@ -12,7 +12,7 @@ from PIL import Image
 
 from hredm.emotions import EMOTIONS, Emotion
 from hredm.onnx_session import open_session
-from hredm.recognition.export import parse_metadata
+from hredm.recognition.metadata import parse_metadata
 from hredm.recognition.preprocess import Preprocessing, normalize, to_gray_square
 
 SHIPPED_MODEL = "emotion_se_resnet50.onnx"

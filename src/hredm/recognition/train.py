@@ -509,7 +509,7 @@ def check_init(config: TrainConfig) -> None:
     Raises:
         DataFileError: If it is not readable, or another architecture's, or preprocesses otherwise.
     """
-    from hredm.recognition.export import read_metadata
+    from hredm.recognition.metadata import read_metadata
 
     if config.init is None:
         return

@@ -43,7 +43,7 @@ def _read(path: Path) -> tuple[dict[str, np.ndarray], list[tuple[str, list[str]]
         proto = onnx.load(str(path))
     except Exception as exc:  # onnx raises DecodeError, OSError, ...: all mean "not a model we can read"
         raise DataFileError(path, f"not an ONNX model ({exc})") from None
-    from hredm.recognition.export import parse_metadata
+    from hredm.recognition.metadata import parse_metadata
 
     calibration = parse_metadata(path, {p.key: p.value for p in proto.metadata_props}).get("calibration") or {}
     arrays = {i.name: numpy_helper.to_array(i) for i in proto.graph.initializer}

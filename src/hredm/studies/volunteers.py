@@ -1,9 +1,9 @@
 """Simulated volunteers through the service's own API: the path real participants take, driven by a program.
 
-:func:`local_service` runs the service in this process on a loopback port (its memory in a given file);
-:func:`run_volunteers` creates a study over REST, enrols each volunteer with their consent, runs each of their
-conditions as a study session over its WebSocket (the volunteer enters emotions, answers proposals and reacts to
-the robot's behaviors as a :class:`~hredm.decision.users.UserModel` says, the way
+:func:`hredm.service.local.local_service` runs the service in this process on a loopback port (its memory in a
+given file); :func:`run_volunteers` creates a study over REST, enrols each volunteer with their consent, runs each
+of their conditions as a study session over its WebSocket (the volunteer enters emotions, answers proposals and
+reacts to the robot's behaviors as a :class:`~hredm.decision.users.UserModel` says, the way
 :class:`~hredm.interaction.channels.SimulatedUser` does in the engine), and posts their questionnaire after each
 condition. The volunteer sees what a participant's console sees: labels, never a condition's name.
 
@@ -15,14 +15,9 @@ decision models compare under that assumption.
 
 from __future__ import annotations
 
-import contextlib
 import json
-import threading
-import time
 import urllib.error
 import urllib.request
-from collections.abc import Iterator
-from pathlib import Path
 from typing import Any
 
 import numpy as np
@@ -32,47 +27,6 @@ from hredm.emotions import EMOTIONS, GOAL, Emotion
 from hredm.errors import ConfigError, HredmError
 from hredm.interaction.study import rate, volunteer_model
 from hredm.studies.questionnaire import parse_questionnaire
-
-
-@contextlib.contextmanager
-def local_service(
-    db: Path, token: str, speedup: float = 1000.0, prior: Path | None = None, questionnaires: list[Path] | None = None
-) -> Iterator[str]:
-    """The service on ``127.0.0.1`` at a free port, its memory in ``db`` (new ``bayes`` models start from
-    ``prior``; studies may name the ``questionnaires``); yields its base URL."""
-    import uvicorn
-    from pydantic import SecretStr
-
-    from hredm.interaction.pgcluster import free_port
-    from hredm.service.app import create_app
-    from hredm.service.settings import Settings
-
-    port = free_port()
-    settings = Settings(
-        db=db,
-        api_token=SecretStr(token),
-        host="127.0.0.1",
-        port=port,
-        speedup=speedup,
-        max_sessions=4,
-        prior=prior,
-        questionnaires=questionnaires or [],
-    )
-    server = uvicorn.Server(
-        uvicorn.Config(create_app(settings), host="127.0.0.1", port=port, log_level="warning", access_log=False)
-    )
-    thread = threading.Thread(target=server.run, name="study-service", daemon=True)
-    thread.start()
-    deadline = time.monotonic() + 30
-    while not server.started:
-        if not thread.is_alive() or time.monotonic() > deadline:
-            raise HredmError("the local service did not start")
-        time.sleep(0.05)
-    try:
-        yield f"http://127.0.0.1:{port}"
-    finally:
-        server.should_exit = True
-        thread.join(30)
 
 
 class Client:
