@@ -1,0 +1,350 @@
+"""One live session: the interaction engine in its own thread, the perception of its camera frames, the voice
+channel's audio, and the answers of its user; and the study run a study session follows."""
+
+from __future__ import annotations
+
+import collections
+import hashlib
+import logging
+import math
+import threading
+import time
+from collections.abc import Callable
+from dataclasses import dataclass
+from typing import Any, Protocol
+
+import numpy as np
+
+from hredm.catalogs import Catalog
+from hredm.decision.models import DecisionModel
+from hredm.decision.personal import PopulationPrior
+from hredm.emotions import GOAL, Emotion
+from hredm.errors import ConflictError, HredmError, SourceError
+from hredm.execution.bus import BusNavigator, face_id
+from hredm.execution.speech import Speaker
+from hredm.interaction.channels import ConsoleUser
+from hredm.interaction.consent import ConsentSettings
+from hredm.interaction.engine import InteractionEngine, LoopConfig, Reading
+from hredm.interaction.memory import Memory
+from hredm.interaction.voice import NO, YES, Heard, VoiceListener
+from hredm.perception.gestures import Gesture
+from hredm.perception.pipeline import PerceptionConfig, PerceptionPipeline
+from hredm.perception.sources import Frame, decode_image
+from hredm.recognition.recognizer import EmotionRecognizer
+from hredm.service.events import EventHub
+from hredm.studies.store import StudyStore
+
+log = logging.getLogger(__name__)
+LAPSED = ("paused", "stopped")  # a proposal no one answered because the caregiver stepped in: not a proposal made
+
+
+class Robot(Protocol):
+    def execute(self, behavior: Any, stop: threading.Event) -> Any: ...
+
+    def state(self, behavior: str | None = None) -> dict[str, Any]: ...
+
+
+@dataclass
+class StudyRun:
+    """The study condition a participant's session runs: it ends itself after ``episodes`` episodes (each until
+    the participant is happy, or ``max_proposals`` proposals), and its watchers see only the neutral label."""
+
+    store: StudyStore
+    study_id: str
+    participant: str  # the pseudonym, P01
+    condition: str  # never shown to the participant or sent to a console
+    label: str
+    position: int
+    of: int
+    episodes: int
+    max_proposals: int
+    seed: tuple[int, ...] = ()
+    """Of the condition's randomness (its model's and the loop's): the study's seed, the participant's number and
+    the position, so that a study run again with its seed (simulated volunteers) makes the same choices."""
+    done: int = 0
+    proposals: int = 0  # in the episode under way
+
+    def public(self) -> dict[str, Any]:
+        return {
+            "id": self.study_id,
+            "participant": self.participant,
+            "label": self.label,
+            "position": self.position,
+            "of": self.of,
+            "episodes": self.episodes,
+            "episodes_done": self.done,
+        }
+
+
+class Session:
+    """One user's session: ``simulation`` (emotions from buttons, the paper's simulation mode) or ``camera``.
+
+    The caller (:class:`SessionManager`) builds its robot adapter and speaker and calls :meth:`start`.
+    """
+
+    def __init__(
+        self,
+        memory: Memory,
+        user_id: str,
+        catalog: Catalog,
+        mode: str,
+        robot: Robot,
+        speaker: Speaker,
+        events: EventHub,
+        config: LoopConfig,
+        recognizer: EmotionRecognizer | None = None,
+        prior: PopulationPrior | None = None,
+        navigator: BusNavigator | None = None,
+        on_end: Callable[[Session], None] | None = None,
+        perception_slots: threading.Semaphore | None = None,
+        perception: PerceptionConfig | None = None,
+        robot_name: str | None = None,
+        model: DecisionModel | None = None,
+        study: StudyRun | None = None,
+        rng: np.random.Generator | None = None,
+    ) -> None:
+        self.user_id, self.catalog, self.mode, self.memory = user_id, catalog, mode, memory
+        self.study = study
+        self.robot_name = robot_name
+        self.held_until = math.inf
+        """Monotonic time until which this process surely holds the session (its last renewal plus most of the
+        lease): after it no goal is sent, even while the renewal hangs (another replica may take over)."""
+        self._slots = perception_slots or threading.Semaphore(1)
+        self.robot, self.speaker, self.events, self.navigator = robot, speaker, events, navigator
+        self.channel = ConsoleUser(
+            settings=self._answering,
+            on_event=events.publish,
+            speak=speaker.speak,
+            default_seconds=config.consent_timeout,
+        )
+        self.voice: VoiceListener | None = None  # started by the first audio of a user who answers by voice
+        self._voice_lock = threading.Lock()
+        self.engine = InteractionEngine(
+            memory,
+            user_id,
+            catalog,
+            self.channel,
+            robot,
+            speaker,
+            config=config,
+            on_event=events.publish,
+            session_mode=mode,
+            prior=prior,
+            robot_name=robot_name,
+            model=model,
+            study_condition=study.condition if study is not None else None,
+            rng=rng,
+        )
+        self.id = self.engine.session_id
+        events.session_id = self.id
+        self.pipeline = PerceptionPipeline(recognizer, config=perception) if mode == "camera" else None
+        self.failure: str | None = None
+        self.frames_processed = 0
+        self.frames_dropped = 0  # frames replaced by a newer one before they were perceived (the sockets count)
+        self._on_end = on_end
+        self._frame_lock = threading.Lock()  # the pipeline is not thread-safe; several sockets may feed one session
+        self._started = time.monotonic()
+        self._thread = threading.Thread(target=self._loop, name=f"session-{self.id}", daemon=True)
+
+    def _answering(self) -> ConsentSettings:
+        """The user's way of answering, read at each proposal (a change counts from the next one); the last one
+        known while the memory cannot be read (the loop's own check refuses to act then anyway)."""
+        try:
+            return self.memory.user(self.user_id).answering
+        except HredmError:
+            return self.channel.settings if hasattr(self, "channel") else ConsentSettings()
+
+    def lease_refusal(self) -> str | None:
+        if time.monotonic() < self.held_until:
+            return None
+        return "this service process could not renew the session's lease in time"
+
+    @property
+    def history(self) -> collections.deque[dict[str, Any]]:
+        return self.events.history
+
+    def start(self) -> None:
+        self._thread.start()
+
+    def _loop(self) -> None:
+        try:
+            while not self.engine.stopped.is_set():
+                record = self.engine.step()
+                if record is not None and self.study is not None and record.consent_via not in LAPSED:
+                    self._count_episode(record.emotion_after)
+        except Exception as exc:  # the loop must end visibly, whatever killed it
+            self.failure = (
+                exc.public_message() if isinstance(exc, HredmError) else f"internal error ({type(exc).__name__})"
+            )
+            if not isinstance(exc, HredmError):
+                log.exception("session %s failed", self.id)
+            self.events.publish({"type": "error", "detail": f"the session ended: {self.failure}"})
+            self.engine.stopped.set()
+            self.channel.close()
+        finally:
+            try:
+                self.engine.close()
+            except HredmError as exc:  # the database may still be unavailable: the session row stays open
+                log.warning("session %s: could not record its end: %s", self.id, exc)
+            self._close_voice()  # however the loop ended (a finished study, a refusal, a failure)
+            self.events.publish({"type": "state", "state": "failed" if self.failure else "ended"})
+            if self._on_end is not None:
+                self._on_end(self)
+
+    def _count_episode(self, after: str | None) -> None:
+        """A study session: one more proposal of the episode under way; an episode ends when the participant is
+        happy or after the study's most proposals, and the session when all its episodes did."""
+        run = self.study
+        assert run is not None
+        run.proposals += 1
+        if after != GOAL.label and run.proposals < run.max_proposals:
+            return
+        run.done, run.proposals = run.done + 1, 0
+        self.events.publish(
+            {"type": "episode", "label": run.label, "done": run.done, "of": run.episodes, "happy": after == GOAL.label}
+        )
+        if run.done >= run.episodes:
+            run.store.complete_session(self.id)
+            self.events.publish({"type": "condition_done", "label": run.label, "position": run.position, "of": run.of})
+            self.engine.stop()
+
+    # -- input -----------------------------------------------------------------------------------------------
+
+    def set_emotion(self, emotion: Emotion) -> None:
+        self.channel.set_emotion(emotion)
+
+    def answer(self, accept: bool, via: str = "click", proposal: int | None = None) -> bool:
+        """The user's answer to the proposal being asked (only if ``proposal`` is its id, when given); only
+        ``True`` itself is a yes."""
+        return self.channel.answer(accept, via, proposal)  # the channel takes only True itself as a yes
+
+    def press(self, key: str, proposal: int | None = None) -> bool:
+        """A switch press (see :meth:`ConsoleUser.press`); False when it answered nothing."""
+        return self.channel.press(key, proposal)
+
+    def extend(self, seconds: float, proposal: int | None = None) -> float:
+        """More time for the proposal being asked; the seconds now left (see :meth:`ConsoleUser.extend`)."""
+        return self.channel.extend(seconds, proposal)
+
+    def hear(self, chunk: bytes) -> None:
+        """One chunk of the user's microphone (16 kHz mono 16-bit PCM), decoded on the voice thread: a clear yes or
+        no said while a proposal is asked answers it, anything unclear asks once more, the rest answers nothing.
+
+        Raises:
+            ConflictError: If the user does not answer by voice.
+            SourceError: If the chunk is malformed (nothing of it is used).
+        """
+        if not self.channel.counts("voice"):
+            raise ConflictError("this user does not answer by voice: add the voice channel to their settings first")
+        with self._voice_lock:
+            if self.ended:
+                raise ConflictError("the session has ended")
+            if self.voice is None:
+                self.voice = VoiceListener(self._heard)
+            voice = self.voice
+        voice.feed(chunk)
+
+    def _close_voice(self) -> None:
+        with self._voice_lock:
+            voice, self.voice = self.voice, None
+        if voice is not None:
+            voice.close(wait=0.5)
+
+    def _heard(self, heard: Heard) -> None:
+        asked = self.channel.proposal
+        # Begun before this proposal was shown (decoded late, sent in a burst, or meant for the last one): it answers
+        # nothing. ``started_at`` dates the utterance's first sample by the stream's own clock.
+        late = asked is not None and heard.started_at < self.channel.offered_at
+        self.events.publish({"type": "heard", **heard.to_dict(), "proposal": None if late else asked})
+        if asked is None or late:
+            return
+        if heard.answer in (YES, NO):
+            self.channel.answer(heard.answer == YES, "voice", asked)
+        elif heard.kind == "unclear":
+            self.channel.unclear("voice", heard.reason, asked)
+
+    def control(self, action: str) -> None:
+        if action == "pause":
+            self.engine.pause()
+        elif action == "resume":
+            self.engine.resume()
+        else:
+            self.stop()
+
+    def stop(self, wait: float = 0.0) -> None:
+        """Stop the loop (cancelling the robot's task); with ``wait``, until its thread has finished."""
+        self.engine.stop()
+        self.channel.close()
+        self._close_voice()
+        if wait and self._thread.is_alive() and threading.current_thread() is not self._thread:
+            self._thread.join(wait)
+
+    @property
+    def ended(self) -> bool:
+        return self.engine.stopped.is_set()
+
+    def process_frame(self, jpeg: bytes, max_pixels: int | None = None) -> dict[str, Any]:
+        """Perceive one camera frame: faces out as an event; a confident target emotion and nods/shakes in.
+
+        Raises:
+            SourceError: If the session takes no frames, or the bytes are not an image.
+        """
+        if self.pipeline is None:
+            raise SourceError("this session is in simulation mode: it takes emotions, not camera frames")
+        image = decode_image(jpeg, "camera frame", max_pixels=max_pixels)
+        with self._frame_lock, self._slots:  # one frame of this session at a time, few of all sessions at once
+            self.frames_processed += 1
+            frame = Frame(image, time.monotonic() - self._started, self.frames_processed, "browser")
+            result = self.pipeline.process(frame)
+        self.memory.store_frame(self.user_id, jpeg)  # kept only when the user enabled it for themselves
+        target = result.target
+        if target.emotion is not None and target.certain:
+            self.channel.push_reading(Reading(target.emotion, target.confidence))
+            # ROS4HRI, for the robot's side
+            if self.navigator is not None and target.ros4hri is not None and target.track_id is not None:
+                self.navigator.show_expression(face_id(target.track_id), target.ros4hri, target.confidence)
+        if self.navigator is not None:
+            self.navigator.show_faces([face_id(f.track_id) for f in result.faces if f.track_id is not None])
+        # A nod or shake answers the proposal being asked only if all of its motion came after the proposal was
+        # shown (the detector reads a window of motion: a nod begun before must not accept what follows).
+        shown = self.channel.offered_at - self._started
+        window = self.pipeline.config.gestures.window
+        for gesture in result.gestures:
+            if self.channel.asking is not None and gesture.timestamp - window >= shown:
+                self.answer(gesture.gesture is Gesture.NOD, gesture.gesture.value)
+        event = {
+            "type": "faces",
+            "frame": hashlib.blake2b(jpeg, digest_size=6).hexdigest(),  # which frame this perceives
+            "width": int(image.shape[1]),
+            "height": int(image.shape[0]),
+            "faces": [f.to_dict() for f in result.faces],
+            "target": target.to_dict(),
+            "gestures": [g.to_dict() for g in result.gestures],
+            "processed": self.frames_processed,
+            "dropped": self.frames_dropped,
+        }
+        self.events.publish(event)
+        return event
+
+    def state(self) -> dict[str, Any]:
+        if self.failure:
+            state = "failed"
+        elif self.engine.stopped.is_set():
+            state = "stopped"
+        else:
+            state = "paused" if self.engine.paused else "running"
+        return {
+            "id": self.id,
+            "user_id": self.user_id,
+            "catalog": self.catalog.name,
+            "mode": self.mode,
+            "state": state,
+            "asking": self.channel.asking.id if self.channel.asking else None,
+            "proposal": self.channel.proposal,
+            "robot": self.robot.state(),
+            "robot_name": self.robot_name,
+            "failure": self.failure,
+            "study": self.study.public() if self.study is not None else None,
+            "answering": self.channel.settings.to_dict(),
+            "seconds_left": self.channel.seconds_left(),
+        }
