@@ -1,9 +1,11 @@
 #!/usr/bin/env bash
 # A longer Schemathesis run than the test suite's: every operation of the running service's own OpenAPI document,
 # every check, with the token. Loopback only; the service and its database are temporary.
-# Usage: tools/fuzz_api.sh [EXAMPLES_PER_OPERATION]   (from the repository root, with .venv installed)
+# Usage: tools/fuzz_api.sh [EXAMPLES_PER_OPERATION [SEED]]   (from the repository root, with .venv installed)
+# The defaults are the settings the conformance issue measured with: 30 examples, seed 1, one worker.
 set -euo pipefail
-examples="${1:-100}"
+examples="${1:-30}"
+seed="${2:-1}"
 dir="$(mktemp -d)"
 port="$(.venv/bin/python -c 'import socket; s = socket.socket(); s.bind(("127.0.0.1", 0)); print(s.getsockname()[1])')"
 token="fuzz-token-$(.venv/bin/python -c 'import secrets; print(secrets.token_hex(8))')"
@@ -12,5 +14,5 @@ HREDM_API_TOKEN="$token" HREDM_AUTH_FAILURE_DELAY=0 HREDM_SPEEDUP=50 \
 server=$!
 trap 'kill $server 2>/dev/null; rm -rf "$dir"' EXIT
 for _ in $(seq 1 100); do curl -sf "http://127.0.0.1:$port/health" >/dev/null && break; sleep 0.2; done
-.venv/bin/st run "http://127.0.0.1:$port/openapi.json" --checks all --max-examples "$examples" \
+.venv/bin/st run "http://127.0.0.1:$port/openapi.json" --checks all --max-examples "$examples" --seed "$seed" --workers 1 \
     --header "Authorization: Bearer $token" --no-color

@@ -4,6 +4,7 @@ on loopback, with the token and without it: no answer may be a server error or b
 Bounded for CI (``HREDM_FUZZ_EXAMPLES`` examples per operation, 8 by default); ``make fuzz`` runs a longer one.
 """
 
+import json
 import os
 import socket
 import subprocess
@@ -14,7 +15,7 @@ import urllib.request
 import pytest
 
 schemathesis = pytest.importorskip("schemathesis")
-from hypothesis import HealthCheck, settings  # noqa: E402
+from hypothesis import HealthCheck, given, settings  # noqa: E402
 
 TOKEN = "fuzz-token-0123456789abcdef"
 EXAMPLES = int(os.environ.get("HREDM_FUZZ_EXAMPLES", "8"))
@@ -46,20 +47,91 @@ def api_schema(tmp_path_factory):
                 process.kill()
                 pytest.fail(f"the service did not start: {process.stderr.read()}")
             time.sleep(0.2)
-    # Real data for the fuzzer to find: a user (whose id it may guess or not) and the shipped catalogs.
-    request = urllib.request.Request(
-        f"{url}/api/users",
-        data=b'{"display_name": "Ann"}',
-        headers={"Authorization": f"Bearer {TOKEN}", "Content-Type": "application/json"},
-    )
-    urllib.request.urlopen(request, timeout=5)
+    # Real data for the fuzzer to find: a user (whose id it may guess or not) and the shipped catalogs; and, per
+    # operation, fresh real ids (see ``seeds``).
+    post(url, "/api/users", {"display_name": "Ann"})
+    SERVICE["url"] = url
     yield schemathesis.openapi.from_url(f"{url}/openapi.json")
     process.terminate()
     process.wait(10)
     assert process.returncode in (0, -15), process.stderr.read()
 
 
+SERVICE: dict[str, str] = {}
+
+
+def post(url, path, body):
+    request = urllib.request.Request(
+        f"{url}{path}",
+        data=json.dumps(body).encode(),
+        headers={"Authorization": f"Bearer {TOKEN}", "Content-Type": "application/json"},
+    )
+    with urllib.request.urlopen(request, timeout=10) as response:
+        return json.loads(response.read())
+
+
+def get(url, path):
+    request = urllib.request.Request(f"{url}{path}", headers={"Authorization": f"Bearer {TOKEN}"})
+    with urllib.request.urlopen(request, timeout=10) as response:
+        return json.loads(response.read())
+
+
+def seeds() -> dict[str, str]:
+    """Real ids for the path parameters: a user with a live session, and a study with an enrolled participant.
+    Made afresh for each operation, so that one operation's DELETE or stop leaves the next one real ids too.
+    (Schemathesis alone guesses ids, and the operations that need one only ever answered 404.)"""
+    url = SERVICE["url"]
+    user = post(url, "/api/users", {"display_name": "Seeded"})
+    session = post(url, "/api/sessions", {"user_id": user["id"]})
+    # one declined proposal: a stored model, so that its export exists
+    post(url, f"/api/sessions/{session['id']}/emotion", {"emotion": "sadness"})
+    deadline = time.monotonic() + 10
+    while (asked := get(url, f"/api/sessions/{session['id']}")["proposal"]) is None:
+        assert time.monotonic() < deadline, "the seeded session made no proposal"
+        time.sleep(0.05)
+    post(url, f"/api/sessions/{session['id']}/consent", {"accept": False, "proposal": asked})
+    study = post(url, "/api/studies", {"name": "seeded", "conditions": ["hredm", "random"], "episodes": 1})
+    participant = post(url, f"/api/studies/{study['id']}/participants", {"consent": True})
+    return {
+        "user_id": user["id"],
+        "session_id": str(session["id"]),
+        "study_id": study["id"],
+        "participant": participant["user_id"],
+        "name": "simulation",
+    }
+
+
 FUZZ = settings(max_examples=EXAMPLES, deadline=None, suppress_health_check=list(HealthCheck), database=None)
+
+
+def fuzz_operation(operation, label, real, reached, figures, failures, headers, check):
+    """``EXAMPLES`` cases of one operation (its own function, so the Hypothesis test binds this operation's names)."""
+
+    @given(case=operation.as_strategy())
+    @FUZZ
+    def run(case):
+        figures["cases"] += 1
+        if real and figures["cases"] % 2:  # every other case names real things
+            for name in case.path_parameters:
+                # a study's participant is a user too (whose model a blinded study keeps from view: a 409)
+                participant = "/participants/" in case.path or figures["cases"] % 4 == 1
+                key = "participant" if name == "user_id" and participant else name
+                case.path_parameters[name] = real.get(key, case.path_parameters[name])
+            if case.query and "catalog" in case.query:
+                case.query["catalog"] = "simulation"
+        try:
+            response = case.call_and_validate(headers=headers)
+        except Exception as exc:  # a failed check: keep going, report all
+            failures.append(f"{case.method} {case.formatted_path}: {str(exc).splitlines()[0][:200]}")
+            return
+        if response.status_code >= 500:
+            figures["server errors"] += 1
+        if label in reached and response.status_code != 404:
+            reached[label] = True
+        if check is not None:
+            check(case, response, failures)
+
+    run()
 
 
 def fuzz(schema, headers, check=None):
@@ -67,31 +139,23 @@ def fuzz(schema, headers, check=None):
 
     (Schemathesis's pytest plugin does not load under this pytest, so the cases are drawn with Hypothesis here.)
     """
-    from hypothesis import given
 
     figures = {"operations": 0, "cases": 0, "server errors": 0}
     failures = []
+    reached: dict[str, bool] = {}  # per operation with path parameters: did a case get past the 404?
     for result in schema.get_all_operations():
         operation = result.ok()
         figures["operations"] += 1
+        label = f"{operation.method.upper()} {operation.path}"
+        real = seeds() if "{" in operation.path and headers else {}
+        if real:
+            reached[label] = False
 
-        @given(case=operation.as_strategy())
-        @FUZZ
-        def run(case):
-            figures["cases"] += 1
-            try:
-                response = case.call_and_validate(headers=headers)
-            except Exception as exc:  # a failed check: keep going, report all
-                failures.append(f"{case.method} {case.formatted_path}: {str(exc).splitlines()[0][:200]}")
-                return
-            if response.status_code >= 500:
-                figures["server errors"] += 1
-            if check is not None:
-                check(case, response, failures)
-
-        run()
+        fuzz_operation(operation, label, real, reached, figures, failures, headers, check)
+    figures["operations reached with real ids"] = sum(reached.values())
     print(figures)
-    return figures, failures
+    never = sorted(label for label, ok in reached.items() if not ok)
+    return figures, failures + [f"{label}: only ever 404" for label in never]
 
 
 def test_with_the_token_no_server_error_and_every_answer_as_documented(api_schema):
