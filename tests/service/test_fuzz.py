@@ -10,6 +10,7 @@ import socket
 import subprocess
 import sys
 import time
+import urllib.error
 import urllib.request
 
 import pytest
@@ -172,3 +173,27 @@ def test_without_the_token_every_data_operation_is_refused_as_documented(api_sch
     figures, failures = fuzz(api_schema, {}, refused)
     assert figures["server errors"] == 0
     assert failures == []
+
+
+def test_every_path_answers_an_undeclared_method_with_405_and_its_own_methods(api_schema):
+    """Schemathesis' ST205, which its fuzzing phase (this test's) does not send: for every path of the document, a
+    method it does not declare is a 405 whose ``Allow`` names exactly the methods the document gives that path
+    (the study routes once leaked ``/api/studies/{id}``'s DELETE onto ``/api/studies/conditions``)."""
+    url = SERVICE["url"]
+    wrong = []
+    for path, item in api_schema.raw_schema["paths"].items():
+        declared = {m.upper() for m in item if m in ("get", "put", "post", "delete", "patch")}
+        concrete = path.replace("{user_id}", "u-0000000000").replace("{session_id}", "1")
+        concrete = concrete.replace("{study_id}", "s-0000000000").replace("{name}", "simulation")
+        for method in sorted({"GET", "POST", "PUT", "PATCH", "DELETE", "OPTIONS"} - declared):
+            request = urllib.request.Request(f"{url}{concrete}", method=method, data=b"{}" if method != "GET" else None)
+            request.add_header("Authorization", f"Bearer {TOKEN}")
+            request.add_header("Content-Type", "application/json")
+            try:
+                urllib.request.urlopen(request, timeout=5)
+                wrong.append(f"{method} {path}: answered 2xx")
+            except urllib.error.HTTPError as error:
+                allow = {m.strip() for m in (error.headers.get("Allow") or "").split(",") if m.strip()}
+                if error.code != 405 or allow - {"HEAD"} != declared:
+                    wrong.append(f"{method} {path}: {error.code}, Allow {sorted(allow)} (declared {sorted(declared)})")
+    assert wrong == []

@@ -187,4 +187,29 @@ def create_app(settings: Settings | None = None) -> FastAPI:
         app.mount("/static", StaticFiles(directory=Path(static_dir)), name="static")
     app.include_router(api)
     app.include_router(socket_router)
+    _concrete_paths_first(app)
     return app
+
+
+METHODS = {"GET", "HEAD", "POST", "PUT", "PATCH", "DELETE", "OPTIONS"}
+
+
+def _concrete_paths_first(app: FastAPI) -> None:
+    """Resolve paths as OpenAPI does: a concrete path (``/api/studies/conditions``) before a template that also
+    matches it (``/api/studies/{study_id}``). Starlette tries routes in order, so a method the concrete path does
+    not declare would reach the template's route (a DELETE of the study "conditions": a 404); here such a method
+    meets a route of the concrete path first that answers 405 (with its own ``Allow``, see ``http_error``)."""
+    paths = app.openapi()["paths"]
+    templates = [compile_path(t)[0] for t in paths if "{" in t]
+    first = []
+    for path, operations in paths.items():
+        if "{" in path or not any(t.fullmatch(path) for t in templates):
+            continue
+        other = METHODS - {m.upper() for m in operations} - ({"HEAD"} if "get" in operations else set())
+
+        async def not_allowed() -> None:
+            raise StarletteHTTPException(405)
+
+        app.add_api_route(path, not_allowed, methods=sorted(other), include_in_schema=False)
+        first.append(app.router.routes.pop())
+    app.router.routes[:0] = first
