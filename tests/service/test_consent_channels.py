@@ -27,6 +27,12 @@ def start(client, user_id):
     return response.json()
 
 
+def propose(ws, kind):
+    """The user is sad, so the robot proposes: the first event of ``kind`` after (``proposal``, ``answer_time``)."""
+    ws.send_text(json.dumps({"type": "emotion", "emotion": "sadness"}))
+    return until(ws, kind)[0]
+
+
 def speak_into(ws, text):
     """``text`` into the socket as the console sends it: after the proposal is shown, in quarter seconds."""
     time.sleep(0.4)  # a person starts to answer after the proposal appears (earlier speech answers nothing)
@@ -77,14 +83,12 @@ def test_a_spoken_yes_and_no_into_the_websocket_are_recorded_with_their_channel(
     session = start(client, user["id"])
     with client.websocket_connect(ws_url(client, session["id"])) as ws:
         ws.receive_json()
-        ws.send_text(json.dumps({"type": "emotion", "emotion": "sadness"}))
-        until(ws, "answer_time")
+        propose(ws, "answer_time")
         speak_into(ws, "no")
         record, seen = until(ws, "interaction")
         assert record["accepted"] is False and record["consent_via"] == "voice"
         assert any(e["type"] == "heard" and e["answer"] == "no" for e in seen)
-        ws.send_text(json.dumps({"type": "emotion", "emotion": "sadness"}))
-        until(ws, "answer_time")
+        propose(ws, "answer_time")
         speak_into(ws, "yes")
         consent, _ = until(ws, "consent")
         assert consent["consent"] == "accepted" and consent["via"] == "voice"
@@ -96,8 +100,7 @@ def test_other_words_ask_again_and_never_accept(client):
     session = start(client, user["id"])
     with client.websocket_connect(ws_url(client, session["id"])) as ws:
         ws.receive_json()
-        ws.send_text(json.dumps({"type": "emotion", "emotion": "sadness"}))
-        until(ws, "answer_time")
+        propose(ws, "answer_time")
         for text in ("maybe", "hello"):
             speak_into(ws, text)
             if text == "maybe":
@@ -138,8 +141,7 @@ def test_a_switch_press_outside_the_answer_window_answers_nothing_and_inside_it_
     assert outside.status_code == 409 and "nothing is being asked" in outside.json()["detail"]
     with client.websocket_connect(ws_url(client, sid)) as ws:
         ws.receive_json()
-        ws.send_text(json.dumps({"type": "emotion", "emotion": "sadness"}))
-        proposal, _ = until(ws, "proposal")
+        proposal = propose(ws, "proposal")
         click = client.post(
             f"/api/sessions/{sid}/consent", json={"accept": True, "proposal": proposal["id"]}, headers=AUTH
         )
@@ -156,8 +158,7 @@ def test_the_users_answer_time_counts_and_more_time_extends_it(client):
     session = start(client, user["id"])
     with client.websocket_connect(ws_url(client, session["id"])) as ws:
         ws.receive_json()
-        ws.send_text(json.dumps({"type": "emotion", "emotion": "sadness"}))
-        proposal, _ = until(ws, "proposal")
+        proposal = propose(ws, "proposal")
         assert proposal["answer_seconds"] == 5
         started = time.monotonic()
         until(ws, "answer_time")
@@ -190,8 +191,7 @@ def test_a_yes_begun_before_the_proposal_answers_nothing_even_sent_in_one_chunk(
     session = start(client, user["id"])
     with client.websocket_connect(ws_url(client, session["id"])) as ws:
         ws.receive_json()
-        ws.send_text(json.dumps({"type": "emotion", "emotion": "sadness"}))
-        until(ws, "proposal")
+        propose(ws, "proposal")
         time.sleep(0.3)
         second = np.zeros(RATE, np.int16)
         yes = espeak("yes", "en-us+f2", 150, 50)

@@ -116,9 +116,3 @@ class ConsentSettings:
             return cls()
         data = json.loads(text)
         return cls.from_dict(data) if data else cls()
-
-    def changed(self, **changes: Any) -> ConsentSettings:
-        """A copy with some settings changed (``None`` leaves one as it is), validated."""
-        data = self.to_dict()
-        data.update({k: v for k, v in changes.items() if v is not None})
-        return ConsentSettings.from_dict(data)

@@ -25,7 +25,6 @@ from __future__ import annotations
 
 import contextlib
 import logging
-import os
 import queue
 import threading
 import time
@@ -409,8 +408,3 @@ def hear_file(path: str | Path, recognizer: YesNoRecognizer | None = None) -> li
     utterances = Utterances()
     found = list(utterances.feed(samples)) + list(utterances.end())
     return [recognizer.hear(u) for u in found]
-
-
-def espeak_available() -> bool:
-    """Whether espeak-ng (for synthetic test voices) is on the PATH."""
-    return any((Path(d) / "espeak-ng").exists() for d in os.environ.get("PATH", "").split(os.pathsep))
