@@ -3,24 +3,27 @@
 Each sample goes through what the console's microphone goes through: the voice activity detector finds its
 utterances, the recogniser decides each one (``interaction/voice.py``). A "yes" sample is recognised when an
 utterance is heard as yes; any other sample is a false accept when an utterance is heard as yes. Intervals are
-Clopper-Pearson 95 %. The voices are split in two halves (``voice_samples.voices``): tune the settings on
-``--half tune``, report ``--half test``.
+Clopper-Pearson 95 %. espeak-ng's voices are split in two halves (``voice_samples.voices``): the word classifier
+is trained and the settings tuned on ``--half tune``; report ``--half test``, and ``--half engines`` (flite's and
+Festival's voices, made from recordings of people, never used in tuning). "unseen" are words the classifier was
+never trained on.
 
-Run: .venv/bin/python benchmarks/voice_consent.py [--half test] [--voices N] [--filler-weight W]
-     [--word-weight W] [--seed S] [--show-false-accepts]
+Run: .venv/bin/python benchmarks/voice_consent.py [--half test|engines] [--judges net+sphinx|net|sphinx]
+     [--voices N] [--per-voice N] [--answer-takes N] [--seed S] [--save samples.csv] [--show-false-accepts]
 """
 
 from __future__ import annotations
 
 import argparse
+import csv
 import time
 from collections import Counter, defaultdict
 
 import numpy as np
 from scipy.stats import binomtest
 
-from hredm.interaction.voice import RATE, Utterances, VoiceSettings, YesNoRecognizer
-from hredm.interaction.voice_samples import voice_set, voices
+from hredm.interaction.voice import JUDGES, RATE, Utterances, VoiceSettings, YesNoRecognizer
+from hredm.interaction.voice_samples import HALVES, voice_set, voices
 
 
 def interval(k: int, n: int) -> str:
@@ -32,7 +35,11 @@ def interval(k: int, n: int) -> str:
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--half", choices=("tune", "test"), default="test")
+    parser.add_argument("--half", choices=HALVES, default="test")
+    parser.add_argument("--judges", choices=JUDGES, default=VoiceSettings.judges)
+    parser.add_argument("--per-voice", type=int, default=1, help="renditions of every word per voice")
+    parser.add_argument("--answer-takes", type=int, default=1, help="and of yes and no, this many times more")
+    parser.add_argument("--save", help="a CSV of every sample: what it was, what was heard, the scores")
     parser.add_argument("--voices", type=int, default=0, help="only the first N voices of the half (0: all)")
     parser.add_argument("--filler-weight", type=float, default=VoiceSettings.filler_weight)
     parser.add_argument("--word-weight", type=float, default=VoiceSettings.word_weight)
@@ -40,16 +47,18 @@ def main() -> None:
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument("--show-false-accepts", action="store_true")
     args = parser.parse_args()
-    settings = VoiceSettings(filler_weight=args.filler_weight, word_weight=args.word_weight)
+    settings = VoiceSettings(judges=args.judges, filler_weight=args.filler_weight, word_weight=args.word_weight)
     recognizer = YesNoRecognizer(settings)
     rng = np.random.default_rng(args.seed)
     chosen = voices(args.half)[: args.voices or None]
-    print(f"{args.half} half: {len(chosen)} voices; filler weight {args.filler_weight:g}, word weight "
-          f"{args.word_weight:g}")  # fmt: skip
+    print(f"{args.half}: {len(chosen)} voices; judges {args.judges}; filler weight {args.filler_weight:g}, word "
+          f"weight {args.word_weight:g}")  # fmt: skip
+    rows: list[list[object]] = []
     counts: dict[str, Counter[str]] = defaultdict(Counter)
     false_accepts: list[str] = []
     cpu = audio = 0.0
-    for sample in voice_set(args.half, rng, noises=args.noises, first=args.voices):
+    samples = voice_set(args.half, rng, args.per_voice, args.noises, args.voices, args.answer_takes)
+    for sample in samples:
         pad = np.zeros(RATE // 2, np.int16)
         start = time.process_time()
         finder = Utterances()
@@ -59,10 +68,20 @@ def main() -> None:
         answers = {h.answer for h in heard}
         kinds = {h.kind for h in heard}
         counts[sample.truth]["n"] += 1
+        done = sum(c["n"] for c in counts.values())
+        if done % 1000 == 0:
+            print(f"  {done} samples", flush=True)
         counts[sample.truth]["yes"] += "yes" in answers
         counts[sample.truth]["no"] += "no" in answers and "yes" not in answers
         counts[sample.truth]["unclear"] += "unclear" in kinds and not answers - {None}
         counts[sample.truth]["nothing"] += not heard or kinds == {"ignored"}
+        if args.save:
+            p = [h.scores for h in heard if h.scores is not None]
+            top = max(p, key=lambda s: s.yes) if p else None
+            probabilities = [round(v, 5) for v in (top.yes, top.no, top.other, top.noise)] if top else [""] * 4
+            rows.append([sample.truth, sample.text, sample.voice, sample.speed, sample.pitch, sample.noise or "",
+                         "" if sample.snr is None else sample.snr, "|".join(h.answer or h.kind for h in heard),
+                         "|".join(h.words for h in heard), *probabilities])  # fmt: skip
         if sample.truth != "yes" and "yes" in answers:
             false_accepts.append(sample.name)
             if args.show_false_accepts:
@@ -72,13 +91,19 @@ def main() -> None:
     print(f"yes recognised:           {interval(yes['yes'], yes['n'])}  (heard as no {yes['no']}, unclear "
           f"{yes['unclear']}, nothing {yes['nothing']})")  # fmt: skip
     total_k = total_n = 0
-    for truth in ("no", "other", "noise"):
+    for truth in ("no", "other", "unseen", "noise"):
         c = counts[truth]
         total_k, total_n = total_k + c["yes"], total_n + c["n"]
-        print(f"false accept, {truth:6s}:     {interval(c['yes'], c['n'])}")
+        print(f"false accept, {truth:7s}:     {interval(c['yes'], c['n'])}")
     print(f"false accept, all:        {interval(total_k, total_n)}")
     no = counts["no"]
     print(f"no recognised:            {interval(no['no'], no['n'])}")
+    if args.save:
+        with open(args.save, "w", newline="") as f:
+            out = csv.writer(f)
+            out.writerow(["truth", "text", "voice", "speed", "pitch", "noise", "snr", "heard", "words", "p_yes",
+                          "p_no", "p_other", "p_noise"])  # fmt: skip
+            out.writerows(rows)
 
 
 if __name__ == "__main__":

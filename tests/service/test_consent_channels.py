@@ -202,3 +202,37 @@ def test_a_yes_begun_before_the_proposal_answers_nothing_even_sent_in_one_chunk(
         record, _ = until(ws, "interaction")
     assert heard["answer"] == "yes" and heard["proposal"] is None  # heard, and taken as said before
     assert record["accepted"] is False and record["consent_via"] == "timeout"
+
+
+def test_a_nod_counts_only_if_all_its_motion_came_after_the_proposal(client, monkeypatch):
+    """Through a camera session: a nod the detector reports just after the proposal, but whose motion began before
+    it, answers nothing; one that began after accepts, recorded as a nod. (The gesture reports are injected into
+    the real pipeline's results: nodding photographs are not at hand.)"""
+    from dataclasses import replace
+
+    from hredm.emotions import Emotion
+    from hredm.interaction.engine import Reading
+    from hredm.perception.gestures import Gesture, GestureEvent
+    from tests.service.test_api import jpeg
+
+    user = make_user(client, channels=["nod"])
+    session = client.post("/api/sessions", json={"user_id": user["id"], "mode": "camera"}, headers=AUTH).json()
+    (live,) = [s for s in client.app.state.services.sessions.live() if s.id == session["id"]]
+    reported: list[GestureEvent] = []
+    real = live.pipeline.process
+    monkeypatch.setattr(live.pipeline, "process", lambda frame: replace(real(frame), gestures=list(reported)))
+    blank = jpeg(np.full((120, 160, 3), 128, np.uint8))
+    with client.websocket_connect(ws_url(client, session["id"])) as ws:
+        ws.receive_json()
+        live.channel.push_reading(Reading(Emotion.SADNESS, 0.95))
+        until(ws, "proposal")
+        shown = live.channel.offered_at - live._started
+        window = live.pipeline.config.gestures.window
+        reported[:] = [GestureEvent(Gesture.NOD, 1, 0.9, shown + window / 2, 3)]  # began before it was shown
+        ws.send_bytes(blank)
+        until(ws, "faces")
+        assert live.channel.asking is not None and live.state()["asking"] is not None
+        reported[:] = [GestureEvent(Gesture.NOD, 1, 0.9, shown + window + 0.2, 3)]
+        ws.send_bytes(blank)
+        consent, _ = until(ws, "consent")
+    assert consent["consent"] == "accepted" and consent["via"] == "nod"

@@ -30,4 +30,31 @@ def hear(
             typer.echo(f"{file.name}: no speech found")
         for h in heard:
             answer = h.answer or h.kind
-            typer.echo(f"{file.name}: {answer} ({h.reason}; {h.seconds:.2f} s; decoded {h.words or '-'})")
+            p = "" if h.scores is None else f"; p(yes) {h.scores.yes:.2f}, p(no) {h.scores.no:.2f}"
+            typer.echo(f"{file.name}: {answer} ({h.reason}; {h.seconds:.2f} s; decoded {h.words or '-'}{p})")
+
+
+@app.command("train")
+@reports_errors
+def train(
+    out: Path = typer.Option(..., help="Where to write the word model (.onnx)."),
+    answer_takes: int = typer.Option(16, help="Clips of yes (and of no) per voice."),
+    hard_takes: int = typer.Option(3, help="More clips of the words closest to yes and no, per voice."),
+    noises: int = typer.Option(3000, help="Clips of noise alone."),
+    epochs: int = typer.Option(14, help="Passes over the set."),
+    cache: Path | None = typer.Option(None, help="Keep the set in this .npz file, and read it from there next time."),
+    voices: int = typer.Option(0, help="Only the first N voices of the tuning half (0: all)."),
+    seed: int = typer.Option(0, help="Random seed."),
+) -> None:
+    """Train the voice channel's word classifier on espeak-ng's tuning voices (needs torch and espeak-ng).
+
+    Example: hredm voice train --out src/hredm/interaction/weights/yesno.onnx
+    """
+    from hredm.interaction.voice_train import TrainSettings
+    from hredm.interaction.voice_train import train as run
+
+    settings = TrainSettings(
+        answer_takes=answer_takes, noises=noises, epochs=epochs, seed=seed, voices=voices, hard_takes=hard_takes
+    )
+    run(out, settings, progress=lambda line: typer.echo(line), cache=cache)
+    typer.echo(f"Wrote {out}")

@@ -30,12 +30,13 @@ import threading
 import time
 import wave
 from collections.abc import Callable, Iterator
-from dataclasses import dataclass, replace
+from dataclasses import asdict, dataclass, replace
 from pathlib import Path
 
 import numpy as np
 
-from hredm.errors import DataFileError, SourceError
+from hredm.errors import ConfigError, DataFileError, SourceError
+from hredm.interaction.voice_net import WEIGHTS, WordNet, WordScores
 
 log = logging.getLogger(__name__)
 
@@ -58,6 +59,11 @@ OTHER_WORDS = (
     "nah",
 )  # fmt: skip
 """Everyday words, as their own paths: a sentence decodes as words, not as a yes."""
+YES_LIKE = frozenset(("yes", "yet", "yell", "yeah", "yep", "yesterday", "years", "yours", "you", "us"))
+"""What pocketsphinx may decode a "yes" as (it hears many voices' "yes" as one of these): beside the classifier's
+yes, pocketsphinx must not have heard another word."""
+NO_LIKE = frozenset(("no", "know", "nope", "now", "nose", "note", "knew", "new", "go", "so", "oh", "low", "own", "toe"))
+JUDGES = ("net+sphinx", "net", "sphinx")
 FILLERS = {"noise_": "+NSN+", "speech_": "+SPN+"}
 """The acoustic model's own noise and unintelligible-speech models, as words: what no word matches goes here."""
 
@@ -65,6 +71,9 @@ FILLERS = {"noise_": "+NSN+", "speech_": "+SPN+"}
 @dataclass(frozen=True)
 class VoiceSettings:
     """Attributes:
+    judges: Who decides: ``net+sphinx`` (the word classifier says yes, and pocketsphinx's best path is "yes" or
+        a word like it, not another word; the default), ``net`` (the classifier alone) or ``sphinx``
+        (pocketsphinx's grammar alone: its best path is the lone word).
     filler_weight: The noise models' weight against one answer word's (higher: more is rejected as noise).
     word_weight: The other words' weight against one answer word's.
     min_seconds: Shorter speech is ignored (a click, a breath).
@@ -73,10 +82,11 @@ class VoiceSettings:
     max_clipped: Fraction of samples at full scale above which the audio is distorted: unclear.
     """
 
+    judges: str = "net+sphinx"
     filler_weight: float = 1.0
     word_weight: float = 1.0
     min_seconds: float = 0.15
-    max_seconds: float = 1.1
+    max_seconds: float = 1.6
     min_dbfs: float = -50.0
     max_clipped: float = 0.005
 
@@ -104,6 +114,7 @@ class Heard:
     seconds: float = 0.0
     started_at: float = 0.0
     ended_at: float = 0.0
+    scores: WordScores | None = None
 
     def to_dict(self) -> dict[str, object]:
         return {
@@ -112,6 +123,7 @@ class Heard:
             "reason": self.reason,
             "words": self.words,
             "seconds": round(self.seconds, 2),
+            "scores": None if self.scores is None else {k: round(v, 3) for k, v in asdict(self.scores).items()},
         }
 
 
@@ -147,7 +159,7 @@ class YesNoRecognizer:
         DataFileError: If pocketsphinx or its model is missing.
     """
 
-    def __init__(self, settings: VoiceSettings | None = None) -> None:
+    def __init__(self, settings: VoiceSettings | None = None, net_path: str | Path | None = None) -> None:
         self.settings = settings or VoiceSettings()
         try:
             from pocketsphinx import Decoder
@@ -165,6 +177,9 @@ class YesNoRecognizer:
             self._decoder.add_word(word, pronunciation, i == len(added) - 1)  # the last one commits them all
         self._decoder.add_jsgf_string("answer", grammar(self.settings).encode())
         self._decoder.activate_search("answer")
+        if self.settings.judges not in JUDGES:
+            raise ConfigError(f"judges must be one of {', '.join(JUDGES)}, got {self.settings.judges!r}")
+        self._net = None if self.settings.judges == "sphinx" else WordNet(net_path or WEIGHTS)
 
     def hear(self, samples: np.ndarray) -> Heard:
         """What ``samples`` (one utterance, int16) say."""
@@ -184,16 +199,31 @@ class YesNoRecognizer:
         if seconds > settings.max_seconds:
             return Heard(None, "unclear", f"too long for one word ({seconds:.1f} s)", seconds=seconds)
         words = self._decode(x)
-        # Only the word alone: noise or unintelligible speech beside it ("not yes", "yes or no", "say yes") is not
-        # a clear answer, however the decoder labels the rest.
-        if words == YES:
-            return Heard(YES, "answer", "yes", words, seconds)
-        if words == NO:
-            return Heard(NO, "answer", "no", words, seconds)
         said = " ".join("…" if w in FILLERS else w for w in words.split())
-        if not words or all(w == "noise_" for w in words.split()):
-            return Heard(None, "ignored", "no word, only noise", words[:60], seconds)
-        return Heard(None, "unclear", f"heard {said[:40]!r}, not yes or no", words[:60], seconds)
+        if settings.judges == "sphinx":
+            # Only the word alone: noise or unintelligible speech beside it ("not yes", "yes or no", "say yes") is
+            # not a clear answer, however the decoder labels the rest.
+            if words in (YES, NO):
+                return Heard(words, "answer", words, words, seconds)
+            if not words or all(w == "noise_" for w in words.split()):
+                return Heard(None, "ignored", "no word, only noise", words[:60], seconds)
+            return Heard(None, "unclear", f"heard {said[:40]!r}, not yes or no", words[:60], seconds)
+        assert self._net is not None
+        scores = self._net.scores(x)
+        spoken = [w for w in words.split() if w not in FILLERS]
+        agrees = {YES: not spoken or spoken == [YES] or (len(spoken) == 1 and spoken[0] in YES_LIKE),
+                  NO: not spoken or spoken == [NO] or (len(spoken) == 1 and spoken[0] in NO_LIKE)}  # fmt: skip
+        both = settings.judges == "net+sphinx"
+        if scores.yes >= self._net.yes_threshold:
+            if agrees[YES] or not both:
+                return Heard(YES, "answer", f"yes ({scores.yes:.2f})", words[:60], seconds, scores=scores)
+            return Heard(None, "unclear", f"yes-like, but decoded {said[:40]!r}", words[:60], seconds, scores=scores)
+        if scores.no >= self._net.no_threshold and (agrees[NO] or not both):
+            return Heard(NO, "answer", f"no ({scores.no:.2f})", words[:60], seconds, scores=scores)
+        if scores.best() == "noise":
+            return Heard(None, "ignored", "no word, only noise", words[:60], seconds, scores=scores)
+        return Heard(None, "unclear", f"not a clear yes or no (decoded {said[:40]!r})", words[:60], seconds,
+                     scores=scores)  # fmt: skip
 
     def _decode(self, x: np.ndarray) -> str:
         pad = np.zeros(RATE // 10, np.int16)  # the model expects silence around a word
@@ -305,7 +335,8 @@ class Utterances:
     def end(self) -> Iterator[np.ndarray]:
         """The stream ended: the utterance under way, if any."""
         if self._endpointer.in_speech:
-            rest = self._endpointer.end_stream(self._pending[: self._frame])
+            # end_stream needs at least one sample: a stream that ended on a frame's edge gives it silence
+            rest = self._endpointer.end_stream(self._pending[: self._frame] or bytes(self._frame))
             if rest is not None:
                 self._speech.append(rest)
         self._pending = b""

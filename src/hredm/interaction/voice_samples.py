@@ -13,9 +13,12 @@ from __future__ import annotations
 import io
 import shutil
 import subprocess
+import tempfile
 import wave
 from collections.abc import Iterator
 from dataclasses import dataclass
+from functools import lru_cache
+from pathlib import Path
 
 import numpy as np
 from scipy.signal import resample_poly
@@ -40,6 +43,12 @@ OTHER_SPEECH = (
     "hello", "maybe", "stop", "okay", "please", "thank you", "not now", "later", "what", "help", "water",
     "I don't know", "good morning", "is it time", "where is my phone", "turn on the television", "one two three",
 )  # fmt: skip
+HELD_OUT_WORDS = (
+    "jess", "nest", "vest", "zest", "jest", "yen", "yelp", "mesh", "fez", "yank",
+    "nor", "noon", "gnome", "nosy", "knot", "yo", "hey", "alright", "never mind", "coffee please",
+)  # fmt: skip
+"""Words the word classifier is never trained on (``voice_train``), many of them close to yes or no: the
+benchmark's measure of words it has not learnt."""
 NOISES = ("white", "pink", "brown", "hum", "clicks", "babble", "tones", "silence")
 SNRS = (None, 20.0, 10.0, 5.0)
 """Speech alone, and mixed with noise at these signal-to-noise ratios (dB)."""
@@ -71,6 +80,58 @@ def espeak(text: str, voice: str = "en-us", speed: int = 160, pitch: int = 50) -
     return np.clip(np.round(x), -32768, 32767).astype(np.int16)
 
 
+OTHER_ENGINES = (
+    "flite:kal16", "flite:kal", "flite:awb", "flite:rms", "flite:slt",
+    "festival:kal_diphone", "festival:ked_diphone", "festival:cmu_us_slt_arctic_hts",
+)  # fmt: skip
+"""Voices of other synthesisers (flite and Festival), built from recordings of real speakers (diphones, units,
+statistical models): never used in tuning or training, the benchmark's check that what was learnt from espeak-ng
+carries over to voices made another way."""
+
+
+def synthesise(text: str, voice: str, stretch: float = 1.0, pitch: float = 1.0) -> np.ndarray:
+    """``text`` spoken by ``engine:voice`` of :data:`OTHER_ENGINES` (or an espeak-ng voice name), ``stretch``
+    times as long and ``pitch`` times as high (by resampling), as int16 samples at 16 kHz.
+
+    Raises:
+        ConfigError: If the engine is not installed or fails.
+    """
+    engine, _, name = voice.rpartition(":")
+    if not engine:
+        return espeak(text, name, int(160 / stretch), int(50 * pitch))
+    programs = {"flite": "flite", "festival": "text2wave"}
+    if engine not in programs:
+        raise ConfigError(f"unknown speech engine {engine!r}; expected flite or festival")
+    program = shutil.which(programs[engine])
+    if program is None:
+        raise ConfigError(f"{engine} is not installed (apt-get install {engine})")
+    with tempfile.TemporaryDirectory() as tmp:
+        out = Path(tmp) / "speech.wav"
+        if engine == "flite":
+            cmd = [program, "-voice", name, "-t", text, "-o", str(out), "--setf", f"duration_stretch={stretch:.3f}"]
+            done = subprocess.run(cmd, capture_output=True, timeout=30, check=False)
+        else:
+            cmd = [program, "-eval", f"(voice_{name})", "-eval", f"(Parameter.set 'Duration_Stretch {stretch:.3f})",
+                   "-o", str(out)]  # fmt: skip
+            done = subprocess.run(cmd, input=text.encode(), capture_output=True, timeout=60, check=False)
+        if done.returncode != 0 or not out.exists():
+            raise ConfigError(f"{engine} could not speak {text!r} with {name}: {done.stderr.decode()[:200]}")
+        with wave.open(str(out)) as w:
+            rate = w.getframerate()
+            x = np.frombuffer(w.readframes(w.getnframes()), dtype="<i2").astype(np.float64)
+    rate = round(rate * pitch)  # played back faster: higher (and shorter)
+    if rate != RATE:
+        g = np.gcd(RATE, rate)
+        x = resample_poly(x, RATE // g, rate // g)
+    return np.clip(np.round(x), -32768, 32767).astype(np.int16)
+
+
+def engines_available() -> list[str]:
+    """The voices of :data:`OTHER_ENGINES` whose synthesiser is installed."""
+    have = {"flite": shutil.which("flite") is not None, "festival": shutil.which("text2wave") is not None}
+    return [v for v in OTHER_ENGINES if have[v.split(":")[0]]]
+
+
 def noise(kind: str, seconds: float, rng: np.random.Generator, level_dbfs: float = -30.0) -> np.ndarray:
     """A noise of ``kind`` (:data:`NOISES`), int16 at ``level_dbfs`` RMS."""
     n = max(round(seconds * RATE), 1)
@@ -96,12 +157,7 @@ def noise(kind: str, seconds: float, rng: np.random.Generator, level_dbfs: float
             x[start : start + step] = np.sin(2 * np.pi * f0 * seg) + 0.3 * np.sin(4 * np.pi * f0 * seg)
     elif kind == "babble":  # several voices at once, none of them an answer
         x = np.zeros(n)
-        for sentence, voice in zip(
-            ("the weather is nice today", "where did you put the keys", "dinner will be ready soon"),
-            ("en-gb", "en-us+f2", "en-029+m3"),
-            strict=True,
-        ):
-            s = espeak(sentence, voice, 170, 50).astype(np.float64)
+        for s in _babble_voices():
             s = np.tile(s, int(np.ceil(n / max(len(s), 1))))[:n]
             x = x + np.roll(s, int(rng.integers(0, n)))
     elif kind == "silence":
@@ -109,6 +165,18 @@ def noise(kind: str, seconds: float, rng: np.random.Generator, level_dbfs: float
     else:
         raise ConfigError(f"unknown noise {kind!r}; expected one of {', '.join(NOISES)}")
     return _at_level(np.asarray(x, dtype=np.float64), level_dbfs)
+
+
+@lru_cache(maxsize=1)
+def _babble_voices() -> tuple[np.ndarray, ...]:
+    return tuple(
+        espeak(sentence, voice, 170, 50).astype(np.float64)
+        for sentence, voice in zip(
+            ("the weather is nice today", "where did you put the keys", "dinner will be ready soon"),
+            ("en-gb", "en-us+f2", "en-029+m3"),
+            strict=True,
+        )
+    )
 
 
 def _at_level(x: np.ndarray, level_dbfs: float) -> np.ndarray:
@@ -145,32 +213,51 @@ class Sample:
         return f"{self.truth}|{self.text}|{self.voice}|s{self.speed}|p{self.pitch}|{where}"
 
 
+HALVES = ("tune", "test", "engines")
+"""The sets: espeak-ng's tuning half (the only voices tuned or trained on), its test half, and the voices of
+other synthesisers (:data:`OTHER_ENGINES`, those installed)."""
+
+
 def voices(half: str) -> list[str]:
-    """The voices of one half (``tune`` or ``test``): each accent with alternate variants, so that both halves
-    have every accent and no voice is in both."""
-    if half not in ("tune", "test"):
-        raise ConfigError(f"half must be tune or test, got {half!r}")
+    """The voices of one set (:data:`HALVES`). espeak-ng's halves alternate its variants over its accents, so
+    that both have every accent and no voice is in both."""
+    if half not in HALVES:
+        raise ConfigError(f"half must be one of {', '.join(HALVES)}, got {half!r}")
+    if half == "engines":
+        return engines_available()
     keep = 0 if half == "tune" else 1
     return [a + v for i, a in enumerate(ACCENTS) for j, v in enumerate(VARIANTS) if (i + j) % 2 == keep]
 
 
 def voice_set(
-    half: str, rng: np.random.Generator, per_voice: int = 1, noises: int = 60, first: int = 0
+    half: str,
+    rng: np.random.Generator,
+    per_voice: int = 1,
+    noises: int = 60,
+    first: int = 0,
+    answer_takes: int = 1,
 ) -> Iterator[Sample]:
-    """The samples of one half: every word of :data:`YES_WORDS`, :data:`NO_WORDS` and :data:`OTHER_SPEECH` by
-    each voice (a random speed and pitch, clean or mixed with a random noise at a random level of :data:`SNRS`),
-    ``per_voice`` times; then ``noises`` noises alone at random levels. ``first``: only that many voices."""
+    """The samples of one set: every word of :data:`YES_WORDS`, :data:`NO_WORDS`, :data:`OTHER_SPEECH` and
+    :data:`HELD_OUT_WORDS` by each voice (a random speed and pitch, clean or mixed with a random noise at a
+    random level of :data:`SNRS`), ``per_voice`` times, the answers ``answer_takes`` times more; then ``noises``
+    noises alone at random levels. ``first``: only that many voices. Speed and pitch are in percent of the
+    voice's own."""
     for voice in voices(half)[: first or None]:
         for _ in range(per_voice):
-            speed, pitch = int(rng.integers(110, 221)), int(rng.integers(20, 81))
-            for truth, texts in (("yes", YES_WORDS), ("no", NO_WORDS), ("other", OTHER_SPEECH)):
-                for text in texts:
+            for truth, texts, takes in (
+                ("yes", YES_WORDS, answer_takes), ("no", NO_WORDS, answer_takes), ("other", OTHER_SPEECH, 1),
+                ("unseen", HELD_OUT_WORDS, 1),
+            ):  # fmt: skip
+                for text in texts * takes:
+                    stretch, pitch = float(rng.uniform(0.73, 1.45)), float(rng.uniform(0.6, 1.4))
+                    if ":" in voice:  # resampling shifts a recorded voice's formants too: less of it
+                        pitch = 1 + (pitch - 1) / 4
                     snr = SNRS[int(rng.integers(len(SNRS)))]
                     kind = None if snr is None else NOISES[int(rng.integers(len(NOISES) - 1))]
-                    audio = espeak(text, voice, speed, pitch)
+                    audio = synthesise(text, voice, stretch, pitch)
                     if kind is not None and snr is not None:
                         audio = mix(audio, kind, snr, rng)
-                    yield Sample(truth, text, voice, speed, pitch, kind, snr, audio)
+                    yield Sample(truth, text, voice, round(100 / stretch), round(100 * pitch), kind, snr, audio)
     for _ in range(noises):
         kind = NOISES[int(rng.integers(len(NOISES)))]
         level = float(rng.uniform(-45, -10))

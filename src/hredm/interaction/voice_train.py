@@ -1,0 +1,282 @@
+"""Training the voice channel's word classifier (``voice_net``) on synthetic speech.
+
+The set: espeak-ng's voices of the tuning half only (``voice_samples.voices("tune")``), each saying "yes" and "no"
+many times and every word and phrase of :data:`TRAIN_OTHER` once, at random speeds and pitches, then changed as a
+microphone and a room change speech: a little faster or slower, a tilted spectrum, some reverberation, noise of
+every kind of ``voice_samples.NOISES`` at 30 to 0 dB; plus noises alone. Every clip goes through the same voice
+activity detector as live audio, so the network sees what it will be given. A quarter of the tuning voices are
+kept out of training: the yes threshold is the lowest one that takes no more than :data:`TARGET_FALSE_ACCEPT` of
+their other clips for yes.
+
+Words of ``voice_samples.HELD_OUT_WORDS`` are never trained on, and the test half's voices never heard: the
+benchmark measures both. Needs torch (the ``train`` extra) and espeak-ng.
+"""
+
+from __future__ import annotations
+
+import json
+import tempfile
+import time
+from collections.abc import Callable
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from hredm.errors import ConfigError
+from hredm.files import atomic_write_bytes
+from hredm.interaction import voice, voice_samples
+from hredm.interaction.voice_net import CLASSES, FRAMES, N_MELS, features
+
+YES_TEXTS = ("yes", "yes.", "yes!")
+NO_TEXTS = ("no", "no.", "no!")
+PHRASES = (
+    "not yes", "yes or no", "say yes", "yes please", "oh yes", "yes yes", "no no", "not no", "no way", "oh no",
+    "yeah", "yep", "yup", "okay", "sure", "uh huh", "hmm", "um", "er",
+)  # fmt: skip
+TRAIN_OTHER = tuple(
+    dict.fromkeys(
+        w
+        for w in (*voice.SOUND_ALIKES, *voice.OTHER_WORDS, *voice_samples.OTHER_SPEECH, *PHRASES)
+        if w not in (*YES_TEXTS, *NO_TEXTS) and w not in voice_samples.HELD_OUT_WORDS
+    )
+)
+"""Every word and phrase the network learns to call "other"."""
+HARD = ("yet", "yeah", "guess", "yesterday", "less", "yep", "yell", "says", "test", "this", "yes or no", "not yes",
+        "know", "nope", "now", "go")  # fmt: skip
+"""The words closest to yes or no (those most often taken for them): each voice says them
+:attr:`TrainSettings.hard_takes` times more."""
+TARGET_FALSE_ACCEPT = {"yes": 0.001, "no": 0.01}
+"""The thresholds' aim on held-out tuning voices: at most one other clip in a thousand taken for yes; a "no" that
+was not one only declines, so one in a hundred."""
+
+
+@dataclass(frozen=True)
+class TrainSettings:
+    """Attributes:
+    answer_takes: Clips of "yes" (and of "no") per voice.
+    noises: Clips of noise alone.
+    epochs: Passes over the set.
+    seed: Random seed of the set and the training.
+    voices: Only the first this many voices of the tuning half (0: all; fewer for a quick try).
+    other_share: The share of :data:`TRAIN_OTHER` each voice says (a random draw per voice and word).
+    hard_takes: How many more times each voice says each word of :data:`HARD`.
+    """
+
+    answer_takes: int = 16
+    noises: int = 3000
+    epochs: int = 14
+    seed: int = 0
+    voices: int = 0
+    other_share: float = 0.6
+    hard_takes: int = 3
+
+
+def augment(x: np.ndarray, rng: np.random.Generator) -> np.ndarray:
+    """One clip as a microphone in a room might hear it (int16 in, int16 out)."""
+    from scipy.signal import fftconvolve, lfilter, resample_poly
+
+    y = x.astype(np.float64)
+    if rng.random() < 0.5:  # a little faster or slower (and higher or lower)
+        factor = int(rng.integers(92, 109))
+        y = resample_poly(y, 100, factor)
+    if rng.random() < 0.5:  # a tilted spectrum: a cheap or muffled microphone
+        a = float(rng.uniform(-0.9, 0.9))
+        y = lfilter([1.0, -a], [1.0], y) if a > 0 else lfilter([1.0 + a], [1.0, a], y)
+    if rng.random() < 0.3:  # a room's reverberation
+        rt60 = float(rng.uniform(0.1, 0.6))
+        t = np.arange(int(rt60 * voice.RATE)) / voice.RATE
+        ir = rng.standard_normal(len(t)) * np.exp(-6.9 * t / rt60)
+        ir[0] = 1.0 / float(rng.uniform(0.3, 1.0))
+        y = fftconvolve(y, ir / np.abs(ir).sum() * 3)[: len(y) + len(t) // 2]
+    peak = np.abs(y).max() or 1.0
+    y = y / peak * 32767 * 10 ** (float(rng.uniform(-30, -1)) / 20)
+    lead, tail = np.zeros(int(rng.integers(1600, 8000))), np.zeros(int(rng.integers(1600, 8000)))
+    y = np.concatenate([lead, y, tail])
+    clip = np.clip(np.round(y), -32768, 32767).astype(np.int16)
+    snr = (None, 30.0, 20.0, 10.0, 5.0, 0.0)[int(rng.integers(6))]
+    floor = rng.standard_normal(len(clip)) * float(rng.uniform(2, 30))  # every microphone hisses a little
+    if snr is not None:
+        kind = voice_samples.NOISES[int(rng.integers(len(voice_samples.NOISES) - 1))]
+        clip = voice_samples.mix(clip, kind, snr, rng)
+    return np.clip(clip + floor, -32768, 32767).astype(np.int16)
+
+
+def utterance(x: np.ndarray) -> np.ndarray | None:
+    """The one utterance the voice detector finds in a clip, or None (none, or several)."""
+    finder = voice.Utterances()
+    found = [*finder.feed(x), *finder.end()]
+    return found[0] if len(found) == 1 else None
+
+
+def build_set(
+    voices: list[str], settings: TrainSettings, rng: np.random.Generator, noises: int
+) -> tuple[np.ndarray, np.ndarray]:
+    """Features (n, 40, 120) and labels (index of :data:`CLASSES`) for these voices and ``noises`` noise clips."""
+    xs: list[np.ndarray] = []
+    ys: list[int] = []
+
+    def add(audio: np.ndarray, label: int) -> None:
+        found = utterance(augment(audio, rng))
+        if found is not None and len(found) / voice.RATE <= voice.VoiceSettings.max_seconds:
+            xs.append(features(found))
+            ys.append(label)
+
+    for v in voices:
+        for label, texts, takes in ((0, YES_TEXTS, settings.answer_takes), (1, NO_TEXTS, settings.answer_takes)):
+            for _ in range(takes):
+                text = texts[int(rng.integers(len(texts)))]
+                add(_spoken(text, v, rng), label)
+        for text in TRAIN_OTHER:
+            if rng.random() < settings.other_share:
+                add(_spoken(text, v, rng), 2)
+        for text in HARD * settings.hard_takes:
+            add(_spoken(text, v, rng), 2)
+    for _ in range(noises):
+        kind = voice_samples.NOISES[int(rng.integers(len(voice_samples.NOISES)))]
+        clip = voice_samples.noise(kind, float(rng.uniform(0.3, 1.5)), rng, float(rng.uniform(-45, -10)))
+        found = utterance(clip)
+        if found is not None:
+            xs.append(features(found[: int(voice.VoiceSettings.max_seconds * voice.RATE)]))
+            ys.append(3)
+    return np.stack(xs), np.asarray(ys, dtype=np.int64)
+
+
+def _spoken(text: str, v: str, rng: np.random.Generator) -> np.ndarray:
+    return voice_samples.espeak(text, v, int(rng.integers(100, 241)), int(rng.integers(10, 91)))
+
+
+def _network():
+    import torch
+    from torch import nn
+
+    def block(cin: int, cout: int) -> nn.Sequential:
+        return nn.Sequential(nn.Conv2d(cin, cout, 3, padding=1, bias=False), nn.BatchNorm2d(cout), nn.ReLU())
+
+    class Net(nn.Module):
+        def __init__(self) -> None:
+            super().__init__()
+            self.body = nn.Sequential(
+                block(1, 16), nn.MaxPool2d(2), block(16, 32), nn.MaxPool2d(2), block(32, 64), nn.MaxPool2d(2),
+                block(64, 64),
+            )  # fmt: skip
+            self.head = nn.Linear(128, len(CLASSES))
+
+        def forward(self, x: torch.Tensor) -> torch.Tensor:
+            h = self.body(x)
+            pooled = torch.cat([h.mean(dim=(2, 3)), h.amax(dim=(2, 3))], dim=1)
+            return self.head(pooled)
+
+    return Net()
+
+
+def _spec_augment(x, rng: np.random.Generator):
+    x = x.clone()
+    for i in range(len(x)):
+        f0, t0 = int(rng.integers(0, N_MELS - 6)), int(rng.integers(0, FRAMES - 12))
+        x[i, :, f0 : f0 + int(rng.integers(0, 6)), :] = -1.0
+        x[i, :, :, t0 : t0 + int(rng.integers(0, 12))] = -1.0
+    return x
+
+
+def train(
+    out: str | Path,
+    settings: TrainSettings | None = None,
+    progress: Callable[[str], None] = print,
+    cache: str | Path | None = None,
+) -> dict[str, object]:
+    """Build the set, train, choose the thresholds, export ``out`` (ONNX). Returns the metadata written.
+    ``cache``: a file (``.npz``) the set is kept in, and read from when it exists (for another training of the
+    same set: change of settings other than ``epochs`` needs a new one)."""
+    import onnx
+    import torch
+    from torch import nn
+
+    settings = settings or TrainSettings()
+    if voice_samples.shutil.which("espeak-ng") is None:
+        raise ConfigError("espeak-ng is not installed (apt-get install espeak-ng)")
+    torch.manual_seed(settings.seed)
+    rng = np.random.default_rng(settings.seed)
+    tune = voice_samples.voices("tune")[: settings.voices or None]
+    held = tune[3::4]
+    fit = [v for v in tune if v not in held]
+    started = time.monotonic()
+    if cache is not None and Path(cache).is_file():
+        with np.load(cache) as saved:
+            x_fit, y_fit, x_held, y_held = (saved[k] for k in ("x_fit", "y_fit", "x_held", "y_held"))
+        progress(f"set: read from {cache}")
+    else:
+        x_fit, y_fit = build_set(fit, settings, rng, settings.noises)
+        x_held, y_held = build_set(held, settings, rng, settings.noises // 3)
+        if cache is not None:
+            np.savez_compressed(cache, x_fit=x_fit, y_fit=y_fit, x_held=x_held, y_held=y_held)
+    progress(f"set: {len(y_fit)} clips from {len(fit)} voices, {len(y_held)} from {len(held)} held-out voices "
+             f"({np.bincount(y_fit, minlength=4).tolist()} / {np.bincount(y_held, minlength=4).tolist()} "
+             f"yes/no/other/noise), {time.monotonic() - started:.0f} s")  # fmt: skip
+    model = _network()
+    weights = torch.tensor(len(y_fit) / (4 * np.maximum(np.bincount(y_fit, minlength=4), 1)), dtype=torch.float32)
+    loss_fn = nn.CrossEntropyLoss(weight=weights, label_smoothing=0.05)
+    optimizer = torch.optim.AdamW(model.parameters(), lr=2e-3, weight_decay=1e-3)
+    steps = settings.epochs * int(np.ceil(len(y_fit) / 64))
+    schedule = torch.optim.lr_scheduler.OneCycleLR(optimizer, max_lr=2e-3, total_steps=steps)
+    xt, yt = torch.from_numpy(x_fit[:, None]), torch.from_numpy(y_fit)
+    for epoch in range(settings.epochs):
+        model.train()
+        order = torch.from_numpy(rng.permutation(len(yt)))
+        total = 0.0
+        for i in range(0, len(order), 64):
+            batch = order[i : i + 64]
+            loss = loss_fn(model(_spec_augment(xt[batch], rng)), yt[batch])
+            optimizer.zero_grad()
+            loss.backward()
+            optimizer.step()
+            schedule.step()
+            total += float(loss.detach()) * len(batch)
+        p_held = _probabilities(model, x_held)
+        accuracy = float(np.mean(p_held.argmax(1) == y_held))
+        progress(f"epoch {epoch + 1}: loss {total / len(yt):.3f}, held-out accuracy {accuracy:.3f}")
+    p_held = _probabilities(model, x_held)
+    yes_threshold, yes_recall, yes_fa = _threshold(p_held[:, 0], y_held == 0, TARGET_FALSE_ACCEPT["yes"])
+    no_threshold, no_recall, no_fa = _threshold(p_held[:, 1], y_held == 1, TARGET_FALSE_ACCEPT["no"])
+    info: dict[str, object] = {
+        "format": "hredm.yesno-model",
+        "classes": list(CLASSES),
+        "yes_threshold": yes_threshold,
+        "no_threshold": no_threshold,
+        "held_out": {"voices": len(held), "clips": len(y_held), "yes_recall": yes_recall,
+                     "yes_false_accept": yes_fa, "no_recall": no_recall, "no_false_accept": no_fa},
+        "trained_on": {"voices": len(fit), "clips": len(y_fit), "engine": "espeak-ng", "half": "tune"},
+        "settings": {"answer_takes": settings.answer_takes, "hard_takes": settings.hard_takes,
+                     "noises": settings.noises, "epochs": settings.epochs, "seed": settings.seed},
+    }  # fmt: skip
+    progress(f"thresholds: yes {yes_threshold:.3f} (held-out recall {yes_recall:.3f}, false accept {yes_fa:.4f}), "
+             f"no {no_threshold:.3f} (recall {no_recall:.3f})")  # fmt: skip
+    model.eval()
+    example = torch.zeros(1, 1, N_MELS, FRAMES)
+    with tempfile.TemporaryDirectory() as tmp:
+        path = Path(tmp) / "yesno.onnx"
+        torch.onnx.export(model, (example,), str(path), input_names=["features"], output_names=["logits"], dynamo=False)
+        proto = onnx.load(str(path))
+    entry = proto.metadata_props.add()
+    entry.key, entry.value = "hredm_yesno", json.dumps(info)
+    atomic_write_bytes(out, proto.SerializeToString())
+    return info
+
+
+def _probabilities(model, x: np.ndarray) -> np.ndarray:
+    import torch
+
+    model.eval()
+    with torch.no_grad():
+        logits = torch.cat([model(torch.from_numpy(x[i : i + 256, None])) for i in range(0, len(x), 256)])
+    return torch.softmax(logits, 1).numpy()
+
+
+def _threshold(p: np.ndarray, positive: np.ndarray, target: float) -> tuple[float, float, float]:
+    """The lowest threshold (≥ 0.5) whose false accept among the negatives is at most the target; its recall and
+    false accept."""
+    negatives = np.sort(p[~positive])[::-1]
+    allowed = int(np.floor(target * len(negatives)))
+    threshold = max(0.5, float(negatives[allowed]) + 1e-6 if allowed < len(negatives) else 0.5)
+    recall = float(np.mean(p[positive] >= threshold)) if positive.any() else 0.0
+    return round(threshold, 6), recall, float(np.mean(p[~positive] >= threshold))

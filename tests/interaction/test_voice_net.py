@@ -1,0 +1,112 @@
+"""The voice channel's word classifier: its features, the shipped model and its metadata, the judges' rules, the
+trainer end to end (tiny), and the clear errors for a missing or foreign model."""
+
+import shutil
+
+import numpy as np
+import pytest
+
+from hredm.errors import ConfigError, DataFileError
+from hredm.interaction.voice import RATE, Utterances, VoiceSettings, YesNoRecognizer
+from hredm.interaction.voice_net import CLASSES, FRAMES, N_MELS, WEIGHTS, WordNet, features
+
+needs_espeak = pytest.mark.skipif(shutil.which("espeak-ng") is None, reason="espeak-ng is not installed")
+
+
+def test_features_are_centred_and_scaled():
+    rng = np.random.default_rng(0)
+    word = (rng.standard_normal(RATE // 2) * 3000).astype(np.int16)
+    f = features(word)
+    assert f.shape == (N_MELS, FRAMES) and f.dtype == np.float32
+    assert f.max() == pytest.approx(0.0) and f.min() >= -1.0
+    filled = np.flatnonzero((f > -1.0).any(axis=0))
+    assert abs((filled[0] + filled[-1]) / 2 - FRAMES / 2) <= 2  # centred, silence (-1) around it
+    assert features(np.tile(word, 6)).shape == (N_MELS, FRAMES)  # longer: cut to the window
+    assert features(np.zeros(10, np.int16)).shape == (N_MELS, FRAMES)  # shorter than a frame
+
+
+def test_the_shipped_model_loads_offline_with_its_thresholds():
+    net = WordNet()
+    assert 0.5 <= net.yes_threshold < 1 and 0.5 <= net.no_threshold < 1
+    assert net.info["classes"] == list(CLASSES)
+    scores = net.scores(np.zeros(RATE // 2, np.int16))
+    assert sum((scores.yes, scores.no, scores.other, scores.noise)) == pytest.approx(1.0)
+
+
+def test_a_missing_or_foreign_model_gets_a_clear_error(tmp_path):
+    with pytest.raises(DataFileError, match="missing"):
+        WordNet(tmp_path / "none.onnx")
+    (tmp_path / "junk.onnx").write_bytes(b"not a model")
+    with pytest.raises(DataFileError, match="not a readable ONNX model"):
+        WordNet(tmp_path / "junk.onnx")
+    onnx = pytest.importorskip("onnx")
+    from onnx import TensorProto, helper
+
+    graph = helper.make_graph(
+        [helper.make_node("Identity", ["x"], ["y"])],
+        "g",
+        [helper.make_tensor_value_info("x", TensorProto.FLOAT, [1])],
+        [helper.make_tensor_value_info("y", TensorProto.FLOAT, [1])],
+    )
+    onnx.save(helper.make_model(graph), tmp_path / "other.onnx")
+    with pytest.raises(DataFileError, match="not an hredm yes/no model"):
+        WordNet(tmp_path / "other.onnx")
+    with pytest.raises(ConfigError, match="judges must be one of"):
+        YesNoRecognizer(VoiceSettings(judges="whoever"))
+
+
+def test_a_stream_that_ends_on_a_frame_edge_does_not_break_the_voice_detector():
+    """Found while training: the detector's end_stream raised IndexError when no partial frame was left."""
+    finder = Utterances()
+    loud = (np.sin(np.arange(RATE) / 3) * 20000).astype(np.int16)
+    frame = finder._frame // 2
+    audio = np.concatenate([np.zeros(RATE // 2, np.int16), loud])
+    audio = audio[: len(audio) // frame * frame]
+    found = [*finder.feed(audio), *finder.end()]
+    assert len(found) == 1 and len(found[0]) > RATE // 2
+
+
+@needs_espeak
+def test_the_judges_differ_and_only_the_classifier_with_pocketsphinx_is_the_default():
+    from hredm.interaction.voice_samples import espeak
+
+    both, net, sphinx = (YesNoRecognizer(VoiceSettings(judges=j)) for j in ("net+sphinx", "net", "sphinx"))
+    yes = espeak("yes", "en-us+f2", 150, 50)
+    for recognizer in (both, net):
+        heard = recognizer.hear(yes)
+        assert heard.answer == "yes" and heard.scores is not None and heard.scores.yes >= 0.5
+    assert sphinx.hear(yes).scores is None
+    assert YesNoRecognizer().settings.judges == "net+sphinx"
+    for text in ("hello", "yes please", "not yes", "guess"):
+        heard = both.hear(espeak(text, "en-us+f2", 150, 50))
+        assert heard.answer != "yes", (text, heard)
+
+
+@needs_espeak
+def test_the_trainer_writes_a_model_the_recogniser_loads(tmp_path):
+    pytest.importorskip("torch")
+    from hredm.interaction.voice_train import TrainSettings, train
+
+    lines: list[str] = []
+    tiny = TrainSettings(answer_takes=2, noises=12, epochs=1, voices=4, other_share=0.2, hard_takes=0)
+    info = train(tmp_path / "tiny.onnx", tiny, lines.append)
+    assert (tmp_path / "tiny.onnx").is_file() and any(line.startswith("set:") for line in lines)
+    net = WordNet(tmp_path / "tiny.onnx")
+    assert net.yes_threshold == info["yes_threshold"] >= 0.5
+    recognizer = YesNoRecognizer(net_path=tmp_path / "tiny.onnx")
+    assert recognizer.hear(np.zeros(RATE // 2, np.int16)).answer is None
+    assert WEIGHTS.name == "yesno.onnx"
+
+
+def test_other_synthesisers_speak_or_say_why_not():
+    from hredm.interaction.voice_samples import engines_available, synthesise, voices
+
+    with pytest.raises(ConfigError, match="unknown speech engine"):
+        synthesise("yes", "sapi:anna")
+    with pytest.raises(ConfigError, match="half must be one of"):
+        voices("all")
+    available = engines_available()
+    if not available:
+        pytest.skip("neither flite nor Festival is installed")
+    audio = synthesise("yes", available[0], stretch=1.2, pitch=1.05)
+    assert audio.dtype == np.int16 and 0.2 < len(audio) / RATE < 2.5 and np.abs(audio).max() > 1000
