@@ -9,7 +9,8 @@ Festival's voices, made from recordings of people, never used in tuning). "unsee
 never trained on.
 
 Run: .venv/bin/python benchmarks/voice_consent.py [--half test|engines] [--judges net+sphinx|net|sphinx]
-     [--voices N] [--per-voice N] [--answer-takes N] [--seed S] [--save samples.csv] [--show-false-accepts]
+     [--voices N] [--per-voice N] [--answer-takes N] [--seed S] [--model M.onnx] [--save samples.csv]
+     [--show-false-accepts]
 """
 
 from __future__ import annotations
@@ -39,6 +40,7 @@ def main() -> None:
     parser.add_argument("--judges", choices=JUDGES, default=VoiceSettings.judges)
     parser.add_argument("--per-voice", type=int, default=1, help="renditions of every word per voice")
     parser.add_argument("--answer-takes", type=int, default=1, help="and of yes and no, this many times more")
+    parser.add_argument("--model", help="another word model (.onnx) than the shipped one")
     parser.add_argument("--save", help="a CSV of every sample: what it was, what was heard, the scores")
     parser.add_argument("--voices", type=int, default=0, help="only the first N voices of the half (0: all)")
     parser.add_argument("--filler-weight", type=float, default=VoiceSettings.filler_weight)
@@ -48,7 +50,7 @@ def main() -> None:
     parser.add_argument("--show-false-accepts", action="store_true")
     args = parser.parse_args()
     settings = VoiceSettings(judges=args.judges, filler_weight=args.filler_weight, word_weight=args.word_weight)
-    recognizer = YesNoRecognizer(settings)
+    recognizer = YesNoRecognizer(settings, net_path=args.model)
     rng = np.random.default_rng(args.seed)
     chosen = voices(args.half)[: args.voices or None]
     print(f"{args.half}: {len(chosen)} voices; judges {args.judges}; filler weight {args.filler_weight:g}, word "

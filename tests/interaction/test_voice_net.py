@@ -88,7 +88,7 @@ def test_the_trainer_writes_a_model_the_recogniser_loads(tmp_path):
     from hredm.interaction.voice_train import TrainSettings, train
 
     lines: list[str] = []
-    tiny = TrainSettings(answer_takes=2, noises=12, epochs=1, voices=4, other_share=0.2, hard_takes=0)
+    tiny = TrainSettings(answer_takes=2, noises=12, epochs=1, voices=4, other_share=0.2, hard_takes=0, engines=False)
     info = train(tmp_path / "tiny.onnx", tiny, lines.append)
     assert (tmp_path / "tiny.onnx").is_file() and any(line.startswith("set:") for line in lines)
     net = WordNet(tmp_path / "tiny.onnx")
@@ -105,6 +105,11 @@ def test_other_synthesisers_speak_or_say_why_not():
         synthesise("yes", "sapi:anna")
     with pytest.raises(ConfigError, match="half must be one of"):
         voices("all")
+    from hredm.interaction.voice_samples import ENGINES_TRAIN, OTHER_ENGINES
+
+    train, test = engines_available("train"), engines_available("test")
+    assert not set(train) & set(test) and set(train) | set(test) <= set(OTHER_ENGINES)
+    assert set(train) <= set(ENGINES_TRAIN) and voices("engines") == test
     available = engines_available()
     if not available:
         pytest.skip("neither flite nor Festival is installed")

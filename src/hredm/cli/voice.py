@@ -45,6 +45,7 @@ def train(
     cache: Path | None = typer.Option(None, help="Keep the set in this .npz file, and read it from there next time."),
     voices: int = typer.Option(0, help="Only the first N voices of the tuning half (0: all)."),
     seed: int = typer.Option(0, help="Random seed."),
+    engines: bool = typer.Option(False, help="Also train on flite's and Festival's training voices (installed)."),
 ) -> None:
     """Train the voice channel's word classifier on espeak-ng's tuning voices (needs torch and espeak-ng).
 
@@ -54,7 +55,13 @@ def train(
     from hredm.interaction.voice_train import train as run
 
     settings = TrainSettings(
-        answer_takes=answer_takes, noises=noises, epochs=epochs, seed=seed, voices=voices, hard_takes=hard_takes
+        answer_takes=answer_takes,
+        noises=noises,
+        epochs=epochs,
+        seed=seed,
+        voices=voices,
+        hard_takes=hard_takes,
+        engines=engines,
     )
     run(out, settings, progress=lambda line: typer.echo(line), cache=cache)
     typer.echo(f"Wrote {out}")

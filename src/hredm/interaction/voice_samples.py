@@ -126,10 +126,19 @@ def synthesise(text: str, voice: str, stretch: float = 1.0, pitch: float = 1.0) 
     return np.clip(np.round(x), -32768, 32767).astype(np.int16)
 
 
-def engines_available() -> list[str]:
-    """The voices of :data:`OTHER_ENGINES` whose synthesiser is installed."""
+ENGINES_TRAIN = ("flite:kal16", "flite:kal", "flite:awb", "flite:rms", "festival:kal_diphone")
+"""The voices of :data:`OTHER_ENGINES` the word classifier may train on (speakers kal, awb and rms); the others
+(speakers slt and ked, the only female one among them) are held out: ``voices("engines")``."""
+
+
+def engines_available(which: str = "all") -> list[str]:
+    """The voices of :data:`OTHER_ENGINES` whose synthesiser is installed: ``all``, ``train``
+    (:data:`ENGINES_TRAIN`) or ``test`` (the rest)."""
     have = {"flite": shutil.which("flite") is not None, "festival": shutil.which("text2wave") is not None}
-    return [v for v in OTHER_ENGINES if have[v.split(":")[0]]]
+    chosen = {"all": OTHER_ENGINES, "train": ENGINES_TRAIN}.get(which)
+    if chosen is None:
+        chosen = tuple(v for v in OTHER_ENGINES if v not in ENGINES_TRAIN)
+    return [v for v in chosen if have[v.split(":")[0]]]
 
 
 def noise(kind: str, seconds: float, rng: np.random.Generator, level_dbfs: float = -30.0) -> np.ndarray:
@@ -213,9 +222,10 @@ class Sample:
         return f"{self.truth}|{self.text}|{self.voice}|s{self.speed}|p{self.pitch}|{where}"
 
 
-HALVES = ("tune", "test", "engines")
-"""The sets: espeak-ng's tuning half (the only voices tuned or trained on), its test half, and the voices of
-other synthesisers (:data:`OTHER_ENGINES`, those installed)."""
+HALVES = ("tune", "test", "engines", "engines-all")
+"""The sets: espeak-ng's tuning half (the only espeak-ng voices tuned or trained on), its test half, the voices of
+other synthesisers the word classifier never trains on (``engines``), and all of theirs (``engines-all``; those
+installed)."""
 
 
 def voices(half: str) -> list[str]:
@@ -223,8 +233,8 @@ def voices(half: str) -> list[str]:
     that both have every accent and no voice is in both."""
     if half not in HALVES:
         raise ConfigError(f"half must be one of {', '.join(HALVES)}, got {half!r}")
-    if half == "engines":
-        return engines_available()
+    if half.startswith("engines"):
+        return engines_available("test" if half == "engines" else "all")
     keep = 0 if half == "tune" else 1
     return [a + v for i, a in enumerate(ACCENTS) for j, v in enumerate(VARIANTS) if (i + j) % 2 == keep]
 

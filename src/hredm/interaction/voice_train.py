@@ -18,7 +18,7 @@ import json
 import tempfile
 import time
 from collections.abc import Callable
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from pathlib import Path
 
 import numpy as np
@@ -61,6 +61,9 @@ class TrainSettings:
     voices: Only the first this many voices of the tuning half (0: all; fewer for a quick try).
     other_share: The share of :data:`TRAIN_OTHER` each voice says (a random draw per voice and word).
     hard_takes: How many more times each voice says each word of :data:`HARD`.
+    engines: Also train on the other synthesisers' training voices (``voice_samples.ENGINES_TRAIN``, those
+        installed), each at random lengths and pitches.
+    engine_takes: How many times each of those voices says everything (it has no variants of its own).
     """
 
     answer_takes: int = 16
@@ -70,6 +73,8 @@ class TrainSettings:
     voices: int = 0
     other_share: float = 0.6
     hard_takes: int = 3
+    engines: bool = False
+    engine_takes: int = 3
 
 
 def augment(x: np.ndarray, rng: np.random.Generator) -> np.ndarray:
@@ -143,6 +148,8 @@ def build_set(
 
 
 def _spoken(text: str, v: str, rng: np.random.Generator) -> np.ndarray:
+    if ":" in v:  # another synthesiser: its own voice, longer or shorter, a little higher or lower
+        return voice_samples.synthesise(text, v, float(rng.uniform(0.73, 1.45)), float(rng.uniform(0.9, 1.1)))
     return voice_samples.espeak(text, v, int(rng.integers(100, 241)), int(rng.integers(10, 91)))
 
 
@@ -210,6 +217,11 @@ def train(
         x_held, y_held = build_set(held, settings, rng, settings.noises // 3)
         if cache is not None:
             np.savez_compressed(cache, x_fit=x_fit, y_fit=y_fit, x_held=x_held, y_held=y_held)
+    engines = voice_samples.engines_available("train") if settings.engines else []
+    if engines:  # not cached: a few minutes
+        x_more, y_more = build_set(engines * settings.engine_takes, replace(settings, other_share=1.0), rng, 0)
+        x_fit, y_fit = np.concatenate([x_fit, x_more]), np.concatenate([y_fit, y_more])
+        progress(f"and {len(y_more)} clips of {', '.join(engines)}")
     progress(f"set: {len(y_fit)} clips from {len(fit)} voices, {len(y_held)} from {len(held)} held-out voices "
              f"({np.bincount(y_fit, minlength=4).tolist()} / {np.bincount(y_held, minlength=4).tolist()} "
              f"yes/no/other/noise), {time.monotonic() - started:.0f} s")  # fmt: skip
@@ -245,7 +257,8 @@ def train(
         "no_threshold": no_threshold,
         "held_out": {"voices": len(held), "clips": len(y_held), "yes_recall": yes_recall,
                      "yes_false_accept": yes_fa, "no_recall": no_recall, "no_false_accept": no_fa},
-        "trained_on": {"voices": len(fit), "clips": len(y_fit), "engine": "espeak-ng", "half": "tune"},
+        "trained_on": {"voices": len(fit), "clips": len(y_fit), "engine": "espeak-ng", "half": "tune",
+                       "other_voices": engines},
         "settings": {"answer_takes": settings.answer_takes, "hard_takes": settings.hard_takes,
                      "noises": settings.noises, "epochs": settings.epochs, "seed": settings.seed},
     }  # fmt: skip
