@@ -149,3 +149,28 @@ def test_a_failing_decoder_does_not_silence_the_listener_or_hang_its_close():
         listener.feed(np.zeros(RATE, np.int16).tobytes())
     listener.close(wait=5)
     assert not listener._thread.is_alive()
+
+
+@needs_espeak
+def test_a_yes_clipped_below_full_scale_or_made_loud_by_an_offset_is_not_trusted(recognizer):
+    """Found by the hostile review: clipping at half the peak passed (only full-scale samples were counted), and a
+    DC offset made an inaudible yes loud enough."""
+    yes = spoken("yes")[RATE // 2 : -RATE // 2].astype(np.float64)
+    peak = np.abs(yes).max()
+    for level in (0.5, 0.1):
+        heard = recognizer.hear(np.round(np.clip(yes, -peak * level, peak * level)).astype(np.int16))
+        assert heard.answer is None and "clipped" in heard.reason, (level, heard)
+    whisper = recognizer.hear(np.round(yes * 0.001 + 800).astype(np.int16))
+    assert whisper.answer is None and "too quiet" in whisper.reason
+    assert recognizer.hear(spoken("yes")[RATE // 2 : -RATE // 2]).answer == "yes"  # a clean one still is
+
+
+def test_chunks_of_the_wrong_type_and_a_closed_listener_get_clear_errors(recognizer):
+    with pytest.raises(SourceError, match="must be bytes"):
+        pcm_samples(np.zeros(4, np.int16))  # type: ignore[arg-type]
+    with pytest.raises(SourceError, match="must be bytes"):
+        pcm_samples("ab")  # type: ignore[arg-type]
+    listener = VoiceListener(lambda h: None, recognizer=recognizer)
+    listener.close()
+    with pytest.raises(SourceError, match="closed"):
+        listener.feed(b"\x00\x00")

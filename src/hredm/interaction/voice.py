@@ -190,10 +190,14 @@ class YesNoRecognizer:
         seconds = len(x) / RATE
         if seconds < settings.min_seconds:
             return Heard(None, "ignored", f"too short ({seconds:.2f} s)", seconds=seconds)
-        level = _dbfs(x)
+        level = _dbfs(x - np.mean(x, dtype=np.float64))  # a DC offset is not loudness
         if level < settings.min_dbfs:
             return Heard(None, "ignored", f"too quiet ({level:.0f} dBFS)", seconds=seconds)
-        clipped = float(np.mean(np.abs(x.astype(np.int32)) >= 32_700))
+        # Clipped at any level, not only at full scale (found by the hostile review): a flat top, many samples at
+        # the peak, where clean speech has a handful.
+        magnitude = np.abs(x.astype(np.int32))
+        peak = int(magnitude.max())
+        clipped = float(np.mean(magnitude >= peak - max(peak // 500, 1)))
         if clipped > settings.max_clipped:
             return Heard(None, "unclear", f"distorted ({clipped:.1%} of samples clipped)", seconds=seconds)
         if seconds > settings.max_seconds:
@@ -245,7 +249,9 @@ def pcm_samples(chunk: bytes) -> np.ndarray:
     Raises:
         SourceError: For an empty chunk, an odd number of bytes, or one over a second long.
     """
-    if not chunk:
+    if not isinstance(chunk, bytes | bytearray | memoryview):
+        raise SourceError(f"an audio chunk must be bytes of 16-bit PCM, got {type(chunk).__name__}")
+    if not len(chunk):
         raise SourceError("an audio chunk is empty")
     if len(chunk) % 2:
         raise SourceError(f"an audio chunk must be whole 16-bit samples, got {len(chunk)} bytes")
@@ -367,6 +373,7 @@ class VoiceListener:
         self.on_heard = on_heard
         self.recognizer = recognizer or YesNoRecognizer(settings)
         self.dropped = 0
+        self._closed = False
         self.cpu_seconds = 0.0
         self.audio_seconds = 0.0
         self._queue: queue.Queue[tuple[np.ndarray, float] | None] = queue.Queue(max_queue)
@@ -380,6 +387,8 @@ class VoiceListener:
         Raises:
             SourceError: For a malformed chunk (see :func:`pcm_samples`); nothing of it is used.
         """
+        if self._closed:
+            raise SourceError("the voice listener is closed")
         item = (pcm_samples(chunk), time.monotonic())
         while True:
             try:
@@ -398,6 +407,7 @@ class VoiceListener:
 
     def close(self, wait: float = 5.0) -> None:
         """Stop listening: audio not yet decoded is dropped, and the thread ends after the utterance under way."""
+        self._closed = True
         while True:
             try:
                 self._queue.get_nowait()
