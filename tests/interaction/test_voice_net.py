@@ -67,6 +67,21 @@ def test_a_stream_that_ends_on_a_frame_edge_does_not_break_the_voice_detector():
 
 
 @needs_espeak
+def test_a_short_word_between_digital_silences_is_found():
+    """Found adding MBROLA's voices: between exact zeros (synthetic speech; a browser's noise suppression), the
+    detector missed short words (these, 0.2 s long) that it found with any hiss; it is now fed a dither of one
+    step."""
+    from hredm.interaction.voice_samples import espeak
+
+    silence = np.zeros(RATE // 2, np.int16)
+    for word, voice, speed in (("yes", "en-us", 300), ("yet", "en-gb", 240), ("it", "en-gb", 160)):
+        finder = Utterances()
+        found = [*finder.feed(np.concatenate([silence, espeak(word, voice, speed, 50), silence])), *finder.end()]
+        assert len(found) == 1, (word, voice)
+    assert [*Utterances().feed(np.zeros(2 * RATE, np.int16))] == []  # the dither alone is no speech
+
+
+@needs_espeak
 def test_the_judges_differ_and_only_the_classifier_with_pocketsphinx_is_the_default():
     from hredm.interaction.voice_samples import espeak
 
@@ -105,13 +120,38 @@ def test_other_synthesisers_speak_or_say_why_not():
         synthesise("yes", "sapi:anna")
     with pytest.raises(ConfigError, match="half must be one of"):
         voices("all")
-    from hredm.interaction.voice_samples import ENGINES_TRAIN, OTHER_ENGINES
+    from hredm.interaction.voice_samples import ENGINES_HELD_OUT, ENGINES_THRESHOLD, ENGINES_TRAIN, OTHER_ENGINES
 
+    with pytest.raises(ConfigError, match="which must be"):
+        engines_available("everything")
     train, test = engines_available("train"), engines_available("test")
     assert not set(train) & set(test) and set(train) | set(test) <= set(OTHER_ENGINES)
     assert set(train) <= set(ENGINES_TRAIN) and voices("engines") == test
+    assert set(ENGINES_THRESHOLD) <= set(ENGINES_TRAIN) and not set(ENGINES_TRAIN) & set(ENGINES_HELD_OUT)
+    # held out by speaker: no speaker of a held-out voice is trained on under another engine's name
+    speaker = {"flite:slt": "slt", "festival:cmu_us_slt_arctic_hts": "slt", "festival:us3_mbrola": "us3",
+               "mbrola:us3": "us3"}  # fmt: skip
+    assert {speaker.get(v) for v in ENGINES_TRAIN} == {None}
     available = engines_available()
     if not available:
-        pytest.skip("neither flite nor Festival is installed")
+        pytest.skip("no other synthesiser is installed")
     audio = synthesise("yes", available[0], stretch=1.2, pitch=1.05)
     assert audio.dtype == np.int16 and 0.2 < len(audio) / RATE < 2.5 and np.abs(audio).max() > 1000
+
+
+def test_festival_speaks_many_in_one_process_as_it_speaks_one():
+    from hredm.interaction.voice_samples import engines_available, synthesise, synthesise_many
+
+    festival = [v for v in engines_available() if v.startswith("festival:")]
+    if not festival:
+        pytest.skip("Festival is not installed")
+    many = synthesise_many([("yes", 1.0, 1.0), ('say "no"', 1.3, 1.05)], festival[0])
+    assert np.array_equal(many[0], synthesise("yes", festival[0]))
+    assert len(many[1]) > len(many[0])
+
+
+def test_a_missing_mbrola_voice_says_how_to_install_it():
+    from hredm.interaction.voice_samples import synthesise
+
+    with pytest.raises(ConfigError, match="MBROLA voice 'zz9-en' is not installed"):
+        synthesise("yes", "mbrola:zz9-en")

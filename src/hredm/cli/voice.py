@@ -45,7 +45,10 @@ def train(
     cache: Path | None = typer.Option(None, help="Keep the set in this .npz file, and read it from there next time."),
     voices: int = typer.Option(0, help="Only the first N voices of the tuning half (0: all)."),
     seed: int = typer.Option(0, help="Random seed."),
-    engines: bool = typer.Option(False, help="Also train on flite's and Festival's training voices (installed)."),
+    engines: bool = typer.Option(
+        False, help="Also train on the other synthesisers' training voices (flite, Festival, MBROLA, Pico: installed)."
+    ),
+    engine_takes: int = typer.Option(3, help="How many times each of those voices says every word."),
 ) -> None:
     """Train the voice channel's word classifier on espeak-ng's tuning voices (needs torch and espeak-ng).
 
@@ -62,6 +65,7 @@ def train(
         voices=voices,
         hard_takes=hard_takes,
         engines=engines,
+        engine_takes=engine_takes,
     )
     run(out, settings, progress=lambda line: typer.echo(line), cache=cache)
     typer.echo(f"Wrote {out}")

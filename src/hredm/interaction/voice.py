@@ -319,10 +319,15 @@ class Utterances:
         self._start = 0.0
         self._fed = 0  # samples fed so far
         self._processed = 0  # samples the voice detector has seen
+        self._dither = np.random.default_rng(0)
 
     def feed(self, samples: np.ndarray, at: float = 0.0) -> Iterator[np.ndarray]:
         """Add samples (fed at time ``at``); yields each utterance that ended."""
-        self._pending += samples.astype("<i2").tobytes()
+        # A dither of one step: the detector misses a short word between stretches of digital silence (zeros, as
+        # a browser's noise suppression gives and as synthetic speech has), and never does with a microphone's
+        # hiss, however faint.
+        dithered = samples.astype(np.int32) + self._dither.integers(-1, 2, len(samples))
+        self._pending += np.clip(dithered, -32768, 32767).astype("<i2").tobytes()
         self._fed += len(samples)
         while len(self._pending) >= self._frame:
             frame, self._pending = self._pending[: self._frame], self._pending[self._frame :]

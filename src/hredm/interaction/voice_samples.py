@@ -82,16 +82,38 @@ def espeak(text: str, voice: str = "en-us", speed: int = 160, pitch: int = 50) -
 
 OTHER_ENGINES = (
     "flite:kal16", "flite:kal", "flite:awb", "flite:rms", "flite:slt",
-    "festival:kal_diphone", "festival:ked_diphone", "festival:cmu_us_slt_arctic_hts",
+    "festival:kal_diphone", "festival:ked_diphone", "festival:rab_diphone", "festival:don_diphone",
+    "festival:us1_mbrola", "festival:us2_mbrola", "festival:us3_mbrola", "festival:cmu_us_slt_arctic_hts",
+    "mbrola:us1", "mbrola:us2", "mbrola:us3", "mbrola:en1",
+    "mbrola:af1-en", "mbrola:nl2-en", "mbrola:fr1-en", "mbrola:fr4-en", "mbrola:de1-en", "mbrola:de2-en",
+    "mbrola:de3-en", "mbrola:de4-en", "mbrola:de5-en", "mbrola:de6-en", "mbrola:gr2-en", "mbrola:hu1-en",
+    "mbrola:pl1-en", "mbrola:ro1-en", "mbrola:sw1-en", "mbrola:sw2-en",
+    "pico:en-US", "pico:en-GB",
 )  # fmt: skip
-"""Voices of other synthesisers (flite and Festival), built from recordings of real speakers (diphones, units,
-statistical models): never used in tuning or training, the benchmark's check that what was learnt from espeak-ng
-carries over to voices made another way."""
+"""Voices of other synthesisers, each built from recordings of a real speaker (diphones, units, a statistical
+model): flite's and Festival's, MBROLA's diphones (American and British English, and English with the accent of
+the MBROLA voice's own language, spoken through espeak-ng's MBROLA voices) and SVOX Pico's. None is used in
+tuning; :data:`ENGINES_TRAIN` may be trained on. Installed with
+``apt-get install flite festival festvox-kallpc16k festvox-kdlpc16k festvox-rablpc16k festvox-don festvox-us1
+festvox-us2 festvox-us3 festvox-us-slt-hts mbrola mbrola-us1 ... libttspico-utils`` (the MBROLA voices, festvox-usN
+and Pico are in Debian's ``contrib`` and ``non-free``)."""
+ENGINES_HELD_OUT = (
+    "flite:slt", "festival:cmu_us_slt_arctic_hts", "festival:ked_diphone", "festival:us3_mbrola", "mbrola:us3",
+    "mbrola:de2-en", "mbrola:fr4-en", "mbrola:hu1-en", "mbrola:sw1-en", "pico:en-GB",
+)  # fmt: skip
+"""Never trained on, by speaker (slt is two of them, us3 two): eight speakers, four women and four men, four
+with American or British English and four with another language's accent: ``voices("engines")``."""
+ENGINES_TRAIN = tuple(v for v in OTHER_ENGINES if v not in ENGINES_HELD_OUT)
+"""The voices of :data:`OTHER_ENGINES` the word classifier may train on."""
+ENGINES_THRESHOLD = ("flite:rms", "festival:rab_diphone", "mbrola:pl1-en", "mbrola:en1")
+"""Of :data:`ENGINES_TRAIN`, those the trainer keeps out of fitting to choose the thresholds on."""
 
 
 def synthesise(text: str, voice: str, stretch: float = 1.0, pitch: float = 1.0) -> np.ndarray:
     """``text`` spoken by ``engine:voice`` of :data:`OTHER_ENGINES` (or an espeak-ng voice name), ``stretch``
-    times as long and ``pitch`` times as high (by resampling), as int16 samples at 16 kHz.
+    times as long and ``pitch`` times as high, as int16 samples at 16 kHz. espeak-ng (and MBROLA through it)
+    change the pitch of the speech itself; flite, Festival and Pico are resampled (played faster: higher and
+    shorter). Pico cannot stretch: ``stretch`` only changes how much it is resampled by.
 
     Raises:
         ConfigError: If the engine is not installed or fails.
@@ -99,17 +121,25 @@ def synthesise(text: str, voice: str, stretch: float = 1.0, pitch: float = 1.0) 
     engine, _, name = voice.rpartition(":")
     if not engine:
         return espeak(text, name, int(160 / stretch), int(50 * pitch))
-    programs = {"flite": "flite", "festival": "text2wave"}
+    if engine == "mbrola":
+        if not _mbrola_has(name):
+            raise ConfigError(f"MBROLA voice {name!r} is not installed (apt-get install mbrola mbrola-{name[:3]})")
+        return espeak(text, f"mb-{name}", int(160 / stretch), int(np.clip(50 * pitch, 0, 99)))
+    programs = {"flite": "flite", "festival": "text2wave", "pico": "pico2wave"}
     if engine not in programs:
-        raise ConfigError(f"unknown speech engine {engine!r}; expected flite or festival")
+        raise ConfigError(f"unknown speech engine {engine!r}; expected flite, festival, mbrola or pico")
     program = shutil.which(programs[engine])
     if program is None:
-        raise ConfigError(f"{engine} is not installed (apt-get install {engine})")
+        raise ConfigError(f"{engine} is not installed (apt-get install {programs[engine]})")
     with tempfile.TemporaryDirectory() as tmp:
         out = Path(tmp) / "speech.wav"
         if engine == "flite":
             cmd = [program, "-voice", name, "-t", text, "-o", str(out), "--setf", f"duration_stretch={stretch:.3f}"]
             done = subprocess.run(cmd, capture_output=True, timeout=30, check=False)
+        elif engine == "pico":
+            done = subprocess.run([program, "-l", name, "-w", str(out), text], capture_output=True, timeout=30,
+                                  check=False)  # fmt: skip
+            pitch = pitch / stretch  # its only way to be longer or shorter
         else:
             cmd = [program, "-eval", f"(voice_{name})", "-eval", f"(Parameter.set 'Duration_Stretch {stretch:.3f})",
                    "-o", str(out)]  # fmt: skip
@@ -126,19 +156,66 @@ def synthesise(text: str, voice: str, stretch: float = 1.0, pitch: float = 1.0) 
     return np.clip(np.round(x), -32768, 32767).astype(np.int16)
 
 
-ENGINES_TRAIN = ("flite:kal16", "flite:kal", "flite:awb", "flite:rms", "festival:kal_diphone")
-"""The voices of :data:`OTHER_ENGINES` the word classifier may train on (speakers kal, awb and rms); the others
-(speakers slt and ked, the only female one among them) are held out: ``voices("engines")``."""
+def synthesise_many(items: list[tuple[str, float, float]], voice: str) -> list[np.ndarray]:
+    """:func:`synthesise` for many ``(text, stretch, pitch)`` of one voice. Festival speaks them all in one
+    process (it takes most of a second to start); the others one by one."""
+    engine, _, name = voice.rpartition(":")
+    if engine != "festival" or len(items) < 2:
+        return [synthesise(text, voice, stretch, pitch) for text, stretch, pitch in items]
+    program = shutil.which("festival")
+    if program is None:
+        raise ConfigError("festival is not installed (apt-get install festival)")
+    with tempfile.TemporaryDirectory() as tmp:
+        lines = [f"(voice_{name})"]
+        for i, (text, stretch, _) in enumerate(items):
+            quoted = text.replace("\\", " ").replace('"', " ")
+            lines += [f"(Parameter.set 'Duration_Stretch {stretch:.3f})",
+                      f'(utt.save.wave (utt.synth (Utterance Text "{quoted}")) "{tmp}/{i}.wav" \'riff)']  # fmt: skip
+        script = Path(tmp) / "say.scm"
+        script.write_text("\n".join(lines) + "\n")
+        done = subprocess.run([program, "-b", str(script)], capture_output=True, timeout=30 + 5 * len(items),
+                              check=False)  # fmt: skip
+        out = []
+        for i, (text, _, pitch) in enumerate(items):
+            path = Path(tmp) / f"{i}.wav"
+            if done.returncode != 0 or not path.exists():
+                raise ConfigError(f"festival could not speak {text!r} with {name}: {done.stderr.decode()[:200]}")
+            with wave.open(str(path)) as w:
+                rate = w.getframerate()
+                x = np.frombuffer(w.readframes(w.getnframes()), dtype="<i2").astype(np.float64)
+            rate = round(rate * pitch)
+            g = np.gcd(RATE, rate)
+            x = resample_poly(x, RATE // g, rate // g) if rate != RATE else x
+            out.append(np.clip(np.round(x), -32768, 32767).astype(np.int16))
+    return out
+
+
+def _mbrola_has(name: str) -> bool:
+    database = name.split("-")[0]
+    return shutil.which("mbrola") is not None and any(
+        (Path(d) / database).exists() for d in ("/usr/share/mbrola", "/usr/share/mbrola/voices")
+    )
+
+
+def _installed(voice: str) -> bool:
+    engine, _, name = voice.partition(":")
+    if engine == "mbrola":
+        return shutil.which("espeak-ng") is not None and _mbrola_has(name)
+    if engine == "festival":
+        return shutil.which("text2wave") is not None and any(
+            Path(f"/usr/share/festival/voices/{lang}/{name}").is_dir() for lang in ("english", "us")
+        )
+    return shutil.which({"flite": "flite", "pico": "pico2wave"}[engine]) is not None
 
 
 def engines_available(which: str = "all") -> list[str]:
-    """The voices of :data:`OTHER_ENGINES` whose synthesiser is installed: ``all``, ``train``
-    (:data:`ENGINES_TRAIN`) or ``test`` (the rest)."""
-    have = {"flite": shutil.which("flite") is not None, "festival": shutil.which("text2wave") is not None}
-    chosen = {"all": OTHER_ENGINES, "train": ENGINES_TRAIN}.get(which)
+    """The voices of :data:`OTHER_ENGINES` that are installed: ``all``, ``train`` (:data:`ENGINES_TRAIN`),
+    ``threshold`` (:data:`ENGINES_THRESHOLD`) or ``test`` (:data:`ENGINES_HELD_OUT`)."""
+    chosen = {"all": OTHER_ENGINES, "train": ENGINES_TRAIN, "threshold": ENGINES_THRESHOLD,
+              "test": ENGINES_HELD_OUT}.get(which)  # fmt: skip
     if chosen is None:
-        chosen = tuple(v for v in OTHER_ENGINES if v not in ENGINES_TRAIN)
-    return [v for v in chosen if have[v.split(":")[0]]]
+        raise ConfigError(f"which must be all, train, threshold or test, got {which!r}")
+    return [v for v in chosen if _installed(v)]
 
 
 def noise(kind: str, seconds: float, rng: np.random.Generator, level_dbfs: float = -30.0) -> np.ndarray:
@@ -260,7 +337,7 @@ def voice_set(
             ):  # fmt: skip
                 for text in texts * takes:
                     stretch, pitch = float(rng.uniform(0.73, 1.45)), float(rng.uniform(0.6, 1.4))
-                    if ":" in voice:  # resampling shifts a recorded voice's formants too: less of it
+                    if ":" in voice and not voice.startswith("mbrola:"):  # resampling shifts formants too: less
                         pitch = 1 + (pitch - 1) / 4
                     snr = SNRS[int(rng.integers(len(SNRS)))]
                     kind = None if snr is None else NOISES[int(rng.integers(len(NOISES) - 1))]

@@ -62,7 +62,8 @@ class TrainSettings:
     other_share: The share of :data:`TRAIN_OTHER` each voice says (a random draw per voice and word).
     hard_takes: How many more times each voice says each word of :data:`HARD`.
     engines: Also train on the other synthesisers' training voices (``voice_samples.ENGINES_TRAIN``, those
-        installed), each at random lengths and pitches.
+        installed), each at random lengths and pitches; those of ``voice_samples.ENGINES_THRESHOLD`` join the
+        held-out voices the thresholds are chosen on.
     engine_takes: How many times each of those voices says everything (it has no variants of its own).
     """
 
@@ -128,15 +129,13 @@ def build_set(
             ys.append(label)
 
     for v in voices:
+        wanted: list[tuple[str, int]] = []
         for label, texts, takes in ((0, YES_TEXTS, settings.answer_takes), (1, NO_TEXTS, settings.answer_takes)):
-            for _ in range(takes):
-                text = texts[int(rng.integers(len(texts)))]
-                add(_spoken(text, v, rng), label)
-        for text in TRAIN_OTHER:
-            if rng.random() < settings.other_share:
-                add(_spoken(text, v, rng), 2)
-        for text in HARD * settings.hard_takes:
-            add(_spoken(text, v, rng), 2)
+            wanted += [(texts[int(rng.integers(len(texts)))], label) for _ in range(takes)]
+        wanted += [(text, 2) for text in TRAIN_OTHER if rng.random() < settings.other_share]
+        wanted += [(text, 2) for text in HARD * settings.hard_takes]
+        for audio, (_, label) in zip(_spoken([text for text, _ in wanted], v, rng), wanted, strict=True):
+            add(audio, label)
     for _ in range(noises):
         kind = voice_samples.NOISES[int(rng.integers(len(voice_samples.NOISES)))]
         clip = voice_samples.noise(kind, float(rng.uniform(0.3, 1.5)), rng, float(rng.uniform(-45, -10)))
@@ -147,10 +146,15 @@ def build_set(
     return np.stack(xs), np.asarray(ys, dtype=np.int64)
 
 
-def _spoken(text: str, v: str, rng: np.random.Generator) -> np.ndarray:
-    if ":" in v:  # another synthesiser: its own voice, longer or shorter, a little higher or lower
-        return voice_samples.synthesise(text, v, float(rng.uniform(0.73, 1.45)), float(rng.uniform(0.9, 1.1)))
-    return voice_samples.espeak(text, v, int(rng.integers(100, 241)), int(rng.integers(10, 91)))
+def _spoken(texts: list[str], v: str, rng: np.random.Generator) -> list[np.ndarray]:
+    """Each text said by voice ``v`` at a random speed and pitch."""
+    if v.startswith("mbrola:"):  # espeak-ng's prosody on recorded diphones: its pitch can move as far as espeak's
+        items = [(t, float(rng.uniform(0.67, 1.6)), float(rng.uniform(0.4, 1.6))) for t in texts]
+    elif ":" in v:  # another synthesiser: longer or shorter, a little higher or lower (resampled)
+        items = [(t, float(rng.uniform(0.73, 1.45)), float(rng.uniform(0.9, 1.1))) for t in texts]
+    else:
+        return [voice_samples.espeak(t, v, int(rng.integers(100, 241)), int(rng.integers(10, 91))) for t in texts]
+    return voice_samples.synthesise_many(items, v)
 
 
 def _network():
@@ -178,8 +182,18 @@ def _network():
 
 
 def _spec_augment(x, rng: np.random.Generator):
+    import torch
+
     x = x.clone()
+    bands = torch.arange(N_MELS, dtype=torch.float32)
     for i in range(len(x)):
+        # A longer or shorter vocal tract (VTLP): the mel bands stretched by up to 12 %, so that the network
+        # does not learn a few speakers' formants
+        where = (bands * float(rng.uniform(0.88, 1.12))).clamp(0, N_MELS - 1)
+        low = where.floor().long()
+        high = (low + 1).clamp(max=N_MELS - 1)
+        share = (where - low)[:, None]
+        x[i, 0] = x[i, 0, low] * (1 - share) + x[i, 0, high] * share
         f0, t0 = int(rng.integers(0, N_MELS - 6)), int(rng.integers(0, FRAMES - 12))
         x[i, :, f0 : f0 + int(rng.integers(0, 6)), :] = -1.0
         x[i, :, :, t0 : t0 + int(rng.integers(0, 12))] = -1.0
@@ -217,11 +231,24 @@ def train(
         x_held, y_held = build_set(held, settings, rng, settings.noises // 3)
         if cache is not None:
             np.savez_compressed(cache, x_fit=x_fit, y_fit=y_fit, x_held=x_held, y_held=y_held)
-    engines = voice_samples.engines_available("train") if settings.engines else []
-    if engines:  # not cached: a few minutes
-        x_more, y_more = build_set(engines * settings.engine_takes, replace(settings, other_share=1.0), rng, 0)
-        x_fit, y_fit = np.concatenate([x_fit, x_more]), np.concatenate([y_fit, y_more])
-        progress(f"and {len(y_more)} clips of {', '.join(engines)}")
+    threshold = voice_samples.engines_available("threshold") if settings.engines else []
+    engines = [v for v in voice_samples.engines_available("train") if v not in threshold] if settings.engines else []
+    extra = None if cache is None else Path(cache).with_name(f"{Path(cache).stem}-engines{settings.engine_takes}.npz")
+    if engines:  # the other synthesisers' voices, each several times (they have no variants); cached apart
+        saved = dict(np.load(extra)) if extra is not None and extra.is_file() else {}
+        for chosen, name in ((engines, "fit"), (threshold, "held")):
+            if f"x_{name}" in saved:
+                x_more, y_more = saved[f"x_{name}"], saved[f"y_{name}"]
+            else:
+                x_more, y_more = build_set(chosen * settings.engine_takes, replace(settings, other_share=1.0), rng, 0)
+                saved[f"x_{name}"], saved[f"y_{name}"] = x_more, y_more
+            if name == "fit":
+                x_fit, y_fit = np.concatenate([x_fit, x_more]), np.concatenate([y_fit, y_more])
+            else:
+                x_held, y_held = np.concatenate([x_held, x_more]), np.concatenate([y_held, y_more])
+            progress(f"and {len(y_more)} clips of {', '.join(chosen)} ({name}), {time.monotonic() - started:.0f} s")
+        if extra is not None and not extra.is_file():
+            np.savez_compressed(extra, **saved)
     progress(f"set: {len(y_fit)} clips from {len(fit)} voices, {len(y_held)} from {len(held)} held-out voices "
              f"({np.bincount(y_fit, minlength=4).tolist()} / {np.bincount(y_held, minlength=4).tolist()} "
              f"yes/no/other/noise), {time.monotonic() - started:.0f} s")  # fmt: skip
@@ -258,7 +285,7 @@ def train(
         "held_out": {"voices": len(held), "clips": len(y_held), "yes_recall": yes_recall,
                      "yes_false_accept": yes_fa, "no_recall": no_recall, "no_false_accept": no_fa},
         "trained_on": {"voices": len(fit), "clips": len(y_fit), "engine": "espeak-ng", "half": "tune",
-                       "other_voices": engines},
+                       "other_voices": engines, "threshold_voices": threshold},
         "settings": {"answer_takes": settings.answer_takes, "hard_takes": settings.hard_takes,
                      "noises": settings.noises, "epochs": settings.epochs, "seed": settings.seed},
     }  # fmt: skip
