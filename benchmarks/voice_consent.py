@@ -4,11 +4,12 @@ Each sample goes through what the console's microphone goes through: the voice a
 utterances, the recogniser decides each one (``interaction/voice.py``). A "yes" sample is recognised when an
 utterance is heard as yes; any other sample is a false accept when an utterance is heard as yes. Intervals are
 Clopper-Pearson 95 %. espeak-ng's voices are split in two halves (``voice_samples.voices``): the word classifier
-is trained and the settings tuned on ``--half tune``; report ``--half test``, and ``--half engines`` (flite's and
-Festival's voices, made from recordings of people, never used in tuning). "unseen" are words the classifier was
-never trained on.
+is trained and the settings tuned on ``--half tune`` (``--half held``: the voices its thresholds are chosen on);
+report ``--half test``, and ``--half engines`` (flite's, Festival's, MBROLA's and Pico's voices, made from
+recordings of people, held out by speaker: ``voice_samples.ENGINES_HELD_OUT``). "unseen" are words the classifier
+was never trained on.
 
-Run: .venv/bin/python benchmarks/voice_consent.py [--half test|engines] [--judges net+sphinx|net|sphinx]
+Run: .venv/bin/python benchmarks/voice_consent.py [--half test|engines|held] [--judges net+sphinx|net|sphinx]
      [--voices N] [--per-voice N] [--answer-takes N] [--seed S] [--model M.onnx] [--save samples.csv]
      [--show-false-accepts]
 """

@@ -50,9 +50,10 @@ def train(
     ),
     engine_takes: int = typer.Option(3, help="How many times each of those voices says every word."),
 ) -> None:
-    """Train the voice channel's word classifier on espeak-ng's tuning voices (needs torch and espeak-ng).
+    """Train the voice channel's word classifier on espeak-ng's tuning voices, and with --engines on other
+    synthesisers' voices too (needs torch and espeak-ng; docs/consent.md lists the others).
 
-    Example: hredm voice train --out src/hredm/interaction/weights/yesno.onnx
+    Example (the shipped model): hredm voice train --engines --out src/hredm/interaction/weights/yesno.onnx
     """
     from hredm.interaction.voice_train import TrainSettings
     from hredm.interaction.voice_train import train as run

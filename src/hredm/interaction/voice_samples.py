@@ -4,8 +4,9 @@ A voice channel is judged by two numbers: how often a real "yes" is heard as yes
 else is (false accept: "no", other words, noise). Without many speakers' recordings, this module makes a set from
 espeak-ng's voices: English accents and voice variants, several speeds and pitches, mixed with noise at several
 levels; plus noises alone. :func:`voice_set` splits the voices into a tuning half and a test half, so that the
-numbers reported are on voices the tuning never saw. Synthetic voices are not people: docs/consent.md says what
-this does and does not show.
+numbers reported are on voices the tuning never saw; and the voices of other synthesisers made from recordings of
+people (:data:`OTHER_ENGINES`), split by speaker. Synthetic voices are not people: docs/consent.md says what this
+does and does not show.
 """
 
 from __future__ import annotations
@@ -299,10 +300,11 @@ class Sample:
         return f"{self.truth}|{self.text}|{self.voice}|s{self.speed}|p{self.pitch}|{where}"
 
 
-HALVES = ("tune", "test", "engines", "engines-all")
+HALVES = ("tune", "test", "engines", "engines-all", "held")
 """The sets: espeak-ng's tuning half (the only espeak-ng voices tuned or trained on), its test half, the voices of
-other synthesisers the word classifier never trains on (``engines``), and all of theirs (``engines-all``; those
-installed)."""
+other synthesisers the word classifier never trains on (``engines``), all of theirs (``engines-all``; those
+installed), and ``held``: the voices the trainer keeps out of fitting to choose its thresholds on (a quarter of
+the tuning half, and :data:`ENGINES_THRESHOLD`), on which the decision rule may be tuned."""
 
 
 def voices(half: str) -> list[str]:
@@ -312,6 +314,8 @@ def voices(half: str) -> list[str]:
         raise ConfigError(f"half must be one of {', '.join(HALVES)}, got {half!r}")
     if half.startswith("engines"):
         return engines_available("test" if half == "engines" else "all")
+    if half == "held":
+        return voices("tune")[3::4] + engines_available("threshold")
     keep = 0 if half == "tune" else 1
     return [a + v for i, a in enumerate(ACCENTS) for j, v in enumerate(VARIANTS) if (i + j) % 2 == keep]
 

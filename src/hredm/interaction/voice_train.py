@@ -8,8 +8,11 @@ activity detector as live audio, so the network sees what it will be given. A qu
 kept out of training: the yes threshold is the lowest one that takes no more than :data:`TARGET_FALSE_ACCEPT` of
 their other clips for yes.
 
-Words of ``voice_samples.HELD_OUT_WORDS`` are never trained on, and the test half's voices never heard: the
-benchmark measures both. Needs torch (the ``train`` extra) and espeak-ng.
+With ``engines`` (the shipped model: ``hredm voice train --engines``), also the voices of other synthesisers made
+from recordings of people (``voice_samples.ENGINES_TRAIN``; four of them only for the thresholds), each several
+times at random lengths and pitches. Words of ``voice_samples.HELD_OUT_WORDS`` are never trained on, and the test
+half's voices and ``voice_samples.ENGINES_HELD_OUT`` never heard: the benchmark measures them. Needs torch (the
+``train`` extra) and espeak-ng.
 """
 
 from __future__ import annotations
@@ -46,9 +49,11 @@ HARD = ("yet", "yeah", "guess", "yesterday", "less", "yep", "yell", "says", "tes
         "know", "nope", "now", "go")  # fmt: skip
 """The words closest to yes or no (those most often taken for them): each voice says them
 :attr:`TrainSettings.hard_takes` times more."""
-TARGET_FALSE_ACCEPT = {"yes": 0.001, "no": 0.01}
-"""The thresholds' aim on held-out tuning voices: at most one other clip in a thousand taken for yes; a "no" that
-was not one only declines, so one in a hundred."""
+TARGET_FALSE_ACCEPT = {"yes": 0.005, "no": 0.01}
+"""The thresholds' aim on held-out tuning voices: at most the issue's target (one other clip in two hundred) taken
+for yes by the classifier alone, on clips harder than the benchmark's (noise down to 0 dB); pocketsphinx's check
+comes on top (docs/consent.md: 0.1 % chose a threshold of 0.94 that halved the recall on voices of other
+synthesisers, for false accepts far below the target). A "no" that was not one only declines: one in a hundred."""
 
 
 @dataclass(frozen=True)
@@ -219,7 +224,7 @@ def train(
     torch.manual_seed(settings.seed)
     rng = np.random.default_rng(settings.seed)
     tune = voice_samples.voices("tune")[: settings.voices or None]
-    held = tune[3::4]
+    held = tune[3::4]  # as voice_samples.voices("held")
     fit = [v for v in tune if v not in held]
     started = time.monotonic()
     if cache is not None and Path(cache).is_file():
@@ -282,12 +287,13 @@ def train(
         "classes": list(CLASSES),
         "yes_threshold": yes_threshold,
         "no_threshold": no_threshold,
-        "held_out": {"voices": len(held), "clips": len(y_held), "yes_recall": yes_recall,
+        "held_out": {"voices": len(held) + len(threshold), "clips": len(y_held), "yes_recall": yes_recall,
                      "yes_false_accept": yes_fa, "no_recall": no_recall, "no_false_accept": no_fa},
         "trained_on": {"voices": len(fit), "clips": len(y_fit), "engine": "espeak-ng", "half": "tune",
                        "other_voices": engines, "threshold_voices": threshold},
         "settings": {"answer_takes": settings.answer_takes, "hard_takes": settings.hard_takes,
-                     "noises": settings.noises, "epochs": settings.epochs, "seed": settings.seed},
+                     "noises": settings.noises, "epochs": settings.epochs, "seed": settings.seed,
+                     "engines": settings.engines, "engine_takes": settings.engine_takes},
     }  # fmt: skip
     progress(f"thresholds: yes {yes_threshold:.3f} (held-out recall {yes_recall:.3f}, false accept {yes_fa:.4f}), "
              f"no {no_threshold:.3f} (recall {no_recall:.3f})")  # fmt: skip
