@@ -6,7 +6,7 @@ import shutil
 import numpy as np
 import pytest
 
-from hredm.errors import ConfigError, DataFileError
+from hredm.errors import ConfigError, DataFileError, SourceError
 from hredm.interaction.voice import RATE, Utterances, VoiceSettings, YesNoRecognizer
 from hredm.interaction.voice_net import CLASSES, FRAMES, N_MELS, WEIGHTS, WordNet, features
 
@@ -79,6 +79,18 @@ def test_a_short_word_between_digital_silences_is_found():
         found = [*finder.feed(np.concatenate([silence, espeak(word, voice, speed, 50), silence])), *finder.end()]
         assert len(found) == 1, (word, voice)
     assert [*Utterances().feed(np.zeros(2 * RATE, np.int16))] == []  # the dither alone is no speech
+
+
+@pytest.mark.parametrize(
+    "bad", [np.zeros((800, 1), np.int16), np.zeros(800, np.float32), np.zeros(800, np.int32), [0] * 800, b"\0\0"]
+)
+def test_the_voice_detector_refuses_anything_but_one_channel_of_int16(bad):
+    """Found by the hostile review: a column (n, 1) hung the detector (broadcast against the dither into n x n
+    samples), and floats scaled to ±1 were truncated to silence without a word."""
+    finder = Utterances()
+    with pytest.raises(SourceError, match="1-D int16 array"):
+        [*finder.feed(bad)]
+    assert [*finder.feed(np.zeros(800, np.int16)), *finder.end()] == []  # and it still works
 
 
 @needs_espeak

@@ -322,7 +322,16 @@ class Utterances:
         self._dither = np.random.default_rng(0)
 
     def feed(self, samples: np.ndarray, at: float = 0.0) -> Iterator[np.ndarray]:
-        """Add samples (fed at time ``at``); yields each utterance that ended."""
+        """Add samples (one channel of int16, fed at time ``at``); yields each utterance that ended.
+
+        Raises:
+            SourceError: For anything but a one-dimensional int16 array (found by a hostile review: a column
+                ``(n, 1)`` was broadcast against the dither into n × n samples, and floats were truncated to
+                silence).
+        """
+        if not isinstance(samples, np.ndarray) or samples.ndim != 1 or samples.dtype != np.int16:
+            shape = f"{samples.dtype} {samples.shape}" if isinstance(samples, np.ndarray) else type(samples).__name__
+            raise SourceError(f"audio must be one channel of 16-bit samples (a 1-D int16 array), got {shape}")
         # A dither of one step: the detector misses a short word between stretches of digital silence (zeros, as
         # a browser's noise suppression gives and as synthetic speech has), and never does with a microphone's
         # hiss, however faint.
