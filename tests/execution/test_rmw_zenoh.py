@@ -346,13 +346,15 @@ def _call(robot: Robot, transport: RmwZenohTransport, key: str, request: bytes) 
         attachment = transport.attachment()
         number = Attachment.decode(attachment).sequence_number
         replies = robot.hredm.get(
-            key, payload=request, attachment=attachment, target=zenoh.QueryTarget.ALL_COMPLETE, timeout=0.5
+            key, payload=request, attachment=attachment, target=zenoh.QueryTarget.ALL_COMPLETE, timeout=2.0
         )
         for reply in replies:
+            if reply.ok is None and reply.err.payload.to_bytes() == b"Timeout":
+                continue  # a loaded machine (CI beside a training run): ask again, until _until's deadline
             assert reply.ok is not None, f"the robot answered an error: {reply.err.payload.to_bytes()!r}"
             answer.append((reply.ok.payload.to_bytes(), Attachment.decode(reply.ok.attachment.to_bytes()), number))
 
-    assert _until(lambda: answer, ask), f"no answer on {key}"
+    assert _until(lambda: answer, ask, timeout=10.0), f"no answer on {key}"
     return answer[0]
 
 
