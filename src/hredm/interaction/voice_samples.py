@@ -75,6 +75,11 @@ def espeak(text: str, voice: str = "en-us", speed: int = 160, pitch: int = 50) -
     with wave.open(io.BytesIO(done.stdout)) as w:
         rate = w.getframerate()
         x = np.frombuffer(w.readframes(w.getnframes()), dtype="<i2").astype(np.float64)
+    return _at_rate(x, rate)
+
+
+def _at_rate(x: np.ndarray, rate: int) -> np.ndarray:
+    """Samples at ``rate`` Hz as int16 samples at 16 kHz."""
     if rate != RATE:
         g = np.gcd(RATE, rate)
         x = resample_poly(x, RATE // g, rate // g)
@@ -150,11 +155,7 @@ def synthesise(text: str, voice: str, stretch: float = 1.0, pitch: float = 1.0) 
         with wave.open(str(out)) as w:
             rate = w.getframerate()
             x = np.frombuffer(w.readframes(w.getnframes()), dtype="<i2").astype(np.float64)
-    rate = round(rate * pitch)  # played back faster: higher (and shorter)
-    if rate != RATE:
-        g = np.gcd(RATE, rate)
-        x = resample_poly(x, RATE // g, rate // g)
-    return np.clip(np.round(x), -32768, 32767).astype(np.int16)
+    return _at_rate(x, round(rate * pitch))  # played back faster: higher (and shorter)
 
 
 def synthesise_many(items: list[tuple[str, float, float]], voice: str) -> list[np.ndarray]:
@@ -184,10 +185,7 @@ def synthesise_many(items: list[tuple[str, float, float]], voice: str) -> list[n
             with wave.open(str(path)) as w:
                 rate = w.getframerate()
                 x = np.frombuffer(w.readframes(w.getnframes()), dtype="<i2").astype(np.float64)
-            rate = round(rate * pitch)
-            g = np.gcd(RATE, rate)
-            x = resample_poly(x, RATE // g, rate // g) if rate != RATE else x
-            out.append(np.clip(np.round(x), -32768, 32767).astype(np.int16))
+            out.append(_at_rate(x, round(rate * pitch)))
     return out
 
 
