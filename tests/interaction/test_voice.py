@@ -120,6 +120,47 @@ def test_the_listener_decodes_on_its_own_thread_from_chunks(recognizer):
 
 
 @needs_espeak
+def test_a_yes_right_after_other_words_is_unclear_and_one_after_a_real_pause_counts(tmp_path, recognizer):
+    """Found by a hostile review: "not [a quarter-second pause] yes" came as two utterances, the second a yes."""
+    from hredm.interaction.voice_samples import espeak
+
+    def said(*parts):
+        return np.concatenate([np.zeros(RATE // 2, np.int16), *parts, np.zeros(RATE // 2, np.int16)])
+
+    def pause(seconds):
+        return np.zeros(int(seconds * RATE), np.int16)
+
+    word, yes = espeak("not", *VOICE), espeak("yes", *VOICE)
+    run_on = hear_file(write_wav(tmp_path / "run-on.wav", said(word, pause(0.5), yes)), recognizer)
+    assert len(run_on) == 2 and run_on[1].kind == "unclear" and "after other speech" in run_on[1].reason
+    assert "yes" not in [h.answer for h in run_on]
+    later = hear_file(write_wav(tmp_path / "later.wav", said(word, pause(2.0), yes)), recognizer)
+    assert [h.answer for h in later][-1] == "yes"  # a yes on its own, after a pause, is a yes
+    # a click before the yes (ignored, too short) does not spoil it
+    click = np.zeros(800, np.int16)
+    click[::2] = 12000
+    clicked = hear_file(write_wav(tmp_path / "click.wav", said(click, pause(0.5), yes)), recognizer)
+    assert [h.answer for h in clicked if h.kind != "ignored"] == ["yes"]
+
+    # the same through the listener, in the console's quarter-second chunks
+    heard: list[Heard] = []
+    both = threading.Event()
+
+    def on_heard(h):
+        heard.append(h)
+        if len(heard) == 2:
+            both.set()
+
+    listener = VoiceListener(on_heard, recognizer=recognizer)
+    audio = np.concatenate([said(word, pause(0.5), yes), np.zeros(RATE, np.int16)]).astype("<i2").tobytes()
+    for start in range(0, len(audio), 8000):
+        listener.feed(audio[start : start + 8000])
+    assert both.wait(20)
+    listener.close()
+    assert len(heard) == 2 and heard[1].kind == "unclear" and heard[1].answer is None
+
+
+@needs_espeak
 def test_a_yes_inside_a_phrase_is_not_a_yes(recognizer):
     """Found by the hostile review: "not yes" reduced to yes when the rest was taken for noise."""
     from hredm.interaction.channels import ASK_AGAIN

@@ -94,7 +94,7 @@ def test_the_voice_detector_refuses_anything_but_one_channel_of_int16(bad):
 
 
 @needs_espeak
-def test_the_judges_differ_and_only_the_classifier_with_pocketsphinx_is_the_default():
+def test_the_judges_differ_and_the_classifier_alone_is_the_default():
     from hredm.interaction.voice_samples import espeak
 
     both, net, sphinx = (YesNoRecognizer(VoiceSettings(judges=j)) for j in ("net+sphinx", "net", "sphinx"))
@@ -103,10 +103,11 @@ def test_the_judges_differ_and_only_the_classifier_with_pocketsphinx_is_the_defa
         heard = recognizer.hear(yes)
         assert heard.answer == "yes" and heard.scores is not None and heard.scores.yes >= 0.5
     assert sphinx.hear(yes).scores is None
-    assert YesNoRecognizer().settings.judges == "net+sphinx"
-    for text in ("hello", "yes please", "not yes", "guess"):
-        heard = both.hear(espeak(text, "en-us+f2", 150, 50))
-        assert heard.answer != "yes", (text, heard)
+    assert YesNoRecognizer().settings.judges == "net"
+    for recognizer in (both, net):
+        for text in ("hello", "yes please", "not yes", "guess"):
+            heard = recognizer.hear(espeak(text, "en-us+f2", 150, 50))
+            assert heard.answer != "yes", (text, heard)
 
 
 @needs_espeak

@@ -24,6 +24,7 @@ Uses the pocketsphinx wheel's own US English acoustic model and dictionary: noth
 from __future__ import annotations
 
 import contextlib
+import itertools
 import logging
 import queue
 import threading
@@ -63,7 +64,7 @@ YES_LIKE = frozenset(("yes", "yet", "yell", "yeah", "yep", "yesterday", "years",
 """What pocketsphinx may decode a "yes" as (it hears many voices' "yes" as one of these): beside the classifier's
 yes, pocketsphinx must not have heard another word."""
 NO_LIKE = frozenset(("no", "know", "nope", "now", "nose", "note", "knew", "new", "go", "so", "oh", "low", "own", "toe"))
-JUDGES = ("net+sphinx", "net", "sphinx")
+JUDGES = ("net", "net+sphinx", "sphinx")
 FILLERS = {"noise_": "+NSN+", "speech_": "+SPN+"}
 """The acoustic model's own noise and unintelligible-speech models, as words: what no word matches goes here."""
 
@@ -71,9 +72,11 @@ FILLERS = {"noise_": "+NSN+", "speech_": "+SPN+"}
 @dataclass(frozen=True)
 class VoiceSettings:
     """Attributes:
-    judges: Who decides: ``net+sphinx`` (the word classifier says yes, and pocketsphinx's best path is "yes" or
-        a word like it, not another word; the default), ``net`` (the classifier alone) or ``sphinx``
-        (pocketsphinx's grammar alone: its best path is the lone word).
+    judges: Who decides: ``net`` (the word classifier alone; the default), ``net+sphinx`` (the classifier says
+        yes, and pocketsphinx's best path is "yes" or a word like it, not another word: stricter, and on the
+        voices the thresholds are chosen on it lost 8 points of recall for no fewer false accepts, docs/consent.md)
+        or ``sphinx`` (pocketsphinx's grammar alone: its best path is the lone word). pocketsphinx finds the
+        utterances and decodes each for the record in every case.
     filler_weight: The noise models' weight against one answer word's (higher: more is rejected as noise).
     word_weight: The other words' weight against one answer word's.
     min_seconds: Shorter speech is ignored (a click, a breath).
@@ -82,7 +85,7 @@ class VoiceSettings:
     max_clipped: Fraction of samples at full scale above which the audio is distorted: unclear.
     """
 
-    judges: str = "net+sphinx"
+    judges: str = "net"
     filler_weight: float = 1.0
     word_weight: float = 1.0
     min_seconds: float = 0.15
@@ -316,6 +319,8 @@ class Utterances:
         """When the last utterance began, by the stream's own clock: the time its audio was fed (the ``at`` given
         to :meth:`feed`) less the audio fed after its first sample (a chunk, or a burst, of speech begun earlier
         is dated back to its start)."""
+        self.ended_at = 0.0
+        """When the last utterance ended, by the same clock: its start plus its length."""
         self._start = 0.0
         self._fed = 0  # samples fed so far
         self._processed = 0  # samples the voice detector has seen
@@ -366,7 +371,32 @@ class Utterances:
         if self._speech:
             data, self._speech = b"".join(self._speech), []
             self.started_at = self._start
+            self.ended_at = self._start + len(data) / 2 / RATE
             yield np.frombuffer(data, dtype="<i2").astype(np.int16)
+
+
+RUN_ON_SECONDS = 1.0
+"""A yes that begins less than this after other speech ended is part of what was said before it (measured from
+the detector's cut, which trims the words' ends: a pause of 0.3 s between espeak-ng's words measures 0.42 s)."""
+
+
+class RunOn:
+    """A yes is only a yes on its own: the voice detector splits speech at a pause of about a third of a second, so
+    "not … yes" or "I don't know … yes" comes as two utterances, and the second alone would be a yes (found by a
+    hostile review). A yes that begins within :data:`RUN_ON_SECONDS` of the end of an utterance that was speech
+    (answer or unclear; not one ignored as too short, too quiet or noise) is unclear instead."""
+
+    def __init__(self) -> None:
+        self._speech_ended: float | None = None
+
+    def judge(self, heard: Heard, started_at: float, ended_at: float) -> Heard:
+        """``heard`` as it stands after what came before it; ``started_at`` and ``ended_at`` on the stream's
+        clock (:attr:`Utterances.started_at`, :attr:`Utterances.ended_at`)."""
+        before, self._speech_ended = self._speech_ended, (ended_at if heard.kind != "ignored" else self._speech_ended)
+        if heard.answer == YES and before is not None and started_at - before < RUN_ON_SECONDS:
+            gap = max(started_at - before, 0.0)
+            return replace(heard, answer=None, kind="unclear", reason=f"a yes {gap:.2f} s after other speech")
+        return heard
 
 
 class VoiceListener:
@@ -392,6 +422,7 @@ class VoiceListener:
         self.audio_seconds = 0.0
         self._queue: queue.Queue[tuple[np.ndarray, float] | None] = queue.Queue(max_queue)
         self._utterances = Utterances()
+        self._run_on = RunOn()
         self._thread = threading.Thread(target=self._run, name="voice", daemon=True)
         self._thread.start()
 
@@ -441,9 +472,10 @@ class VoiceListener:
             self.audio_seconds += len(samples) / RATE
             found = self._utterances.end() if len(samples) == 0 else self._utterances.feed(samples, fed_at)
             for utterance in found:
-                began = self._utterances.started_at
+                began, ended = self._utterances.started_at, self._utterances.ended_at
                 try:
-                    heard = replace(self.recognizer.hear(utterance), started_at=began, ended_at=fed_at)
+                    heard = self._run_on.judge(self.recognizer.hear(utterance), began, ended)
+                    heard = replace(heard, started_at=began, ended_at=fed_at)
                 except Exception:  # a decoder failure must not silence the listener: this utterance is lost
                     log.exception("voice: an utterance could not be decoded")
                     continue
@@ -460,6 +492,9 @@ def hear_file(path: str | Path, recognizer: YesNoRecognizer | None = None) -> li
     """Every utterance of a WAV file, decided."""
     recognizer = recognizer or YesNoRecognizer()
     samples = read_wav(path)
-    utterances = Utterances()
-    found = list(utterances.feed(samples)) + list(utterances.end())
-    return [recognizer.hear(u) for u in found]
+    utterances, run_on = Utterances(), RunOn()
+    heard = []
+    for utterance in itertools.chain(utterances.feed(samples), utterances.end()):
+        began, ended = utterances.started_at, utterances.ended_at
+        heard.append(run_on.judge(recognizer.hear(utterance), began, ended))
+    return heard

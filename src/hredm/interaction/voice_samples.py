@@ -38,6 +38,7 @@ OTHER_SPEECH = (
     # sound-alikes of yes
     "yet", "yell", "yeah", "less", "mess", "guess", "chess", "dress", "press", "bless", "test", "rest", "yellow",
     "yesterday", "says", "excess", "address", "success", "this", "just", "ease", "years", "ask", "S",
+    "best", "west", "guest", "pest", "Tess", "Bess", "Wes", "Jeff", "Jen", "jet", "yours", "your",
     # of no
     "know", "go", "so", "oh", "nose", "note", "nope", "now", "snow", "toe", "low",
     # everyday words and phrases

@@ -46,7 +46,7 @@ TRAIN_OTHER = tuple(
 )
 """Every word and phrase the network learns to call "other"."""
 HARD = ("yet", "yeah", "guess", "yesterday", "less", "yep", "yell", "says", "test", "this", "yes or no", "not yes",
-        "know", "nope", "now", "go")  # fmt: skip
+        "know", "nope", "now", "go", "best", "guest", "Jeff", "years", "yours")  # fmt: skip
 """The words closest to yes or no (those most often taken for them): each voice says them
 :attr:`TrainSettings.hard_takes` times more."""
 TARGET_FALSE_ACCEPT = {"yes": 0.005, "no": 0.01}
