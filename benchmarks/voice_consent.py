@@ -9,7 +9,7 @@ report ``--half test``, and ``--half engines`` (flite's, Festival's, MBROLA's an
 recordings of people, held out by speaker: ``voice_samples.ENGINES_HELD_OUT``). "unseen" are words the classifier
 was never trained on.
 
-Run: .venv/bin/python benchmarks/voice_consent.py [--half test|engines|held] [--judges net+sphinx|net|sphinx]
+Run: .venv/bin/python benchmarks/voice_consent.py [--half test|engines|held] [--judges net|net+sphinx|sphinx]
      [--voices N] [--per-voice N] [--answer-takes N] [--seed S] [--model M.onnx] [--save samples.csv]
      [--show-false-accepts]
 """
@@ -18,13 +18,14 @@ from __future__ import annotations
 
 import argparse
 import csv
+import itertools
 import time
 from collections import Counter, defaultdict
 
 import numpy as np
 from scipy.stats import binomtest
 
-from hredm.interaction.voice import JUDGES, RATE, Utterances, VoiceSettings, YesNoRecognizer
+from hredm.interaction.voice import JUDGES, RATE, RunOn, Utterances, VoiceSettings, YesNoRecognizer
 from hredm.interaction.voice_samples import HALVES, voice_set, voices
 
 
@@ -64,8 +65,11 @@ def main() -> None:
     for sample in samples:
         pad = np.zeros(RATE // 2, np.int16)
         start = time.process_time()
-        finder = Utterances()
-        heard = [recognizer.hear(u) for u in [*finder.feed(np.concatenate([pad, sample.audio, pad])), *finder.end()]]
+        finder, run_on = Utterances(), RunOn()  # as the live listener decides (a yes right after speech: unclear)
+        heard = [
+            run_on.judge(recognizer.hear(u), finder.started_at, finder.ended_at)
+            for u in itertools.chain(finder.feed(np.concatenate([pad, sample.audio, pad])), finder.end())
+        ]
         cpu += time.process_time() - start
         audio += (len(sample.audio) + 2 * len(pad)) / RATE
         answers = {h.answer for h in heard}
