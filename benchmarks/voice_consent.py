@@ -67,7 +67,7 @@ def main() -> None:
         start = time.process_time()
         finder, run_on = Utterances(), RunOn()  # as the live listener decides (a yes right after speech: unclear)
         heard = [
-            run_on.judge(recognizer.hear(u), finder.started_at, finder.ended_at)
+            run_on.judge(recognizer.hear(u), finder.start, finder.stop)
             for u in itertools.chain(finder.feed(np.concatenate([pad, sample.audio, pad])), finder.end())
         ]
         cpu += time.process_time() - start

@@ -3,6 +3,7 @@ noise, silence, other words, distorted or malformed audio never give a yes. Skip
 
 import shutil
 import threading
+import time
 import wave
 
 import numpy as np
@@ -136,11 +137,29 @@ def test_a_yes_right_after_other_words_is_unclear_and_one_after_a_real_pause_cou
     assert "yes" not in [h.answer for h in run_on]
     later = hear_file(write_wav(tmp_path / "later.wav", said(word, pause(2.0), yes)), recognizer)
     assert [h.answer for h in later][-1] == "yes"  # a yes on its own, after a pause, is a yes
-    # a click before the yes (ignored, too short) does not spoil it
+    # A click before the yes is too short for the voice detector: the yes stands.
     click = np.zeros(800, np.int16)
     click[::2] = 12000
     clicked = hear_file(write_wav(tmp_path / "click.wav", said(click, pause(0.5), yes)), recognizer)
     assert [h.answer for h in clicked if h.kind != "ignored"] == ["yes"]
+    # Anything loud enough to be speech counts before a yes, even what was ignored (the second review: the
+    # classifier took "never" and "I" for noise, and the yes after them stood).
+    never = hear_file(write_wav(tmp_path / "never.wav", said(espeak("never", "en-us", 150, 50), pause(0.7), yes)),
+                      recognizer)  # fmt: skip
+    assert never[0].kind == "ignored" and never[1].kind == "unclear" and "after other speech" in never[1].reason
+
+    # a word whose pause is too short for the voice detector to part them: one utterance, two words
+    def trimmed(x):
+        loud = np.flatnonzero(np.abs(x) > 200)
+        return x[loud[0] : loud[-1] + 1]
+
+    merged = hear_file(write_wav(tmp_path / "merged.wav", said(trimmed(word), pause(0.2), trimmed(yes))), recognizer)
+    assert len(merged) == 1 and merged[0].answer is None and merged[0].kind == "unclear"
+    # only what was too quiet to be speech does not count
+    faint = hear_file(
+        write_wav(tmp_path / "faint.wav", said((word // 400).astype(np.int16), pause(0.5), yes)), recognizer
+    )
+    assert [h.answer for h in faint] in (["yes"], [None, "yes"])
 
     # the same through the listener, in the console's quarter-second chunks
     heard: list[Heard] = []
@@ -155,9 +174,36 @@ def test_a_yes_right_after_other_words_is_unclear_and_one_after_a_real_pause_cou
     audio = np.concatenate([said(word, pause(0.5), yes), np.zeros(RATE, np.int16)]).astype("<i2").tobytes()
     for start in range(0, len(audio), 8000):
         listener.feed(audio[start : start + 8000])
+        if start == 8000 * 2:
+            time.sleep(1.2)  # a network stall in the pause: the gap is the stream's, not the arrival's (review 2)
     assert both.wait(20)
     listener.close()
     assert len(heard) == 2 and heard[1].kind == "unclear" and heard[1].answer is None
+
+
+@needs_espeak
+def test_an_utterance_is_dated_where_it_began(recognizer):
+    """Found by the second review: the voice detector gives speech back a window late, and every utterance was
+    dated 0.26 s after it began, so speech begun just before a proposal could answer it."""
+    from hredm.interaction.voice import Utterances
+    from hredm.interaction.voice_samples import espeak
+
+    yes = espeak("yes", *VOICE)
+    loud = np.flatnonzero(np.abs(yes) > 500)
+    audio = np.concatenate([np.zeros(RATE, np.int16), yes[loud[0] :], np.zeros(RATE, np.int16)])  # begins at 1 s
+    for chunk in (len(audio), 4000):  # at once, and in quarter-second chunks fed as if in real time
+        finder, spans = Utterances(), []
+        for at in range(0, len(audio), chunk):
+            fed = audio[at : at + chunk]
+            for _ in finder.feed(fed, at=(at + len(fed)) / RATE):
+                spans.append((finder.start, finder.started_at))
+        (start, started_at), *rest = spans or [(None, None)]
+        assert not rest and start == pytest.approx(1.0, abs=0.04) and started_at == pytest.approx(1.0, abs=0.04)
+    # after the stream paused (a flush), the clock goes on from the samples fed
+    finder = Utterances()
+    [*finder.feed(audio[: RATE // 2]), *finder.end()]
+    found = [*finder.feed(audio)]
+    assert found and finder.start == pytest.approx(1.5, abs=0.04)
 
 
 @needs_espeak

@@ -34,10 +34,13 @@ def propose(ws, kind):
 
 
 def speak_into(ws, text):
-    """``text`` into the socket as the console sends it: after the proposal is shown, in quarter seconds."""
-    time.sleep(0.4)  # a person starts to answer after the proposal appears (earlier speech answers nothing)
+    """``text`` into the socket as the console sends it: after the proposal is shown, a quarter second of audio
+    every quarter second. (Sent all at once, the audio would claim to have begun before the proposal: an
+    utterance is dated back from when its audio arrived, and speech begun before a proposal answers nothing.)"""
+    time.sleep(0.2)  # a person starts to answer after the proposal appears
     for chunk in pcm(text):
         ws.send_bytes(chunk)
+        time.sleep(0.25)
 
 
 def pcm(text):

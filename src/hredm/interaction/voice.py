@@ -33,11 +33,15 @@ import wave
 from collections.abc import Callable, Iterator
 from dataclasses import asdict, dataclass, replace
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import numpy as np
 
 from hredm.errors import ConfigError, DataFileError, SourceError
 from hredm.interaction.voice_net import WEIGHTS, WordNet, WordScores
+
+if TYPE_CHECKING:
+    from pocketsphinx import Endpointer
 
 log = logging.getLogger(__name__)
 
@@ -105,6 +109,8 @@ class Heard:
         reason: Why, in words.
         words: The decoder's best path (the sound-alike or filler that won, for the record).
         seconds: The utterance's length.
+        quiet: Ignored as too quiet to be speech (everything else, noise and clicks included, may have been a
+            word: :class:`RunOn` counts it).
         started_at: When the audio in which it began arrived (``time.monotonic``; 0 when decided from a file):
             what was begun before a proposal was shown never answers it.
         ended_at: When the audio that ended it arrived.
@@ -115,6 +121,7 @@ class Heard:
     reason: str
     words: str = ""
     seconds: float = 0.0
+    quiet: bool = False
     started_at: float = 0.0
     ended_at: float = 0.0
     scores: WordScores | None = None
@@ -191,11 +198,11 @@ class YesNoRecognizer:
         if x.dtype != np.int16 or x.ndim != 1:
             raise SourceError("audio must be one channel of 16-bit samples")
         seconds = len(x) / RATE
+        level = _dbfs(x - np.mean(x, dtype=np.float64)) if len(x) else -np.inf  # a DC offset is not loudness
+        if level < settings.min_dbfs:
+            return Heard(None, "ignored", f"too quiet ({level:.0f} dBFS)", seconds=seconds, quiet=True)
         if seconds < settings.min_seconds:
             return Heard(None, "ignored", f"too short ({seconds:.2f} s)", seconds=seconds)
-        level = _dbfs(x - np.mean(x, dtype=np.float64))  # a DC offset is not loudness
-        if level < settings.min_dbfs:
-            return Heard(None, "ignored", f"too quiet ({level:.0f} dBFS)", seconds=seconds)
         # Clipped at any level, not only at full scale (found by the hostile review): a flat top, many samples at
         # the peak, where clean speech has a handful.
         magnitude = np.abs(x.astype(np.int32))
@@ -210,6 +217,8 @@ class YesNoRecognizer:
         if settings.judges == "sphinx":
             # Only the word alone: noise or unintelligible speech beside it ("not yes", "yes or no", "say yes") is
             # not a clear answer, however the decoder labels the rest.
+            if words == YES and (parts := spoken_parts(x)) > 1:
+                return Heard(None, "unclear", f"yes, but {parts} words with pauses between them", words, seconds)
             if words in (YES, NO):
                 return Heard(words, "answer", words, words, seconds)
             if not words or all(w == "noise_" for w in words.split()):
@@ -222,6 +231,9 @@ class YesNoRecognizer:
                   NO: not spoken or spoken == [NO] or (len(spoken) == 1 and spoken[0] in NO_LIKE)}  # fmt: skip
         both = settings.judges == "net+sphinx"
         if scores.yes >= self._net.yes_threshold:
+            if (parts := spoken_parts(x)) > 1:
+                return Heard(None, "unclear", f"yes-like, but {parts} words with pauses between them", words[:60],
+                             seconds, scores=scores)  # fmt: skip
             if agrees[YES] or not both:
                 return Heard(YES, "answer", f"yes ({scores.yes:.2f})", words[:60], seconds, scores=scores)
             return Heard(None, "unclear", f"yes-like, but decoded {said[:40]!r}", words[:60], seconds, scores=scores)
@@ -239,6 +251,39 @@ class YesNoRecognizer:
         self._decoder.end_utt()
         hypothesis = self._decoder.hyp()
         return hypothesis.hypstr.strip() if hypothesis is not None else ""
+
+
+PAUSE_SECONDS = 0.12
+"""A quieter stretch this long inside an utterance, with speech on both sides, parts two words (the voice detector
+only splits at about a third of a second: "not [0.2 s] yes" came to it as one utterance, and the classifier took
+it for a yes; found by a hostile review)."""
+PAUSE_DB = 18.0
+"""How far below the utterance's loud frames a pause is (speech under heavy noise has no such pause: there this
+check finds nothing, and the classifier's other class must)."""
+
+
+def spoken_parts(x: np.ndarray) -> int:
+    """How many stretches of speech ``x`` holds, parted by pauses of :data:`PAUSE_SECONDS` (10 ms frames, a
+    stretch at least 60 ms long)."""
+    hop = RATE // 100
+    n = len(x) // hop
+    if n == 0:
+        return 0
+    frames = x[: n * hop].astype(np.float64).reshape(n, hop)
+    energy = 10 * np.log10(np.mean((frames - frames.mean(axis=1, keepdims=True)) ** 2, axis=1) + 1.0)
+    loud = energy > np.percentile(energy, 95) - PAUSE_DB
+    parts, run, gap = 0, 0, PAUSE_SECONDS * 100  # frames of the stretch under way, and since the last loud frame
+    for frame_loud in loud:
+        if frame_loud:
+            if gap >= PAUSE_SECONDS * 100:
+                run = 0  # a new stretch begins
+            run += 1
+            gap = 0
+            if run == 6:
+                parts += 1
+        else:
+            gap += 1
+    return parts
 
 
 def _dbfs(x: np.ndarray) -> float:
@@ -309,22 +354,30 @@ class Utterances:
     MAX_UTTERANCE = 3.0
 
     def __init__(self) -> None:
-        from pocketsphinx import Endpointer
-
-        self._endpointer = Endpointer(window=0.3, ratio=0.9, sample_rate=RATE)
+        self._endpointer = self._detector()
         self._frame = self._endpointer.frame_bytes
         self._pending = b""
         self._speech: list[bytes] = []
+        self.start = 0.0
+        """Where the last utterance began, in seconds of the stream (of all samples fed)."""
+        self.stop = 0.0
+        """Where it ended: its start plus its length."""
         self.started_at = 0.0
-        """When the last utterance began, by the stream's own clock: the time its audio was fed (the ``at`` given
-        to :meth:`feed`) less the audio fed after its first sample (a chunk, or a burst, of speech begun earlier
-        is dated back to its start)."""
+        """When the last utterance began, by the clock of :meth:`feed`'s ``at``: the time its audio was fed less
+        the audio fed after its first sample (a chunk, or a burst, of speech begun earlier is dated back)."""
         self.ended_at = 0.0
-        """When the last utterance ended, by the same clock: its start plus its length."""
-        self._start = 0.0
+        """When it ended, by the same clock: its start plus its length."""
         self._fed = 0  # samples fed so far
-        self._processed = 0  # samples the voice detector has seen
+        self._origin = 0  # samples fed before the voice detector under way began
+        self._next = 0  # where the next sample the detector gives back lies in the stream
+        self._utterance_at = (0, 0.0)  # the utterance under way: its first sample, and when it was fed
         self._dither = np.random.default_rng(0)
+
+    @staticmethod
+    def _detector() -> Endpointer:
+        from pocketsphinx import Endpointer
+
+        return Endpointer(window=0.3, ratio=0.9, sample_rate=RATE)
 
     def feed(self, samples: np.ndarray, at: float = 0.0) -> Iterator[np.ndarray]:
         """Add samples (one channel of int16, fed at time ``at``); yields each utterance that ended.
@@ -345,14 +398,15 @@ class Utterances:
         self._fed += len(samples)
         while len(self._pending) >= self._frame:
             frame, self._pending = self._pending[: self._frame], self._pending[self._frame :]
-            self._processed += len(frame) // 2
             was = self._endpointer.in_speech
             speech = self._endpointer.process(frame)
             if speech is not None:
-                if not self._speech:  # its first sample: this many samples before the end of what was fed
-                    first = self._processed - len(speech) // 2
-                    self._start = at - (self._fed - first) / RATE
+                if not was:  # the detector gives speech back a window late, from where it began
+                    self._next = self._origin + round(self._endpointer.speech_start * RATE)
+                if not self._speech:
+                    self._utterance_at = (self._next, at - (self._fed - self._next) / RATE)
                 self._speech.append(speech)
+                self._next += len(speech) // 2
             too_long = sum(map(len, self._speech)) >= 2 * RATE * self.MAX_UTTERANCE
             if (was and not self._endpointer.in_speech) or too_long:
                 yield from self._flush()
@@ -364,37 +418,48 @@ class Utterances:
             rest = self._endpointer.end_stream(self._pending[: self._frame] or bytes(self._frame))
             if rest is not None:
                 self._speech.append(rest)
+        # A fresh detector from here: its clock starts at the stream's next sample (the one ended kept its own,
+        # and speech it held back would come out of it later).
         self._pending = b""
+        self._endpointer = self._detector()
+        self._origin = self._fed
         yield from self._flush()
 
     def _flush(self) -> Iterator[np.ndarray]:
         if self._speech:
             data, self._speech = b"".join(self._speech), []
-            self.started_at = self._start
-            self.ended_at = self._start + len(data) / 2 / RATE
+            seconds = len(data) / 2 / RATE
+            first, fed_at = self._utterance_at
+            self.start, self.stop = first / RATE, first / RATE + seconds
+            self.started_at, self.ended_at = fed_at, fed_at + seconds
             yield np.frombuffer(data, dtype="<i2").astype(np.int16)
 
 
 RUN_ON_SECONDS = 1.0
-"""A yes that begins less than this after other speech ended is part of what was said before it (measured from
-the detector's cut, which trims the words' ends: a pause of 0.3 s between espeak-ng's words measures 0.42 s)."""
+"""A yes that begins less than this after other speech ended is part of what was said before it (measured on the
+stream's own samples from the detector's cut, which keeps about 0.2 s after a word: pauses of 0.5 s and 1 s
+between words of espeak-ng and flite measure 0.27–0.36 s and 0.78–0.87 s)."""
 
 
 class RunOn:
     """A yes is only a yes on its own: the voice detector splits speech at a pause of about a third of a second, so
     "not … yes" or "I don't know … yes" comes as two utterances, and the second alone would be a yes (found by a
-    hostile review). A yes that begins within :data:`RUN_ON_SECONDS` of the end of an utterance that was speech
-    (answer or unclear; not one ignored as too short, too quiet or noise) is unclear instead."""
+    hostile review). A yes that begins within :data:`RUN_ON_SECONDS` of the end of any utterance loud enough to
+    be speech (an answer, unclear, and also what was ignored as too short or as noise: the classifier's noise
+    class took short words such as "never" and "nah", found by the second review) is unclear instead. Gaps are
+    measured in the stream's samples (:attr:`Utterances.start`, :attr:`Utterances.stop`), not by when the audio
+    arrived: a network stall between two words does not lengthen the pause."""
 
     def __init__(self) -> None:
         self._speech_ended: float | None = None
 
-    def judge(self, heard: Heard, started_at: float, ended_at: float) -> Heard:
-        """``heard`` as it stands after what came before it; ``started_at`` and ``ended_at`` on the stream's
-        clock (:attr:`Utterances.started_at`, :attr:`Utterances.ended_at`)."""
-        before, self._speech_ended = self._speech_ended, (ended_at if heard.kind != "ignored" else self._speech_ended)
-        if heard.answer == YES and before is not None and started_at - before < RUN_ON_SECONDS:
-            gap = max(started_at - before, 0.0)
+    def judge(self, heard: Heard, start: float, stop: float) -> Heard:
+        """``heard`` as it stands after what came before it; ``start`` and ``stop`` in seconds of the stream."""
+        before = self._speech_ended
+        if not heard.quiet:
+            self._speech_ended = stop
+        if heard.answer == YES and before is not None and start - before < RUN_ON_SECONDS:
+            gap = max(start - before, 0.0)
             return replace(heard, answer=None, kind="unclear", reason=f"a yes {gap:.2f} s after other speech")
         return heard
 
@@ -472,10 +537,10 @@ class VoiceListener:
             self.audio_seconds += len(samples) / RATE
             found = self._utterances.end() if len(samples) == 0 else self._utterances.feed(samples, fed_at)
             for utterance in found:
-                began, ended = self._utterances.started_at, self._utterances.ended_at
+                found_in = self._utterances
                 try:
-                    heard = self._run_on.judge(self.recognizer.hear(utterance), began, ended)
-                    heard = replace(heard, started_at=began, ended_at=fed_at)
+                    heard = self._run_on.judge(self.recognizer.hear(utterance), found_in.start, found_in.stop)
+                    heard = replace(heard, started_at=found_in.started_at, ended_at=fed_at)
                 except Exception:  # a decoder failure must not silence the listener: this utterance is lost
                     log.exception("voice: an utterance could not be decoded")
                     continue
@@ -495,6 +560,5 @@ def hear_file(path: str | Path, recognizer: YesNoRecognizer | None = None) -> li
     utterances, run_on = Utterances(), RunOn()
     heard = []
     for utterance in itertools.chain(utterances.feed(samples), utterances.end()):
-        began, ended = utterances.started_at, utterances.ended_at
-        heard.append(run_on.judge(recognizer.hear(utterance), began, ended))
+        heard.append(run_on.judge(recognizer.hear(utterance), utterances.start, utterances.stop))
     return heard
