@@ -9,8 +9,8 @@ report ``--half test``, and ``--half engines`` (flite's, Festival's, MBROLA's an
 recordings of people, held out by speaker: ``voice_samples.ENGINES_HELD_OUT``). "unseen" are words the classifier
 was never trained on.
 
-Run: .venv/bin/python benchmarks/voice_consent.py [--half test|engines|held] [--judges net|net+sphinx|sphinx]
-     [--voices N] [--per-voice N] [--answer-takes N] [--seed S] [--model M.onnx] [--save samples.csv]
+Run: .venv/bin/python benchmarks/voice_consent.py [--half test|engines|held] [--judges net+sphinx|net|sphinx]
+     [--sure-yes P] [--voices N] [--per-voice N] [--answer-takes N] [--seed S] [--model M.onnx] [--save samples.csv]
      [--show-false-accepts]
 """
 
@@ -40,6 +40,7 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--half", choices=HALVES, default="test")
     parser.add_argument("--judges", choices=JUDGES, default=VoiceSettings.judges)
+    parser.add_argument("--sure-yes", type=float, default=VoiceSettings.sure_yes, help="with net+sphinx")
     parser.add_argument("--per-voice", type=int, default=1, help="renditions of every word per voice")
     parser.add_argument("--answer-takes", type=int, default=1, help="and of yes and no, this many times more")
     parser.add_argument("--model", help="another word model (.onnx) than the shipped one")
@@ -51,12 +52,13 @@ def main() -> None:
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument("--show-false-accepts", action="store_true")
     args = parser.parse_args()
-    settings = VoiceSettings(judges=args.judges, filler_weight=args.filler_weight, word_weight=args.word_weight)
+    settings = VoiceSettings(judges=args.judges, sure_yes=args.sure_yes, filler_weight=args.filler_weight,
+                             word_weight=args.word_weight)  # fmt: skip
     recognizer = YesNoRecognizer(settings, net_path=args.model)
     rng = np.random.default_rng(args.seed)
     chosen = voices(args.half)[: args.voices or None]
-    print(f"{args.half}: {len(chosen)} voices; judges {args.judges}; filler weight {args.filler_weight:g}, word "
-          f"weight {args.word_weight:g}")  # fmt: skip
+    print(f"{args.half}: {len(chosen)} voices; judges {args.judges} (sure yes {args.sure_yes:g}); filler weight "
+          f"{args.filler_weight:g}, word weight {args.word_weight:g}")  # fmt: skip
     rows: list[list[object]] = []
     counts: dict[str, Counter[str]] = defaultdict(Counter)
     false_accepts: list[str] = []

@@ -94,7 +94,7 @@ def test_the_voice_detector_refuses_anything_but_one_channel_of_int16(bad):
 
 
 @needs_espeak
-def test_the_judges_differ_and_the_classifier_alone_is_the_default():
+def test_the_judges_differ_and_both_decide_by_default():
     from hredm.interaction.voice_samples import espeak
 
     both, net, sphinx = (YesNoRecognizer(VoiceSettings(judges=j)) for j in ("net+sphinx", "net", "sphinx"))
@@ -103,11 +103,31 @@ def test_the_judges_differ_and_the_classifier_alone_is_the_default():
         heard = recognizer.hear(yes)
         assert heard.answer == "yes" and heard.scores is not None and heard.scores.yes >= 0.5
     assert sphinx.hear(yes).scores is None
-    assert YesNoRecognizer().settings.judges == "net"
+    assert YesNoRecognizer().settings.judges == "net+sphinx"
     for recognizer in (both, net):
         for text in ("hello", "yes please", "not yes", "guess"):
             heard = recognizer.hear(espeak(text, "en-us+f2", 150, 50))
             assert heard.answer != "yes", (text, heard)
+
+
+@needs_espeak
+def test_pocketsphinx_must_agree_unless_the_classifier_is_sure():
+    """The rule itself, on a real yes and the real classifier, with pocketsphinx's best path forced to another word
+    (as it decodes many real voices' yes): a yes only where the classifier is surer than ``sure_yes``."""
+    from hredm.interaction.voice_samples import espeak
+
+    yes = espeak("yes", "en-us+f2", 150, 50)
+    p_yes = YesNoRecognizer(VoiceSettings(judges="net")).hear(yes).scores.yes
+    assert p_yes > 0.9
+    for judges, sure_yes, answer in [("net+sphinx", p_yes - 0.01, "yes"), ("net+sphinx", p_yes + 0.001, None),
+                                     ("net+sphinx", 1.0, None), ("net", 1.0, "yes")]:  # fmt: skip
+        recognizer = YesNoRecognizer(VoiceSettings(judges=judges, sure_yes=sure_yes))
+        recognizer._decode = lambda x: "guess"
+        heard = recognizer.hear(yes)
+        assert heard.answer == answer, (judges, sure_yes, heard)
+        assert answer or (heard.kind == "unclear" and "decoded 'guess'" in heard.reason)
+    with pytest.raises(ConfigError, match="sure_yes"):
+        YesNoRecognizer(VoiceSettings(sure_yes=0.0))
 
 
 @needs_espeak

@@ -68,7 +68,10 @@ YES_LIKE = frozenset(("yes", "yet", "yell", "yeah", "yep", "yesterday", "years",
 """What pocketsphinx may decode a "yes" as (it hears many voices' "yes" as one of these): beside the classifier's
 yes, pocketsphinx must not have heard another word."""
 NO_LIKE = frozenset(("no", "know", "nope", "now", "nose", "note", "knew", "new", "go", "so", "oh", "low", "own", "toe"))
-JUDGES = ("net", "net+sphinx", "sphinx")
+JUDGES = ("net+sphinx", "net", "sphinx")
+SURE_YES = 0.95
+"""With the default judges, a yes this sure needs no word of pocketsphinx's (chosen on the threshold voices:
+docs/consent.md)."""
 FILLERS = {"noise_": "+NSN+", "speech_": "+SPN+"}
 """The acoustic model's own noise and unintelligible-speech models, as words: what no word matches goes here."""
 
@@ -76,11 +79,12 @@ FILLERS = {"noise_": "+NSN+", "speech_": "+SPN+"}
 @dataclass(frozen=True)
 class VoiceSettings:
     """Attributes:
-    judges: Who decides: ``net`` (the word classifier alone; the default), ``net+sphinx`` (the classifier says
-        yes, and pocketsphinx's best path is "yes" or a word like it, not another word: stricter, and on the
-        voices the thresholds are chosen on it lost 8 points of recall for no fewer false accepts, docs/consent.md)
-        or ``sphinx`` (pocketsphinx's grammar alone: its best path is the lone word). pocketsphinx finds the
-        utterances and decodes each for the record in every case.
+    judges: Who decides: ``net+sphinx`` (the default: the word classifier says yes, and unless it is surer than
+        :attr:`sure_yes`, pocketsphinx's best path is "yes" or a word like it, not another word), ``net`` (the
+        classifier alone: more yeses, and more false ones on voices it never heard, docs/consent.md) or ``sphinx``
+        (pocketsphinx's grammar alone: its best path is the lone word). pocketsphinx decodes each utterance for
+        the record in every case.
+    sure_yes: With ``net+sphinx``, the classifier's probability of yes above which it decides alone (1: never).
     filler_weight: The noise models' weight against one answer word's (higher: more is rejected as noise).
     word_weight: The other words' weight against one answer word's.
     min_seconds: Shorter speech is ignored (a click, a breath).
@@ -89,7 +93,8 @@ class VoiceSettings:
     max_clipped: Fraction of samples at full scale above which the audio is distorted: unclear.
     """
 
-    judges: str = "net"
+    judges: str = "net+sphinx"
+    sure_yes: float = SURE_YES
     filler_weight: float = 1.0
     word_weight: float = 1.0
     min_seconds: float = 0.15
@@ -189,6 +194,10 @@ class YesNoRecognizer:
         self._decoder.activate_search("answer")
         if self.settings.judges not in JUDGES:
             raise ConfigError(f"judges must be one of {', '.join(JUDGES)}, got {self.settings.judges!r}")
+        if not 0 < self.settings.sure_yes <= 1:
+            raise ConfigError(
+                f"sure_yes must be in (0, 1] (1: pocketsphinx must always agree), got {self.settings.sure_yes}"
+            )
         self._net = None if self.settings.judges == "sphinx" else WordNet(net_path or WEIGHTS)
 
     def hear(self, samples: np.ndarray) -> Heard:
@@ -234,7 +243,7 @@ class YesNoRecognizer:
             if (parts := spoken_parts(x)) > 1:
                 return Heard(None, "unclear", f"yes-like, but {parts} words with pauses between them", words[:60],
                              seconds, scores=scores)  # fmt: skip
-            if agrees[YES] or not both:
+            if agrees[YES] or not both or scores.yes >= settings.sure_yes:
                 return Heard(YES, "answer", f"yes ({scores.yes:.2f})", words[:60], seconds, scores=scores)
             return Heard(None, "unclear", f"yes-like, but decoded {said[:40]!r}", words[:60], seconds, scores=scores)
         if scores.no >= self._net.no_threshold and (agrees[NO] or not both):
