@@ -69,9 +69,11 @@ YES_LIKE = frozenset(("yes", "yet", "yell", "yeah", "yep", "yesterday", "years",
 yes, pocketsphinx must not have heard another word."""
 NO_LIKE = frozenset(("no", "know", "nope", "now", "nose", "note", "knew", "new", "go", "so", "oh", "low", "own", "toe"))
 JUDGES = ("net+sphinx", "net", "sphinx")
-SURE_YES = 0.95
-"""With the default judges, a yes this sure needs no word of pocketsphinx's (chosen on the threshold voices:
-docs/consent.md)."""
+SURE_YES = 0.91
+"""With the default judges, a yes this sure needs no word of pocketsphinx's. Chosen for the shipped weights on the
+voices their thresholds were chosen on (``benchmarks/voice_consent.py --half held --judges net --save``, then
+``benchmarks/voice_judges.py``): just above the surest of their false accepts that pocketsphinx rejected (0.9015),
+so that on those voices it adds yeses and no false accept (docs/consent.md)."""
 FILLERS = {"noise_": "+NSN+", "speech_": "+SPN+"}
 """The acoustic model's own noise and unintelligible-speech models, as words: what no word matches goes here."""
 
