@@ -2,10 +2,11 @@
 
 ``benchmarks/voice_consent.py --judges net --save samples.csv`` keeps, for every sample, what was heard and the
 words pocketsphinx decoded. Under ``net+sphinx`` a yes of the classifier stands only where those words agree (none,
-"yes", or one word pocketsphinx often hears a yes as: ``voice.YES_LIKE``) or the classifier is surer than
-``--sure-yes`` (each value given is counted), as ``YesNoRecognizer.hear`` rules. This counts, on the same samples,
-the yeses and false accepts each rule keeps, without decoding everything again. A sample of several utterances
-(saved joined by "|") is a yes where one of them was heard as yes and its own words agree.
+"yes", or one word pocketsphinx often hears a yes as) or the classifier is surer than ``--sure-yes`` (each value
+given is counted) and pocketsphinx heard no rival: ``voice.sphinx_allows_yes``, the rule ``YesNoRecognizer.hear``
+applies. This counts, on the same samples, the yeses and false accepts each rule keeps, without decoding
+everything again. A sample of several utterances (saved joined by "|") is a yes where one of them was heard as yes
+and its own words agree.
 
 Run: .venv/bin/python benchmarks/voice_judges.py samples.csv [more.csv ...] [--sure-yes P ...]
 """
@@ -15,21 +16,15 @@ from __future__ import annotations
 import argparse
 import csv
 
-from hredm.interaction.voice import FILLERS, YES_LIKE, VoiceSettings
-
-
-def sphinx_agrees(words: str) -> bool:
-    """pocketsphinx's best path allows a yes: no word, "yes", or one yes-like word (noise models aside)."""
-    spoken = [w for w in words.split() if w not in FILLERS]
-    return not spoken or spoken == ["yes"] or (len(spoken) == 1 and spoken[0] in YES_LIKE)
+from hredm.interaction.voice import VoiceSettings, sphinx_allows_yes
 
 
 def yes_under_both(row: dict[str, str], sure_yes: float) -> bool:
-    """The row's sample is a yes under ``net+sphinx``: one utterance the classifier took for yes, its words agreeing
-    or it surer than ``sure_yes`` (the saved probability is the sample's highest: exact for one utterance)."""
+    """The row's sample is a yes under ``net+sphinx``: one utterance the classifier took for yes, and pocketsphinx's
+    words let it stand (the saved probability is the sample's highest: exact for one utterance)."""
     heard, words = row["heard"].split("|"), row["words"].split("|")
-    sure = bool(row["p_yes"]) and float(row["p_yes"]) >= sure_yes
-    return any(h == "yes" and (sure or sphinx_agrees(w)) for h, w in zip(heard, words, strict=True))
+    p_yes = float(row["p_yes"]) if row["p_yes"] else 0.0
+    return any(h == "yes" and sphinx_allows_yes(w, p_yes, sure_yes) for h, w in zip(heard, words, strict=True))
 
 
 def main() -> None:

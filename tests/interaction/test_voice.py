@@ -1,6 +1,7 @@
 """The voice channel on real decoding (pocketsphinx's own model) of espeak-ng's speech: yes and no are heard, and
 noise, silence, other words, distorted or malformed audio never give a yes. Skipped without espeak-ng."""
 
+import itertools
 import shutil
 import threading
 import time
@@ -19,6 +20,7 @@ from hredm.interaction.voice import (
     hear_file,
     pcm_samples,
     read_wav,
+    spoken_parts,
 )
 
 needs_espeak = pytest.mark.skipif(shutil.which("espeak-ng") is None, reason="espeak-ng is not installed")
@@ -155,6 +157,11 @@ def test_a_yes_right_after_other_words_is_unclear_and_one_after_a_real_pause_cou
 
     merged = hear_file(write_wav(tmp_path / "merged.wav", said(trimmed(word), pause(0.2), trimmed(yes))), recognizer)
     assert len(merged) == 1 and merged[0].answer is None and merged[0].kind == "unclear"
+    # ... also with two clicks in that pause (the third review: a lip smack ended the pause)
+    clicks = pause(0.2)
+    clicks[800:880] = clicks[2400:2480] = int(0.3 * np.sqrt(np.mean(yes.astype(np.float64) ** 2)) * 1.4)
+    smacked = said(trimmed(word), clicks, trimmed(yes))
+    assert spoken_parts(smacked) >= 2 and spoken_parts(trimmed(yes)) == 1
     # only what was too quiet to be speech does not count
     faint = hear_file(
         write_wav(tmp_path / "faint.wav", said((word // 400).astype(np.int16), pause(0.5), yes)), recognizer
@@ -261,3 +268,30 @@ def test_chunks_of_the_wrong_type_and_a_closed_listener_get_clear_errors(recogni
     listener.close()
     with pytest.raises(SourceError, match="closed"):
         listener.feed(b"\x00\x00")
+
+
+@needs_espeak
+def test_speech_cut_as_too_long_then_flushed_keeps_its_place_on_the_clock(recognizer):
+    """Found by the third review: the rest of an utterance cut at 3 s, flushed right after the cut, was dated where
+    the cut-off part began, so a yes half a second after it stood."""
+    from hredm.interaction.voice import RunOn, Utterances
+    from hredm.interaction.voice_samples import espeak
+
+    counting = espeak("one two three four five six seven eight nine ten eleven twelve", *VOICE)
+    audio = np.concatenate([np.zeros(RATE // 2, np.int16), counting, counting])
+    finder, run_on, heard = Utterances(), RunOn(), []
+
+    def judge(utterances):
+        heard.extend(run_on.judge(recognizer.hear(u), finder.start, finder.stop) for u in utterances)
+
+    frame = finder._frame // 2
+    for at in range(0, len(audio), frame):  # frame by frame, until the cut, then the stream pauses
+        cut = list(finder.feed(audio[at : at + frame]))
+        judge(cut)
+        if cut:
+            judge(finder.end())
+            break
+    assert heard and heard[0].reason.startswith("too long")
+    judge(itertools.chain(finder.feed(np.concatenate([np.zeros(RATE // 2, np.int16), espeak("yes", *VOICE)])),
+                          finder.end()))  # fmt: skip
+    assert heard[-1].answer is None and "after other speech" in heard[-1].reason

@@ -113,7 +113,7 @@ def test_the_judges_differ_and_both_decide_by_default():
 @needs_espeak
 def test_pocketsphinx_must_agree_unless_the_classifier_is_sure():
     """The rule itself, on a real yes and the real classifier, with pocketsphinx's best path forced to another word
-    (as it decodes many real voices' yes): a yes only where the classifier is surer than ``sure_yes``."""
+    (*the*, as it decodes many real voices' yes): a yes only where the classifier is surer than ``sure_yes``."""
     from hredm.interaction.voice_samples import espeak
 
     yes = espeak("yes", "en-us+f2", 150, 50)
@@ -122,10 +122,16 @@ def test_pocketsphinx_must_agree_unless_the_classifier_is_sure():
     for judges, sure_yes, answer in [("net+sphinx", p_yes - 0.01, "yes"), ("net+sphinx", p_yes + 0.001, None),
                                      ("net+sphinx", 1.0, None), ("net", 1.0, "yes")]:  # fmt: skip
         recognizer = YesNoRecognizer(VoiceSettings(judges=judges, sure_yes=sure_yes))
-        recognizer._decode = lambda x: "guess"
+        recognizer._decode = lambda x: "the"
         heard = recognizer.hear(yes)
         assert heard.answer == answer, (judges, sure_yes, heard)
-        assert answer or (heard.kind == "unclear" and "decoded 'guess'" in heard.reason)
+        assert answer or (heard.kind == "unclear" and "decoded 'the'" in heard.reason)
+    # however sure the classifier, a no, a negation or a rhyme of yes decoded by pocketsphinx is not overruled
+    # (the third review: "mess" decoded as *mess*, and "not [pause] yes" as *not*, were taken for yes)
+    for rival in ("mess", "not", "no", "guess", "nah speech_"):
+        recognizer = YesNoRecognizer(VoiceSettings(sure_yes=p_yes - 0.01))
+        recognizer._decode = lambda x, rival=rival: rival
+        assert recognizer.hear(yes).answer is None, rival
     with pytest.raises(ConfigError, match="sure_yes"):
         YesNoRecognizer(VoiceSettings(sure_yes=0.0))
 

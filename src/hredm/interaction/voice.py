@@ -68,6 +68,15 @@ YES_LIKE = frozenset(("yes", "yet", "yell", "yeah", "yep", "yesterday", "years",
 """What pocketsphinx may decode a "yes" as (it hears many voices' "yes" as one of these): beside the classifier's
 yes, pocketsphinx must not have heard another word."""
 NO_LIKE = frozenset(("no", "know", "nope", "now", "nose", "note", "knew", "new", "go", "so", "oh", "low", "own", "toe"))
+RIVALS = frozenset((
+    *NO_LIKE, "not", "never", "nah", "don_t", "stop", "wait", "less", "mess", "guess", "chess", "dress", "press",
+    "bless", "test", "rest", "best", "west", "excess", "address", "success", "kiss", "jazz",
+))  # fmt: skip
+"""What no sureness of the classifier overrules when pocketsphinx decodes it (``don_t``: "don't" as a token): a no,
+a negation, a word that rhymes
+with yes (the third review: a sure classifier took "mess" decoded as *mess*, and "not [0.2 s] yes" decoded as
+*not*, for yes). Function words (*the, a, is, this*) are what pocketsphinx hears many voices' yes as: those it
+may overrule."""
 JUDGES = ("net+sphinx", "net", "sphinx")
 SURE_YES = 0.91
 """With the default judges, a yes this sure needs no word of pocketsphinx's. Chosen for the shipped weights on the
@@ -163,6 +172,16 @@ def grammar(settings: VoiceSettings) -> str:
     )
 
 
+def sphinx_allows_yes(words: str, p_yes: float, sure_yes: float = SURE_YES) -> bool:
+    """pocketsphinx's best path ``words`` lets the classifier's yes (``p_yes``) stand: it heard nothing but noise,
+    "yes" or one word it often hears a yes as (:data:`YES_LIKE`), or the classifier is surer than ``sure_yes`` and
+    it heard no rival (:data:`RIVALS`)."""
+    spoken = [w for w in words.split() if w not in FILLERS]
+    if not spoken or spoken == [YES] or (len(spoken) == 1 and spoken[0] in YES_LIKE):
+        return True
+    return p_yes >= sure_yes and RIVALS.isdisjoint(spoken)
+
+
 def _token(word: str) -> str:
     return word.replace("'", "_")
 
@@ -238,17 +257,16 @@ class YesNoRecognizer:
         assert self._net is not None
         scores = self._net.scores(x)
         spoken = [w for w in words.split() if w not in FILLERS]
-        agrees = {YES: not spoken or spoken == [YES] or (len(spoken) == 1 and spoken[0] in YES_LIKE),
-                  NO: not spoken or spoken == [NO] or (len(spoken) == 1 and spoken[0] in NO_LIKE)}  # fmt: skip
+        agrees_no = not spoken or spoken == [NO] or (len(spoken) == 1 and spoken[0] in NO_LIKE)
         both = settings.judges == "net+sphinx"
         if scores.yes >= self._net.yes_threshold:
             if (parts := spoken_parts(x)) > 1:
                 return Heard(None, "unclear", f"yes-like, but {parts} words with pauses between them", words[:60],
                              seconds, scores=scores)  # fmt: skip
-            if agrees[YES] or not both or scores.yes >= settings.sure_yes:
+            if not both or sphinx_allows_yes(words, scores.yes, settings.sure_yes):
                 return Heard(YES, "answer", f"yes ({scores.yes:.2f})", words[:60], seconds, scores=scores)
             return Heard(None, "unclear", f"yes-like, but decoded {said[:40]!r}", words[:60], seconds, scores=scores)
-        if scores.no >= self._net.no_threshold and (agrees[NO] or not both):
+        if scores.no >= self._net.no_threshold and (agrees_no or not both):
             return Heard(NO, "answer", f"no ({scores.no:.2f})", words[:60], seconds, scores=scores)
         if scores.best() == "noise":
             return Heard(None, "ignored", "no word, only noise", words[:60], seconds, scores=scores)
@@ -274,14 +292,16 @@ check finds nothing, and the classifier's other class must)."""
 
 
 def spoken_parts(x: np.ndarray) -> int:
-    """How many stretches of speech ``x`` holds, parted by pauses of :data:`PAUSE_SECONDS` (10 ms frames, a
-    stretch at least 60 ms long)."""
+    """How many stretches of speech ``x`` holds, parted by pauses of :data:`PAUSE_SECONDS` (10 ms frames, their
+    energy smoothed over 50 ms; a stretch at least 60 ms long)."""
     hop = RATE // 100
     n = len(x) // hop
     if n == 0:
         return 0
     frames = x[: n * hop].astype(np.float64).reshape(n, hop)
     energy = 10 * np.log10(np.mean((frames - frames.mean(axis=1, keepdims=True)) ** 2, axis=1) + 1.0)
+    # the median of five frames: a click or a lip smack in a pause does not end it (the third review)
+    energy = np.median(np.lib.stride_tricks.sliding_window_view(np.pad(energy, 2, mode="edge"), 5), axis=1)
     loud = energy > np.percentile(energy, 95) - PAUSE_DB
     parts, run, gap = 0, 0, PAUSE_SECONDS * 100  # frames of the stretch under way, and since the last loud frame
     for frame_loud in loud:
@@ -382,6 +402,7 @@ class Utterances:
         self._origin = 0  # samples fed before the voice detector under way began
         self._next = 0  # where the next sample the detector gives back lies in the stream
         self._utterance_at = (0, 0.0)  # the utterance under way: its first sample, and when it was fed
+        self._at = 0.0  # when the last samples were fed
         self._dither = np.random.default_rng(0)
 
     @staticmethod
@@ -407,6 +428,7 @@ class Utterances:
         dithered = samples.astype(np.int32) + self._dither.integers(-1, 2, len(samples))
         self._pending += np.clip(dithered, -32768, 32767).astype("<i2").tobytes()
         self._fed += len(samples)
+        self._at = at
         while len(self._pending) >= self._frame:
             frame, self._pending = self._pending[: self._frame], self._pending[self._frame :]
             was = self._endpointer.in_speech
@@ -428,7 +450,10 @@ class Utterances:
             # end_stream needs at least one sample: a stream that ended on a frame's edge gives it silence
             rest = self._endpointer.end_stream(self._pending[: self._frame] or bytes(self._frame))
             if rest is not None:
+                if not self._speech:  # the rest of speech cut as too long just before (found by the third review)
+                    self._utterance_at = (self._next, self._at - (self._fed - self._next) / RATE)
                 self._speech.append(rest)
+                self._next += len(rest) // 2
         # A fresh detector from here: its clock starts at the stream's next sample (the one ended kept its own,
         # and speech it held back would come out of it later).
         self._pending = b""
@@ -468,7 +493,7 @@ class RunOn:
         """``heard`` as it stands after what came before it; ``start`` and ``stop`` in seconds of the stream."""
         before = self._speech_ended
         if not heard.quiet:
-            self._speech_ended = stop
+            self._speech_ended = stop if before is None else max(before, stop)
         if heard.answer == YES and before is not None and start - before < RUN_ON_SECONDS:
             gap = max(start - before, 0.0)
             return replace(heard, answer=None, kind="unclear", reason=f"a yes {gap:.2f} s after other speech")
