@@ -18,14 +18,13 @@ from __future__ import annotations
 
 import argparse
 import csv
-import itertools
 import time
 from collections import Counter, defaultdict
 
 import numpy as np
 from scipy.stats import binomtest
 
-from hredm.interaction.voice import JUDGES, RATE, RunOn, Utterances, VoiceSettings, YesNoRecognizer
+from hredm.interaction.voice import JUDGES, RATE, VoiceSettings, YesNoRecognizer, hear_samples
 from hredm.interaction.voice_samples import HALVES, voice_set, voices
 
 
@@ -67,11 +66,7 @@ def main() -> None:
     for sample in samples:
         pad = np.zeros(RATE // 2, np.int16)
         start = time.process_time()
-        finder, run_on = Utterances(), RunOn()  # as the live listener decides (a yes right after speech: unclear)
-        heard = [
-            run_on.judge(recognizer.hear(u), finder.start, finder.stop)
-            for u in itertools.chain(finder.feed(np.concatenate([pad, sample.audio, pad])), finder.end())
-        ]
+        heard = hear_samples(np.concatenate([pad, sample.audio, pad]), recognizer)
         cpu += time.process_time() - start
         audio += (len(sample.audio) + 2 * len(pad)) / RATE
         answers = {h.answer for h in heard}

@@ -591,8 +591,12 @@ class VoiceListener:
 
 def hear_file(path: str | Path, recognizer: YesNoRecognizer | None = None) -> list[Heard]:
     """Every utterance of a WAV file, decided."""
+    return hear_samples(read_wav(path), recognizer)
+
+
+def hear_samples(samples: np.ndarray, recognizer: YesNoRecognizer | None = None) -> list[Heard]:
+    """Every utterance of a stream of samples (one channel of int16), decided as the live listener decides."""
     recognizer = recognizer or YesNoRecognizer()
-    samples = read_wav(path)
     utterances, run_on = Utterances(), RunOn()
     heard = []
     for utterance in itertools.chain(utterances.feed(samples), utterances.end()):
