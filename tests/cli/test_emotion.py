@@ -7,6 +7,7 @@ import pytest
 from PIL import Image
 
 from hredm.recognition.export import read_metadata
+from hredm.recognition.train import load_checkpoint
 from tests.conftest import snapshot
 from tests.helpers import pattern_images, write_folder
 
@@ -83,6 +84,9 @@ def test_export_and_train_resume(cli, tmp_path):
         "--threads",
         "2",
     )
+    untoned = cli(*args, "--epochs", "1", "--tone", "none", "--out", tmp_path / "untoned")
+    assert untoned.exit_code == 0, untoned.output
+    assert load_checkpoint(tmp_path / "untoned" / "last.pt")["config"]["preprocessing"]["tone"] is None
     first = cli(*args, "--epochs", "1")
     assert first.exit_code == 0, first.output
     assert "train: 40 images" in first.stdout and "epoch   1" in first.stdout
@@ -120,6 +124,7 @@ def test_export_and_train_resume(cli, tmp_path):
         (["train", "--data", "{tmp}", "--out", "{tmp}/run"], "expected a training and a validation split"),
         (["train", "--data", "{tmp}", "--out", "{tmp}/run", "--epochs", "0"], "epochs must be at least 1"),
         (["train", "--data", "{tmp}", "--out", "{tmp}/run", "--model", "vgg"], "unknown model 'vgg'"),
+        (["train", "--data", "{tmp}", "--out", "{tmp}/run", "--tone", "sepia"], "unknown tone step 'sepia'"),
     ],
 )
 def test_bad_input(cli, tmp_path, tiny_onnx, args, message):

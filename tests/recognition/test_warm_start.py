@@ -9,7 +9,8 @@ from hredm.errors import ConfigError, DataFileError
 from hredm.recognition.network import build_model
 from hredm.recognition.train import TrainConfig, load_checkpoint, to_input, train
 from hredm.recognition.warm_start import load_exported_weights
-from tests.helpers import tiny_config
+from hredm.recognition.preprocess import Preprocessing
+from tests.helpers import TINY_SIZE, tiny_config
 
 
 def inputs(dataset, prep):
@@ -51,6 +52,19 @@ def test_an_init_that_is_not_a_model_of_this_network_is_refused_before_training(
         config = tiny_config(model="se_resnet50", init=str(tiny_onnx))
         train(config, pattern_dataset, pattern_dataset, tmp_path / "run2")
     assert not (tmp_path / "run" / "last.pt").exists() and not (tmp_path / "run2" / "last.pt").exists()
+
+
+def test_a_run_may_teach_an_exported_model_another_tone_step_but_not_another_input(
+    tmp_path, tiny_onnx, pattern_dataset
+):
+    toned = Preprocessing(size=TINY_SIZE, tone="fer2013-equalize")  # the tiny export has no tone step
+    config = tiny_config(epochs=1, batch_size=16, init=str(tiny_onnx), preprocessing=toned)
+    train(config, pattern_dataset, pattern_dataset, tmp_path / "toned")
+    assert load_checkpoint(tmp_path / "toned" / "last.pt")["config"]["preprocessing"]["tone"] == "fer2013-equalize"
+    wider = Preprocessing(size=TINY_SIZE, mean=0.4)
+    with pytest.raises(DataFileError, match="preprocesses as"):
+        train(tiny_config(init=str(tiny_onnx), preprocessing=wider), pattern_dataset, pattern_dataset, tmp_path / "w")
+    assert not (tmp_path / "w" / "last.pt").exists()
 
 
 def test_the_full_size_epochs_can_have_a_cosine_of_their_own():

@@ -59,6 +59,9 @@ def train(
     no_tone_train: bool = typer.Option(
         False, "--no-tone-train", help="Do not apply the tone step to training images (a pre-toned split)."
     ),
+    tone: str = typer.Option(
+        "fer2013-equalize", "--tone", help="The model's tone step, in training and at inference (none: no step)."
+    ),
     resume: bool = typer.Option(False, "--resume", help="Continue the run in OUT from its last checkpoint."),
     force: bool = typer.Option(False, "--force", help="Start afresh in a non-empty OUT."),
 ) -> None:
@@ -70,6 +73,7 @@ def train(
     from hredm.errors import DataFileError
     from hredm.recognition.augment import AugmentConfig
     from hredm.recognition.data import for_training, load_splits
+    from hredm.recognition.preprocess import Preprocessing
     from hredm.recognition.train import (
         LAST,
         EpochMetrics,
@@ -100,6 +104,7 @@ def train(
         vote_weight=vote_weight,
         mixup=mixup,
         tone_train=not no_tone_train,
+        preprocessing=Preprocessing(tone=None if tone == "none" else tone),
     )
     check_run_folder(out, resume=resume, force=force)  # before the slow data load
     if resume and (out / LAST).is_file():

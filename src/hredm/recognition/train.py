@@ -506,6 +506,9 @@ def train(
 def check_init(config: TrainConfig) -> None:
     """``config.init`` is an exported model of this run's architecture and preprocessing (or there is none).
 
+    The tone step may differ: a run can teach a model another step (``--tone``), since its input's size, channels
+    and scaling stay those the weights were made for.
+
     Raises:
         DataFileError: If it is not readable, or another architecture's, or preprocesses otherwise.
     """
@@ -517,7 +520,7 @@ def check_init(config: TrainConfig) -> None:
     if metadata.get("architecture") != config.model:
         raise DataFileError(config.init, f"is a {metadata.get('architecture')} model, not {config.model}")
     stored = Preprocessing.from_dict(metadata.get("preprocessing", {}))
-    if stored != config.preprocessing:
+    if replace(stored, tone=config.preprocessing.tone) != config.preprocessing:
         raise DataFileError(config.init, f"preprocesses as {stored}, this run as {config.preprocessing}")
 
 
