@@ -7,9 +7,9 @@ import torch
 
 from hredm.errors import ConfigError, DataFileError
 from hredm.recognition.network import build_model
+from hredm.recognition.preprocess import Preprocessing
 from hredm.recognition.train import TrainConfig, load_checkpoint, to_input, train
 from hredm.recognition.warm_start import load_exported_weights
-from hredm.recognition.preprocess import Preprocessing
 from tests.helpers import TINY_SIZE, tiny_config
 
 
