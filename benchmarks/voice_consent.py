@@ -60,6 +60,7 @@ def main() -> None:
           f"{args.filler_weight:g}, word weight {args.word_weight:g}")  # fmt: skip
     rows: list[list[object]] = []
     counts: dict[str, Counter[str]] = defaultdict(Counter)
+    yes_by_level: dict[float, Counter[str]] = defaultdict(Counter)  # signal-to-noise ratio (inf: no noise)
     false_accepts: list[str] = []
     cpu = audio = 0.0
     samples = voice_set(args.half, rng, args.per_voice, args.noises, args.voices, args.answer_takes)
@@ -79,6 +80,10 @@ def main() -> None:
         counts[sample.truth]["no"] += "no" in answers and "yes" not in answers
         counts[sample.truth]["unclear"] += "unclear" in kinds and not answers - {None}
         counts[sample.truth]["nothing"] += not heard or kinds == {"ignored"}
+        if sample.truth == "yes":
+            level = yes_by_level[float("inf") if sample.snr is None else sample.snr]
+            level["n"] += 1
+            level["yes"] += "yes" in answers
         if args.save:
             p = [h.scores for h in heard if h.scores is not None]
             top = max(p, key=lambda s: s.yes) if p else None
@@ -94,6 +99,8 @@ def main() -> None:
     yes = counts["yes"]
     print(f"yes recognised:           {interval(yes['yes'], yes['n'])}  (heard as no {yes['no']}, unclear "
           f"{yes['unclear']}, nothing {yes['nothing']})")  # fmt: skip
+    for snr, c in sorted(yes_by_level.items(), reverse=True):
+        print(f"  {'no noise' if snr == float('inf') else f'{snr:g} dB SNR':12s}            {interval(c['yes'], c['n'])}")
     total_k = total_n = 0
     for truth in ("no", "other", "unseen", "noise"):
         c = counts[truth]

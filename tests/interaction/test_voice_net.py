@@ -142,8 +142,11 @@ def test_the_trainer_writes_a_model_the_recogniser_loads(tmp_path):
     from hredm.interaction.voice_train import TrainSettings, train
 
     lines: list[str] = []
-    tiny = TrainSettings(answer_takes=2, noises=12, epochs=1, voices=4, other_share=0.2, hard_takes=0, engines=False)
+    tiny = TrainSettings(answer_takes=2, noises=12, epochs=1, voices=4, other_share=0.2, hard_takes=0, width=2)
     info = train(tmp_path / "tiny.onnx", tiny, lines.append)
+    assert info["settings"]["width"] == 2  # type: ignore[index]
+    with pytest.raises(ConfigError, match="width must be in"):
+        TrainSettings(width=0)
     assert (tmp_path / "tiny.onnx").is_file() and any(line.startswith("set:") for line in lines)
     net = WordNet(tmp_path / "tiny.onnx")
     assert net.yes_threshold == info["yes_threshold"] >= 0.5

@@ -49,6 +49,7 @@ def train(
         False, help="Also train on the other synthesisers' training voices (flite, Festival, MBROLA, Pico: installed)."
     ),
     engine_takes: int = typer.Option(3, help="How many times each of those voices says every word."),
+    width: int = typer.Option(1, help="The network's channels, as a multiple of the shipped model's (1 to 8)."),
 ) -> None:
     """Train the voice channel's word classifier on espeak-ng's tuning voices, and with --engines on other
     synthesisers' voices too (needs torch and espeak-ng; docs/consent.md lists the others).
@@ -67,6 +68,7 @@ def train(
         hard_takes=hard_takes,
         engines=engines,
         engine_takes=engine_takes,
+        width=width,
     )
     run(out, settings, progress=lambda line: typer.echo(line), cache=cache)
     typer.echo(f"Wrote {out}")

@@ -70,6 +70,7 @@ class TrainSettings:
         installed), each at random lengths and pitches; those of ``voice_samples.ENGINES_THRESHOLD`` join the
         held-out voices the thresholds are chosen on.
     engine_takes: How many times each of those voices says everything (it has no variants of its own).
+    width: The network's channels, as a multiple of the shipped model's (16, 32, 64, 64).
     """
 
     answer_takes: int = 16
@@ -81,6 +82,11 @@ class TrainSettings:
     hard_takes: int = 3
     engines: bool = False
     engine_takes: int = 3
+    width: int = 1
+
+    def __post_init__(self) -> None:
+        if not 1 <= self.width <= 8:
+            raise ConfigError(f"width must be in [1, 8], got {self.width}")
 
 
 def augment(x: np.ndarray, rng: np.random.Generator) -> np.ndarray:
@@ -162,9 +168,11 @@ def _spoken(texts: list[str], v: str, rng: np.random.Generator) -> list[np.ndarr
     return voice_samples.synthesise_many(items, v)
 
 
-def _network():
+def _network(width: int = 1):
     import torch
     from torch import nn
+
+    c1, c2, c3 = 16 * width, 32 * width, 64 * width
 
     def block(cin: int, cout: int) -> nn.Sequential:
         return nn.Sequential(nn.Conv2d(cin, cout, 3, padding=1, bias=False), nn.BatchNorm2d(cout), nn.ReLU())
@@ -173,10 +181,10 @@ def _network():
         def __init__(self) -> None:
             super().__init__()
             self.body = nn.Sequential(
-                block(1, 16), nn.MaxPool2d(2), block(16, 32), nn.MaxPool2d(2), block(32, 64), nn.MaxPool2d(2),
-                block(64, 64),
+                block(1, c1), nn.MaxPool2d(2), block(c1, c2), nn.MaxPool2d(2), block(c2, c3), nn.MaxPool2d(2),
+                block(c3, c3),
             )  # fmt: skip
-            self.head = nn.Linear(128, len(CLASSES))
+            self.head = nn.Linear(2 * c3, len(CLASSES))
 
         def forward(self, x: torch.Tensor) -> torch.Tensor:
             h = self.body(x)
@@ -213,7 +221,7 @@ def train(
 ) -> dict[str, object]:
     """Build the set, train, choose the thresholds, export ``out`` (ONNX). Returns the metadata written.
     ``cache``: a file (``.npz``) the set is kept in, and read from when it exists (for another training of the
-    same set: change of settings other than ``epochs`` needs a new one)."""
+    same set: change of settings other than ``epochs`` and ``width`` needs a new one)."""
     import onnx
     import torch
     from torch import nn
@@ -257,7 +265,7 @@ def train(
     progress(f"set: {len(y_fit)} clips from {len(fit)} voices, {len(y_held)} from {len(held)} held-out voices "
              f"({np.bincount(y_fit, minlength=4).tolist()} / {np.bincount(y_held, minlength=4).tolist()} "
              f"yes/no/other/noise), {time.monotonic() - started:.0f} s")  # fmt: skip
-    model = _network()
+    model = _network(settings.width)
     weights = torch.tensor(len(y_fit) / (4 * np.maximum(np.bincount(y_fit, minlength=4), 1)), dtype=torch.float32)
     loss_fn = nn.CrossEntropyLoss(weight=weights, label_smoothing=0.05)
     optimizer = torch.optim.AdamW(model.parameters(), lr=2e-3, weight_decay=1e-3)
@@ -293,7 +301,7 @@ def train(
                        "other_voices": engines, "threshold_voices": threshold},
         "settings": {"answer_takes": settings.answer_takes, "hard_takes": settings.hard_takes,
                      "noises": settings.noises, "epochs": settings.epochs, "seed": settings.seed,
-                     "engines": settings.engines, "engine_takes": settings.engine_takes},
+                     "engines": settings.engines, "engine_takes": settings.engine_takes, "width": settings.width},
     }  # fmt: skip
     progress(f"thresholds: yes {yes_threshold:.3f} (held-out recall {yes_recall:.3f}, false accept {yes_fa:.4f}), "
              f"no {no_threshold:.3f} (recall {no_recall:.3f})")  # fmt: skip
