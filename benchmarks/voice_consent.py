@@ -100,7 +100,8 @@ def main() -> None:
     print(f"yes recognised:           {interval(yes['yes'], yes['n'])}  (heard as no {yes['no']}, unclear "
           f"{yes['unclear']}, nothing {yes['nothing']})")  # fmt: skip
     for snr, c in sorted(yes_by_level.items(), reverse=True):
-        print(f"  {'no noise' if snr == float('inf') else f'{snr:g} dB SNR':12s}            {interval(c['yes'], c['n'])}")
+        name = "no noise" if snr == float("inf") else f"{snr:g} dB SNR"
+        print(f"  {name:24s}{interval(c['yes'], c['n'])}")
     total_k = total_n = 0
     for truth in ("no", "other", "unseen", "noise"):
         c = counts[truth]
