@@ -214,6 +214,30 @@ def test_an_utterance_is_dated_where_it_began(recognizer):
 
 
 @needs_espeak
+def test_a_long_chunk_gives_the_utterances_that_small_chunks_give():
+    """A chunk is given to the detector without copying the rest of it per frame (a long file was quadratic), and
+    a caller that stops reading after one utterance loses no audio."""
+    from hredm.interaction.voice import Utterances
+    from hredm.interaction.voice_samples import espeak
+
+    gap = np.zeros(RATE, np.int16)
+    audio = np.concatenate([gap, *(np.concatenate([espeak(w, *VOICE), gap]) for w in ("yes", "no", "hello"))])
+
+    def found(chunk: int) -> list[tuple[float, bytes]]:
+        finder, out = Utterances(), []
+        for at in range(0, len(audio), chunk):
+            out += [(finder.start, u.tobytes()) for u in finder.feed(audio[at : at + chunk])]
+        return out + [(finder.start, u.tobytes()) for u in finder.end()]
+
+    whole = found(len(audio))
+    assert len(whole) == 3 and whole == found(1600)
+    finder = Utterances()
+    first = next(finder.feed(audio))  # the caller stops reading here
+    rest = [*finder.feed(np.zeros(0, np.int16)), *finder.end()]
+    assert [first.tobytes(), *(u.tobytes() for u in rest)] == [u for _, u in whole]
+
+
+@needs_espeak
 def test_a_yes_inside_a_phrase_is_not_a_yes(recognizer):
     """Found by the hostile review: "not yes" reduced to yes when the rest was taken for noise."""
     from hredm.interaction.channels import ASK_AGAIN

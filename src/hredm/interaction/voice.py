@@ -429,8 +429,11 @@ class Utterances:
         self._pending += np.clip(dithered, -32768, 32767).astype("<i2").tobytes()
         self._fed += len(samples)
         self._at = at
-        while len(self._pending) >= self._frame:
-            frame, self._pending = self._pending[: self._frame], self._pending[self._frame :]
+        used = 0  # bytes of _pending given to the detector (cut once per call or utterance: a long chunk in one
+        # piece was copied per frame, quadratic in its length)
+        while len(self._pending) - used >= self._frame:
+            frame = self._pending[used : used + self._frame]
+            used += self._frame
             was = self._endpointer.in_speech
             speech = self._endpointer.process(frame)
             if speech is not None:
@@ -442,7 +445,9 @@ class Utterances:
                 self._next += len(speech) // 2
             too_long = sum(map(len, self._speech)) >= 2 * RATE * self.MAX_UTTERANCE
             if (was and not self._endpointer.in_speech) or too_long:
+                self._pending, used = self._pending[used:], 0  # as it stands here, should the caller stop reading
                 yield from self._flush()
+        self._pending = self._pending[used:]
 
     def end(self) -> Iterator[np.ndarray]:
         """The stream ended: the utterance under way, if any."""
