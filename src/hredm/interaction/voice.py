@@ -81,8 +81,9 @@ JUDGES = ("net+sphinx", "net", "sphinx")
 SURE_YES = 0.91
 """With the default judges, a yes this sure needs no word of pocketsphinx's. Chosen for the shipped weights on the
 voices their thresholds were chosen on (``benchmarks/voice_consent.py --half held --judges net --save``, then
-``benchmarks/voice_judges.py``): just above the surest of their false accepts that pocketsphinx rejected (0.9015),
-so that on those voices it adds yeses and no false accept (docs/consent.md)."""
+``benchmarks/voice_judges.py``): just above the surest of their false accepts that pocketsphinx rejected (0.9015
+for the weights before; 0.880 for those shipped on 2026-12-18, which kept it), so that on those voices it adds
+yeses and no false accept (docs/consent.md)."""
 FILLERS = {"noise_": "+NSN+", "speech_": "+SPN+"}
 """The acoustic model's own noise and unintelligible-speech models, as words: what no word matches goes here."""
 
