@@ -7,8 +7,8 @@ classes over the log-mel spectrogram of one utterance. It was trained on synthet
 (``hredm voice train``; ``interaction/voice_train.py`` says how), on the tuning half of espeak-ng's voices; its
 numbers are measured on the other half and on other synthesisers' voices (``benchmarks/voice_consent.py``).
 
-Inference needs numpy and onnxruntime only; the weights ship in ``interaction/weights/yesno.onnx`` (a few hundred
-kB), with the yes threshold chosen on held-out tuning voices in the model's metadata.
+Inference needs numpy and onnxruntime only; the weights ship in ``interaction/weights/yesno.onnx`` (under a
+megabyte), with the yes threshold chosen on held-out tuning voices in the model's metadata.
 """
 
 from __future__ import annotations
