@@ -49,12 +49,13 @@ def train(
         False, help="Also train on the other synthesisers' training voices (flite, Festival, MBROLA, Pico: installed)."
     ),
     engine_takes: int = typer.Option(3, help="How many times each of those voices says every word."),
-    width: int = typer.Option(1, help="The network's channels, as a multiple of the shipped model's (1 to 8)."),
+    width: int = typer.Option(1, help="The network's channels, as a multiple of 16, 32, 64, 64 (shipped: 2)."),
 ) -> None:
     """Train the voice channel's word classifier on espeak-ng's tuning voices, and with --engines on other
     synthesisers' voices too (needs torch and espeak-ng; docs/consent.md lists the others).
 
-    Example (the shipped model): hredm voice train --engines --out src/hredm/interaction/weights/yesno.onnx
+    Example (the shipped model): hredm voice train --engines --width 2 --epochs 12 --answer-takes 24
+    --out src/hredm/interaction/weights/yesno.onnx
     """
     from hredm.interaction.voice_train import TrainSettings
     from hredm.interaction.voice_train import train as run

@@ -70,7 +70,7 @@ class TrainSettings:
         installed), each at random lengths and pitches; those of ``voice_samples.ENGINES_THRESHOLD`` join the
         held-out voices the thresholds are chosen on.
     engine_takes: How many times each of those voices says everything (it has no variants of its own).
-    width: The network's channels, as a multiple of the shipped model's (16, 32, 64, 64).
+    width: The network's channels, as a multiple of (16, 32, 64, 64) (the shipped model: 2).
     """
 
     answer_takes: int = 16
