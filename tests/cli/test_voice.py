@@ -43,3 +43,56 @@ def test_bad_recordings_get_clear_errors(tmp_path):
     write_wav(tmp_path / "cd.wav", np.zeros(4410, np.int16), rate=44_100)
     result = runner.invoke(app, ["voice", "hear", str(tmp_path / "cd.wav")])
     assert result.exit_code == 1 and "expected 16 kHz mono 16-bit audio, got 44100 Hz" in result.output
+
+
+def fake_set(path, n=40, seed=0):
+    """A set in the shape ``hredm voice train --cache`` writes (random features: enough to choose thresholds on)."""
+    rng = np.random.default_rng(seed)
+    x = np.clip(rng.standard_normal((n, 40, 160)) * 0.3 - 0.5, -1, 0).astype(np.float32)
+    y = rng.integers(0, 4, n)
+    np.savez(path, x_fit=x, y_fit=y, x_held=x, y_held=y)
+    np.savez(path.with_name(f"{path.stem}-engines3.npz"), x_fit=x[:5], y_fit=y[:5], x_held=x[:5], y_held=y[:5])
+
+
+def test_an_ensemble_of_models_is_one_model_the_recogniser_loads(tmp_path):
+    pytest.importorskip("onnx")
+    from hredm.interaction.voice_net import WEIGHTS, WordNet
+
+    fake_set(tmp_path / "set.npz")
+    out = tmp_path / "both.onnx"
+    result = runner.invoke(
+        app, ["voice", "ensemble", str(WEIGHTS), str(WEIGHTS), "--cache", str(tmp_path / "set.npz"), "--out", str(out)]
+    )
+    assert result.exit_code == 0, result.output
+    assert "thresholds: yes" in result.output and out.is_file()
+    one, both = WordNet(), WordNet(out)
+    assert both.inputs == "mel+floor" and len(both.info["members"]) == 2  # type: ignore[arg-type]
+    word = (np.random.default_rng(1).standard_normal(8000) * 3000).astype(np.int16)
+    assert both.scores(word).yes == pytest.approx(one.scores(word).yes, abs=1e-6)  # the mean of two the same
+
+
+def test_an_ensemble_needs_two_models_and_their_set(tmp_path):
+    from hredm.interaction.voice_net import WEIGHTS
+
+    out = tmp_path / "both.onnx"
+    result = runner.invoke(
+        app, ["voice", "ensemble", str(WEIGHTS), "--cache", str(tmp_path / "s.npz"), "--out", str(out)]
+    )
+    assert result.exit_code == 1 and "needs at least two models, got 1" in result.output
+    result = runner.invoke(
+        app, ["voice", "ensemble", str(WEIGHTS), str(WEIGHTS), "--cache", str(tmp_path / "s.npz"), "--out", str(out)]
+    )
+    assert result.exit_code == 1 and "no such set" in result.output
+    (tmp_path / "junk.onnx").write_bytes(b"junk")
+    fake_set(tmp_path / "s.npz")
+    result = runner.invoke(
+        app, ["voice", "ensemble", str(WEIGHTS), str(tmp_path / "junk.onnx"), "--cache", str(tmp_path / "s.npz"),
+              "--out", str(out)],
+    )  # fmt: skip
+    assert result.exit_code == 1 and "not a readable ONNX model" in result.output
+    (tmp_path / "s.npz").write_bytes(b"not a set")
+    result = runner.invoke(
+        app, ["voice", "ensemble", str(WEIGHTS), str(WEIGHTS), "--cache", str(tmp_path / "s.npz"), "--out", str(out)]
+    )
+    assert result.exit_code == 1 and "not a set of hredm voice train" in result.output
+    assert not out.exists()  # nothing half-written

@@ -8,7 +8,7 @@ import pytest
 
 from hredm.errors import ConfigError, DataFileError, SourceError
 from hredm.interaction.voice import RATE, Utterances, VoiceSettings, YesNoRecognizer
-from hredm.interaction.voice_net import CLASSES, FRAMES, N_MELS, WEIGHTS, WordNet, features
+from hredm.interaction.voice_net import CLASSES, FRAMES, N_MELS, WEIGHTS, WordNet, above_floor, features
 
 needs_espeak = pytest.mark.skipif(shutil.which("espeak-ng") is None, reason="espeak-ng is not installed")
 
@@ -23,6 +23,19 @@ def test_features_are_centred_and_scaled():
     assert abs((filled[0] + filled[-1]) / 2 - FRAMES / 2) <= 2  # centred, silence (-1) around it
     assert features(np.tile(word, 6)).shape == (N_MELS, FRAMES)  # longer: cut to the window
     assert features(np.zeros(10, np.int16)).shape == (N_MELS, FRAMES)  # shorter than a frame
+
+
+def test_above_its_floor_a_word_in_steady_noise_looks_as_it_does_in_quiet():
+    rng = np.random.default_rng(1)
+    t = np.arange(RATE // 2) / RATE
+    word = np.sin(2 * np.pi * 440 * t) * np.hanning(len(t)) * 8000  # a tone that swells and fades, with quiet around
+    quiet = np.concatenate([np.zeros(RATE // 4), word, np.zeros(RATE // 4)])
+    hiss = quiet + rng.standard_normal(len(quiet)) * 300  # steady noise about 20 dB below the tone's peak
+    clean, noisy = features(quiet.astype(np.int16)), features(hiss.astype(np.int16))
+    assert np.abs(above_floor(noisy) - above_floor(clean)).mean() < 0.5 * np.abs(noisy - clean).mean()
+    assert above_floor(clean[None]).shape == (1, N_MELS, FRAMES) and above_floor(clean).max() <= 0.0
+    padding = (clean == -1.0).all(axis=0)
+    assert padding.any() and (above_floor(noisy)[:, (noisy == -1.0).all(axis=0)] == -1.0).all()
 
 
 def test_the_shipped_model_loads_offline_with_its_thresholds():
@@ -51,6 +64,12 @@ def test_a_missing_or_foreign_model_gets_a_clear_error(tmp_path):
     onnx.save(helper.make_model(graph), tmp_path / "other.onnx")
     with pytest.raises(DataFileError, match="not an hredm yes/no model"):
         WordNet(tmp_path / "other.onnx")
+    model = onnx.load(tmp_path / "other.onnx")
+    entry = model.metadata_props.add()
+    entry.key, entry.value = "hredm_yesno", '{"yes_threshold": 0.9, "no_threshold": 0.9, "inputs": "mfcc"}'
+    onnx.save(model, tmp_path / "newer.onnx")
+    with pytest.raises(DataFileError, match="takes 'mfcc' inputs"):
+        WordNet(tmp_path / "newer.onnx")
     with pytest.raises(ConfigError, match="judges must be one of"):
         YesNoRecognizer(VoiceSettings(judges="whoever"))
 
@@ -142,14 +161,18 @@ def test_the_trainer_writes_a_model_the_recogniser_loads(tmp_path):
     from hredm.interaction.voice_train import TrainSettings, train
 
     lines: list[str] = []
-    tiny = TrainSettings(answer_takes=2, noises=12, epochs=1, voices=4, other_share=0.2, hard_takes=0, width=2)
+    tiny = TrainSettings(
+        answer_takes=2, noises=12, epochs=1, voices=4, other_share=0.2, hard_takes=0, width=2, inputs="mel+floor"
+    )
     info = train(tmp_path / "tiny.onnx", tiny, lines.append)
-    assert info["settings"]["width"] == 2  # type: ignore[index]
+    assert info["settings"]["width"] == 2 and info["inputs"] == "mel+floor"  # type: ignore[index]
     with pytest.raises(ConfigError, match="width must be in"):
         TrainSettings(width=0)
+    with pytest.raises(ConfigError, match="inputs must be one of"):
+        TrainSettings(inputs="mfcc")
     assert (tmp_path / "tiny.onnx").is_file() and any(line.startswith("set:") for line in lines)
     net = WordNet(tmp_path / "tiny.onnx")
-    assert net.yes_threshold == info["yes_threshold"] >= 0.5
+    assert net.yes_threshold == info["yes_threshold"] >= 0.5 and net.inputs == "mel+floor"
     recognizer = YesNoRecognizer(net_path=tmp_path / "tiny.onnx")
     assert recognizer.hear(np.zeros(RATE // 2, np.int16)).answer is None
     assert WEIGHTS.name == "yesno.onnx"

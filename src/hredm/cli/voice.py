@@ -50,6 +50,11 @@ def train(
     ),
     engine_takes: int = typer.Option(3, help="How many times each of those voices says every word."),
     width: int = typer.Option(1, help="The network's channels, as a multiple of 16, 32, 64, 64 (shipped: 2)."),
+    inputs: str = typer.Option(
+        "mel",
+        help="What the network is given: mel (the features alone) or mel+floor (also each band's level above "
+        "its noise floor).",
+    ),
 ) -> None:
     """Train the voice channel's word classifier on espeak-ng's tuning voices, and with --engines on other
     synthesisers' voices too (needs torch and espeak-ng; docs/consent.md lists the others).
@@ -70,6 +75,26 @@ def train(
         engines=engines,
         engine_takes=engine_takes,
         width=width,
+        inputs=inputs,
     )
     run(out, settings, progress=lambda line: typer.echo(line), cache=cache)
+    typer.echo(f"Wrote {out}")
+
+
+@app.command("ensemble")
+@reports_errors
+def ensemble(
+    members: list[Path] = typer.Argument(..., help="Two or more word models (.onnx) trained on the same --cache."),
+    out: Path = typer.Option(..., help="Where to write the one model made of them (.onnx)."),
+    cache: Path = typer.Option(..., help="The set they were trained on (its held-out clips choose the thresholds)."),
+) -> None:
+    """Make one word model of several: the mean of their probabilities, with thresholds chosen anew on the set's
+    held-out clips (needs onnx, in the train extra).
+
+    Example (the shipped model): hredm voice ensemble runs/yesno-7.onnx runs/yesno-8.onnx --cache
+    runs/yesno-set7.npz --out src/hredm/interaction/weights/yesno.onnx
+    """
+    from hredm.interaction.voice_train import ensemble as run
+
+    run([str(m) for m in members], out, cache, progress=lambda line: typer.echo(line))
     typer.echo(f"Wrote {out}")

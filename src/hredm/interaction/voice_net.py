@@ -30,6 +30,12 @@ FRAMES = 160
 """1.6 s of 10 ms frames: utterances are centred in this window (longer ones are cut; the recogniser rejects
 utterances over 1.6 s before they get here)."""
 FLOOR_DB = 80.0
+INPUTS = ("mel", "mel+floor")
+"""What a model is given: the features alone (``mel``), or also each band's level above its own noise floor
+(``mel+floor``: :func:`above_floor`, a second channel). The model's metadata says which."""
+FLOOR_PERCENTILE = 15.0
+"""A band's noise floor in an utterance: this percentile of its levels over the utterance's frames (the voice
+detector keeps about a third of a second of what comes before and after the word)."""
 WEIGHTS = Path(__file__).with_name("weights") / "yesno.onnx"
 
 
@@ -74,6 +80,35 @@ def features(samples: np.ndarray) -> np.ndarray:
     return out.T.astype(np.float32)
 
 
+def above_floor(f: np.ndarray) -> np.ndarray:
+    """Each band's level above its noise floor (:data:`FLOOR_PERCENTILE`) in features ``f`` of :func:`features`
+    (one, shape (40, 160), or many, (n, 40, 160)), on the same scale: 80 dB is 1, at or below the floor is -1.
+
+    Steady noise (a fan, a hiss, a hum) fills the bands it covers at every frame, so that the word stands out of it
+    by less than in quiet; above its floor, the word's shape is the same at any noise level. Frames of the window
+    that are only padding (every band at -1) stay -1, and do not count for the floor."""
+    f = np.asarray(f, dtype=np.float32)
+    if f.ndim == 2:
+        return above_floor(f[None])[0]
+    out = np.full_like(f, -1.0)
+    for i, clip in enumerate(f):
+        speech = ~(clip == -1.0).all(axis=0)
+        if speech.any():
+            levels = clip[:, speech]
+            floor = np.percentile(levels, FLOOR_PERCENTILE, axis=1, keepdims=True)
+            out[i][:, speech] = np.clip(levels - floor, 0.0, 1.0) - 1.0
+    return out
+
+
+def model_input(f: np.ndarray, inputs: str) -> np.ndarray:
+    """The network's input for features ``f`` (n, 40, 160): (n, channels, 40, 160) as ``inputs`` (:data:`INPUTS`)
+    says."""
+    f = np.asarray(f, dtype=np.float32)
+    if inputs == "mel":
+        return f[:, None]
+    return np.stack([f, above_floor(f)], axis=1)
+
+
 @dataclass(frozen=True)
 class WordScores:
     """The classifier's probabilities for one utterance."""
@@ -94,6 +129,7 @@ class WordNet:
     Attributes:
         yes_threshold: The probability of "yes" an utterance needs to be a yes (from the model's metadata).
         no_threshold: The same for "no".
+        inputs: What the network is given (:data:`INPUTS`).
 
     Raises:
         DataFileError: If the model is missing or not one of ours.
@@ -117,15 +153,21 @@ class WordNet:
             info = json.loads(meta["hredm_yesno"])
             self.yes_threshold = float(info["yes_threshold"])
             self.no_threshold = float(info["no_threshold"])
+            self.inputs = str(info.get("inputs", "mel"))  # models before 2026-12-19 say nothing: the features alone
         except (KeyError, ValueError, TypeError) as exc:
             raise DataFileError(str(path), "not an hredm yes/no model (no hredm_yesno metadata)") from exc
+        if self.inputs not in INPUTS:
+            raise DataFileError(str(path), f"takes {self.inputs!r} inputs; this hredm knows {', '.join(INPUTS)}")
         self.info: dict[str, object] = info
         self._input = self._session.get_inputs()[0].name
 
     def scores(self, samples: np.ndarray) -> WordScores:
         """The four probabilities for one utterance (int16 samples at 16 kHz)."""
-        x = features(samples)[None, None]
+        return WordScores(*(float(v) for v in self.probabilities(features(samples))))
+
+    def probabilities(self, f: np.ndarray) -> np.ndarray:
+        """The four probabilities (in the order of :data:`CLASSES`) for the features ``f`` of one utterance."""
+        x = model_input(np.asarray(f)[None], self.inputs)
         logits = np.asarray(self._session.run(None, {self._input: x})[0], dtype=np.float64)[0]
         p = np.exp(logits - logits.max())
-        p /= p.sum()
-        return WordScores(*(float(v) for v in p))
+        return p / p.sum()

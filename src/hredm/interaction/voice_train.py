@@ -26,10 +26,10 @@ from pathlib import Path
 
 import numpy as np
 
-from hredm.errors import ConfigError
+from hredm.errors import ConfigError, DataFileError
 from hredm.files import atomic_write_bytes
 from hredm.interaction import voice, voice_samples
-from hredm.interaction.voice_net import CLASSES, FRAMES, N_MELS, features
+from hredm.interaction.voice_net import CLASSES, FRAMES, INPUTS, N_MELS, features, model_input
 
 YES_TEXTS = ("yes", "yes.", "yes!")
 NO_TEXTS = ("no", "no.", "no!")
@@ -71,6 +71,8 @@ class TrainSettings:
         held-out voices the thresholds are chosen on.
     engine_takes: How many times each of those voices says everything (it has no variants of its own).
     width: The network's channels, as a multiple of (16, 32, 64, 64) (the shipped model: 2).
+    inputs: What the network is given (``voice_net.INPUTS``): the features alone, or also each band's level above
+        its noise floor.
     """
 
     answer_takes: int = 16
@@ -83,10 +85,13 @@ class TrainSettings:
     engines: bool = False
     engine_takes: int = 3
     width: int = 1
+    inputs: str = "mel"
 
     def __post_init__(self) -> None:
         if not 1 <= self.width <= 8:
             raise ConfigError(f"width must be in [1, 8], got {self.width}")
+        if self.inputs not in INPUTS:
+            raise ConfigError(f"inputs must be one of {', '.join(INPUTS)}, got {self.inputs!r}")
 
 
 def augment(x: np.ndarray, rng: np.random.Generator) -> np.ndarray:
@@ -168,7 +173,7 @@ def _spoken(texts: list[str], v: str, rng: np.random.Generator) -> list[np.ndarr
     return voice_samples.synthesise_many(items, v)
 
 
-def _network(width: int = 1):
+def _network(width: int = 1, channels: int = 1):
     import torch
     from torch import nn
 
@@ -181,7 +186,7 @@ def _network(width: int = 1):
         def __init__(self) -> None:
             super().__init__()
             self.body = nn.Sequential(
-                block(1, c1), nn.MaxPool2d(2), block(c1, c2), nn.MaxPool2d(2), block(c2, c3), nn.MaxPool2d(2),
+                block(channels, c1), nn.MaxPool2d(2), block(c1, c2), nn.MaxPool2d(2), block(c2, c3), nn.MaxPool2d(2),
                 block(c3, c3),
             )  # fmt: skip
             self.head = nn.Linear(2 * c3, len(CLASSES))
@@ -206,7 +211,7 @@ def _spec_augment(x, rng: np.random.Generator):
         low = where.floor().long()
         high = (low + 1).clamp(max=N_MELS - 1)
         share = (where - low)[:, None]
-        x[i, 0] = x[i, 0, low] * (1 - share) + x[i, 0, high] * share
+        x[i] = x[i][:, low] * (1 - share) + x[i][:, high] * share
         f0, t0 = int(rng.integers(0, N_MELS - 6)), int(rng.integers(0, FRAMES - 12))
         x[i, :, f0 : f0 + int(rng.integers(0, 6)), :] = -1.0
         x[i, :, :, t0 : t0 + int(rng.integers(0, 12))] = -1.0
@@ -265,13 +270,15 @@ def train(
     progress(f"set: {len(y_fit)} clips from {len(fit)} voices, {len(y_held)} from {len(held)} held-out voices "
              f"({np.bincount(y_fit, minlength=4).tolist()} / {np.bincount(y_held, minlength=4).tolist()} "
              f"yes/no/other/noise), {time.monotonic() - started:.0f} s")  # fmt: skip
-    model = _network(settings.width)
+    channels = 1 if settings.inputs == "mel" else 2
+    model = _network(settings.width, channels)
     weights = torch.tensor(len(y_fit) / (4 * np.maximum(np.bincount(y_fit, minlength=4), 1)), dtype=torch.float32)
     loss_fn = nn.CrossEntropyLoss(weight=weights, label_smoothing=0.05)
     optimizer = torch.optim.AdamW(model.parameters(), lr=2e-3, weight_decay=1e-3)
     steps = settings.epochs * int(np.ceil(len(y_fit) / 64))
     schedule = torch.optim.lr_scheduler.OneCycleLR(optimizer, max_lr=2e-3, total_steps=steps)
-    xt, yt = torch.from_numpy(x_fit[:, None]), torch.from_numpy(y_fit)
+    x_fit, x_held = model_input(x_fit, settings.inputs), model_input(x_held, settings.inputs)
+    xt, yt = torch.from_numpy(x_fit), torch.from_numpy(y_fit)
     for epoch in range(settings.epochs):
         model.train()
         order = torch.from_numpy(rng.permutation(len(yt)))
@@ -295,18 +302,20 @@ def train(
         "classes": list(CLASSES),
         "yes_threshold": yes_threshold,
         "no_threshold": no_threshold,
+        "inputs": settings.inputs,
         "held_out": {"voices": len(held) + len(threshold), "clips": len(y_held), "yes_recall": yes_recall,
                      "yes_false_accept": yes_fa, "no_recall": no_recall, "no_false_accept": no_fa},
         "trained_on": {"voices": len(fit), "clips": len(y_fit), "engine": "espeak-ng", "half": "tune",
                        "other_voices": engines, "threshold_voices": threshold},
         "settings": {"answer_takes": settings.answer_takes, "hard_takes": settings.hard_takes,
                      "noises": settings.noises, "epochs": settings.epochs, "seed": settings.seed,
-                     "engines": settings.engines, "engine_takes": settings.engine_takes, "width": settings.width},
+                     "engines": settings.engines, "engine_takes": settings.engine_takes, "width": settings.width,
+                     "inputs": settings.inputs},
     }  # fmt: skip
     progress(f"thresholds: yes {yes_threshold:.3f} (held-out recall {yes_recall:.3f}, false accept {yes_fa:.4f}), "
              f"no {no_threshold:.3f} (recall {no_recall:.3f})")  # fmt: skip
     model.eval()
-    example = torch.zeros(1, 1, N_MELS, FRAMES)
+    example = torch.zeros(1, channels, N_MELS, FRAMES)
     with tempfile.TemporaryDirectory() as tmp:
         path = Path(tmp) / "yesno.onnx"
         torch.onnx.export(model, (example,), str(path), input_names=["features"], output_names=["logits"], dynamo=False)
@@ -322,7 +331,7 @@ def _probabilities(model, x: np.ndarray) -> np.ndarray:
 
     model.eval()
     with torch.no_grad():
-        logits = torch.cat([model(torch.from_numpy(x[i : i + 256, None])) for i in range(0, len(x), 256)])
+        logits = torch.cat([model(torch.from_numpy(x[i : i + 256])) for i in range(0, len(x), 256)])
     return torch.softmax(logits, 1).numpy()
 
 
@@ -334,3 +343,106 @@ def _threshold(p: np.ndarray, positive: np.ndarray, target: float) -> tuple[floa
     threshold = max(0.5, float(negatives[allowed]) + 1e-6 if allowed < len(negatives) else 0.5)
     recall = float(np.mean(p[positive] >= threshold)) if positive.any() else 0.0
     return round(threshold, 6), recall, float(np.mean(p[~positive] >= threshold))
+
+
+def held_out_clips(cache: str | Path, engine_takes: int = 3) -> tuple[np.ndarray, np.ndarray]:
+    """The clips a training with ``cache`` chose its thresholds on: features (n, 40, 160) and labels (the
+    held-out tuning voices of ``cache``, and the other synthesisers' threshold voices cached beside it).
+
+    Raises:
+        DataFileError: If either file is missing or not a set of ours.
+    """
+    cache = Path(cache)
+    extra = cache.with_name(f"{cache.stem}-engines{engine_takes}.npz")
+    xs, ys = [], []
+    for path in (cache, extra):
+        try:
+            with np.load(path) as saved:
+                xs.append(saved["x_held"])
+                ys.append(saved["y_held"])
+        except FileNotFoundError as exc:
+            raise DataFileError(str(path), "no such set (hredm voice train --engines --cache writes it)") from exc
+        except (KeyError, ValueError, OSError) as exc:
+            raise DataFileError(str(path), f"not a set of hredm voice train ({exc})") from exc
+    return np.concatenate(xs), np.concatenate(ys)
+
+
+def ensemble(
+    members: list[str | Path], out: str | Path, cache: str | Path, progress: Callable[[str], None] = print
+) -> dict[str, object]:
+    """One model from several: the mean of their probabilities, in one ONNX graph that :class:`voice_net.WordNet`
+    loads as it loads one (it gives them what each takes, ``mel+floor``). The thresholds are chosen anew, as
+    :func:`train` chooses them, on the held-out clips of ``cache`` (:func:`held_out_clips`): the members must
+    have been trained on that set, and none on its held-out voices. Returns the metadata written.
+
+    Raises:
+        DataFileError: If a member is not a model of ours, or the set is missing.
+        ConfigError: For fewer than two members.
+    """
+    import onnx
+    from onnx import TensorProto, compose, helper
+
+    from hredm.interaction.voice_net import WordNet
+
+    if len(members) < 2:
+        raise ConfigError(f"an ensemble needs at least two models, got {len(members)}")
+    nets = [WordNet(path) for path in members]  # each checked as the recogniser checks it
+    x_held, y_held = held_out_clips(cache)
+    graphs, nodes = [], []
+    shape = [1, 2, N_MELS, FRAMES]
+    slice_args = [
+        helper.make_tensor(name, TensorProto.INT64, [1], [value])
+        for name, value in (("first_channel", 0), ("one_channel", 1), ("channel_axis", 1))
+    ]
+    for k, (path, net) in enumerate(zip(members, nets, strict=True)):
+        model = compose.add_prefix(onnx.load(str(path)), f"m{k}_")
+        graph = model.graph
+        if net.inputs == "mel":
+            nodes.append(helper.make_node("Slice", ["features", "first_channel", "one_channel", "channel_axis"],
+                                          [graph.input[0].name]))  # fmt: skip
+        else:
+            nodes.append(helper.make_node("Identity", ["features"], [graph.input[0].name]))
+        nodes.extend(graph.node)
+        nodes.append(helper.make_node("Softmax", [graph.output[0].name], [f"m{k}_p"], axis=1))
+        graphs.append(graph)
+    nodes.append(helper.make_node("Sum", [f"m{k}_p" for k in range(len(nets))], ["p_sum"]))
+    scale = helper.make_tensor("one_over_n", TensorProto.FLOAT, [], [1.0 / len(nets)])
+    nodes.append(helper.make_node("Mul", ["p_sum", "one_over_n"], ["p_mean"]))
+    nodes.append(helper.make_node("Log", ["p_mean"], ["logits"]))
+    initializers = [*slice_args, scale, *(i for g in graphs for i in g.initializer)]
+    graph = helper.make_graph(
+        nodes,
+        "yesno_ensemble",
+        [helper.make_tensor_value_info("features", TensorProto.FLOAT, shape)],
+        [helper.make_tensor_value_info("logits", TensorProto.FLOAT, [1, len(CLASSES)])],
+        initializers,
+    )
+    first = onnx.load(str(members[0]))
+    proto = helper.make_model(graph, opset_imports=first.opset_import, ir_version=first.ir_version)
+    onnx.checker.check_model(proto)
+    info: dict[str, object] = {"format": "hredm.yesno-model", "classes": list(CLASSES), "inputs": "mel+floor",
+                               "yes_threshold": 0.5, "no_threshold": 0.5}  # fmt: skip
+    entry = proto.metadata_props.add()
+    entry.key, entry.value = "hredm_yesno", json.dumps(info)
+    with tempfile.TemporaryDirectory() as tmp:
+        trial = Path(tmp) / "ensemble.onnx"
+        trial.write_bytes(proto.SerializeToString())
+        merged = WordNet(trial)
+        p_held = np.stack([merged.probabilities(f) for f in x_held])
+    yes_threshold, yes_recall, yes_fa = _threshold(p_held[:, 0], y_held == 0, TARGET_FALSE_ACCEPT["yes"])
+    no_threshold, no_recall, no_fa = _threshold(p_held[:, 1], y_held == 1, TARGET_FALSE_ACCEPT["no"])
+    info.update(
+        yes_threshold=yes_threshold,
+        no_threshold=no_threshold,
+        held_out={"clips": len(y_held), "yes_recall": yes_recall, "yes_false_accept": yes_fa,
+                  "no_recall": no_recall, "no_false_accept": no_fa},
+        members=[{"file": Path(path).name, "inputs": net.inputs, **{k: net.info[k] for k in ("settings", "trained_on")
+                  if k in net.info}} for path, net in zip(members, nets, strict=True)],
+    )  # fmt: skip
+    progress(f"thresholds: yes {yes_threshold:.3f} (held-out recall {yes_recall:.3f}, false accept {yes_fa:.4f}), "
+             f"no {no_threshold:.3f} (recall {no_recall:.3f})")  # fmt: skip
+    del proto.metadata_props[:]
+    entry = proto.metadata_props.add()
+    entry.key, entry.value = "hredm_yesno", json.dumps(info)
+    atomic_write_bytes(out, proto.SerializeToString())
+    return info
