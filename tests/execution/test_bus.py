@@ -2,6 +2,7 @@ import contextlib
 import threading
 import time
 
+import numpy as np
 import pytest
 
 from hredm.errors import ConfigError
@@ -121,6 +122,15 @@ def test_malformed_bytes_are_a_clear_error():
         messages.read_send_goal_request(good[:40])  # truncated
     with pytest.raises(ValueError, match="goal status 9 is not"):
         messages.read_get_result_response(b"\x00\x01\x00\x00\x09\x00")
+
+
+def test_a_robots_audio_is_audio_commons_audio_data():
+    pcm = np.arange(-4, 4, dtype="<i2").tobytes()
+    data = messages.audio_data(pcm)
+    assert data == b"\x00\x01\x00\x00" + len(pcm).to_bytes(4, "little") + pcm  # CDR: a header, a length, the bytes
+    assert messages.read_audio_data(data) == pcm
+    with pytest.raises(ValueError, match="not a valid audio_common_msgs/msg/AudioData message"):
+        messages.read_audio_data(data[:4] + (1000).to_bytes(4, "little") + pcm)  # claims more bytes than it has
 
 
 RMW_ZENOH = {"ros_transport": "rmw_zenoh", "domain_id": 7}

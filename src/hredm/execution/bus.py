@@ -12,6 +12,7 @@ key                                             message (request / reply)       
 ``navigate_to_pose/_action/feedback``           ``NavigateToPose_FeedbackMessage``               robot → hredm
 ``navigate_to_pose/_action/status``             ``action_msgs/msg/GoalStatusArray``              robot → hredm
 ``odom``                                        ``nav_msgs/msg/Odometry``                        robot → hredm
+``audio``                                       ``audio_common_msgs/msg/AudioData``              robot → hredm
 ``hredm/speech``                                ``std_msgs/msg/String``                          hredm → robot
 ``humans/faces/tracked``                        ``hri_msgs/msg/IdsList`` (ROS4HRI)               hredm → robot
 ``humans/faces/<id>/expression``                ``hri_msgs/msg/Expression`` (ROS4HRI)            hredm → robot
@@ -61,6 +62,9 @@ ACTION = "navigate_to_pose/_action"
 SEND_GOAL, GET_RESULT, CANCEL_GOAL = f"{ACTION}/send_goal", f"{ACTION}/get_result", f"{ACTION}/cancel_goal"
 FEEDBACK, STATUS = f"{ACTION}/feedback", f"{ACTION}/status"
 ODOM, SPEECH, FACES_TRACKED = "odom", "hredm/speech", "humans/faces/tracked"
+AUDIO = "audio"
+"""The robot's microphone, as audio_common's ``audio_capture`` publishes it (``format:=wave``, 16 kHz, one
+channel, ``S16LE``): what a user says to the robot, for the voice consent channel (:meth:`BusNavigator.listen`)."""
 EXPRESSION = "humans/faces/{face}/expression"
 # Each ROS 2 name's interface type: rmw_zenoh puts it (and its hash) in the key.
 TYPES = {
@@ -70,6 +74,7 @@ TYPES = {
     FEEDBACK: messages.FEEDBACK_MESSAGE,
     STATUS: messages.STATUS_ARRAY,
     ODOM: "nav_msgs/msg/Odometry",
+    AUDIO: messages.AUDIO_DATA,
     SPEECH: messages.STRING,
     FACES_TRACKED: messages.IDS_LIST,
     EXPRESSION: messages.EXPRESSION,
@@ -641,6 +646,7 @@ class BusNavigator:
         self._finished = False
         self._warned: dict[GoalId, float] = {}
         self._generation, self._pause = 0, cancel_every
+        self._microphone: Any = None  # the subscriber of listen(), while it listens
         self.link = link = RosLink(config)
         self._speech = session.declare_publisher(link.key(SPEECH))
         self._tracked = session.declare_publisher(link.key(FACES_TRACKED))
@@ -1037,6 +1043,7 @@ class BusNavigator:
         the answer timeout) for the robot to acknowledge. What it has not acknowledged by then is still retried in
         the background (``on_stop(what, False)`` says so), until it is or the Zenoh session ends; the publishers
         and subscribers go when nothing is left to stop."""
+        self.listen(None)  # nobody is left to hear
         with self._lock:
             if self._closed:
                 return
@@ -1068,6 +1075,29 @@ class BusNavigator:
                 entity.undeclare()
 
     # -- speech and faces ------------------------------------------------------------------------------------
+
+    def listen(self, on_audio: Callable[[bytes], None] | None) -> None:
+        """Hear the robot's microphone (:data:`AUDIO`): ``on_audio`` is called, on Zenoh's thread, with the bytes
+        of each message (16 kHz mono 16-bit PCM, little-endian, by agreement: audio_common's ``audio_capture`` with
+        ``format:=wave``, ``channels:=1``, ``sample_rate:=16000``, ``sample_format:=S16LE``); a message that is not
+        an ``AudioData`` is logged and dropped. ``None`` stops listening (as does :meth:`close`). Audio is passed
+        on, never kept."""
+        with self._lock:
+            old, self._microphone = self._microphone, None
+            if on_audio is not None and not self._closed:
+
+                def receive(sample: Any) -> None:
+                    try:
+                        pcm = messages.read_audio_data(sample.payload.to_bytes())
+                    except ValueError as exc:
+                        log.warning("ignored a malformed audio message: %s", exc)
+                        return
+                    on_audio(pcm)
+
+                self._microphone = self.session.declare_subscriber(self.link.key(AUDIO), receive)
+        if old is not None:
+            with contextlib.suppress(Exception):
+                old.undeclare()
 
     def say(self, text: str) -> None:
         """Send a spoken prompt to the robot (``hredm/speech``)."""

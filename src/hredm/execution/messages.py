@@ -14,7 +14,8 @@ action_msgs and unique_identifier_msgs; see its README), the way rosidl turns an
 The result has two layouts: Humble's is empty (``std_msgs/Empty result``), Jazzy's (and Kilted's) carries Nav2's
 ``error_code`` and ``error_msg``. :func:`read_get_result_response` reads either; a server writes the layout it was
 built with. Two ROS4HRI types are registered from their ``.msg`` text: ``hri_msgs/msg/Expression`` and
-``hri_msgs/msg/IdsList``.
+``hri_msgs/msg/IdsList``; and audio_common's ``audio_common_msgs/msg/AudioData`` (``uint8[] data``), a robot's
+microphone.
 """
 
 from __future__ import annotations
@@ -45,11 +46,13 @@ GET_RESULT_REQUEST, GET_RESULT_RESPONSE = f"{ACTION}_GetResult_Request", f"{ACTI
 FEEDBACK_MESSAGE = f"{ACTION}_FeedbackMessage"
 CANCEL_REQUEST, CANCEL_RESPONSE = "action_msgs/srv/CancelGoal_Request", "action_msgs/srv/CancelGoal_Response"
 STATUS_ARRAY = "action_msgs/msg/GoalStatusArray"
+AUDIO_DATA = "audio_common_msgs/msg/AudioData"
 
 _ROS4HRI = {
     EXPRESSION: "std_msgs/Header header\nstring expression\nfloat32 valence\nfloat32 arousal\nfloat32 confidence\n",
     IDS_LIST: "std_msgs/Header header\nstring[] ids\n",
 }
+_AUDIO = {AUDIO_DATA: "uint8[] data\n"}  # audio_common's (ROS 1 and ROS 2 alike): the bytes; their format is agreed
 
 
 class GoalStatus(enum.IntEnum):
@@ -133,7 +136,7 @@ def typestore(layout: str = "jazzy") -> Any:
         GET_RESULT_RESPONSE: f"int8 status\n{ACTION}_Result result\n",
         FEEDBACK_MESSAGE: f"unique_identifier_msgs/UUID goal_id\n{ACTION}_Feedback feedback\n",
     }
-    for name, text in (derived | _ROS4HRI).items():
+    for name, text in (derived | _ROS4HRI | _AUDIO).items():
         types |= get_types_from_msg(text, name)
     store.register(types)
     return store
@@ -414,3 +417,13 @@ def ids_list(ids: list[str], stamp: Stamp, frame_id: str) -> bytes:
 
 def read_ids_list(data: bytes) -> list[str]:
     return [str(i) for i in decode(data, IDS_LIST).ids]
+
+
+def audio_data(pcm: bytes) -> bytes:
+    """An ``audio_common_msgs/msg/AudioData`` carrying ``pcm``."""
+    return encode(_types()[AUDIO_DATA](data=np.frombuffer(pcm, dtype=np.uint8)))
+
+
+def read_audio_data(data: bytes) -> bytes:
+    """The bytes an ``audio_common_msgs/msg/AudioData`` carries."""
+    return np.asarray(decode(data, AUDIO_DATA).data, dtype=np.uint8).tobytes()

@@ -26,7 +26,7 @@ from hredm.interaction.channels import ConsoleUser
 from hredm.interaction.consent import ConsentSettings
 from hredm.interaction.engine import InteractionEngine, LoopConfig, Reading
 from hredm.interaction.memory import Memory
-from hredm.interaction.voice import NO, YES, Heard, VoiceListener
+from hredm.interaction.voice import MAX_CHUNK_BYTES, NO, YES, Heard, VoiceListener
 from hredm.perception.gestures import Gesture
 from hredm.perception.pipeline import PerceptionConfig, PerceptionPipeline
 from hredm.perception.sources import Frame, decode_image
@@ -117,7 +117,7 @@ class Session:
             speak=speaker.speak,
             default_seconds=config.consent_timeout,
         )
-        self.voice: VoiceListener | None = None  # started by the first audio of a user who answers by voice
+        self.voices: dict[str, VoiceListener] = {}  # by source (console, robot): each started by its first audio
         self._voice_lock = threading.Lock()
         self.engine = InteractionEngine(
             memory,
@@ -165,6 +165,8 @@ class Session:
 
     def start(self) -> None:
         self._thread.start()
+        if self.navigator is not None:  # a robot on the bus may carry a microphone of its own
+            self.navigator.listen(self._robot_audio)
 
     def _loop(self) -> None:
         try:
@@ -226,9 +228,10 @@ class Session:
         """More time for the proposal being asked; the seconds now left (see :meth:`ConsoleUser.extend`)."""
         return self.channel.extend(seconds, proposal)
 
-    def hear(self, chunk: bytes) -> None:
-        """One chunk of the user's microphone (16 kHz mono 16-bit PCM), decoded on the voice thread: a clear yes or
-        no said while a proposal is asked answers it, anything unclear asks once more, the rest answers nothing.
+    def hear(self, chunk: bytes, source: str = "console") -> None:
+        """One chunk of the user's microphone (16 kHz mono 16-bit PCM), decoded on the voice thread of its
+        ``source`` (the console's, or the robot's: each a stream of its own): a clear yes or no said while a
+        proposal is asked answers it, anything unclear asks once more, the rest answers nothing.
 
         Raises:
             ConflictError: If the user does not answer by voice.
@@ -239,15 +242,31 @@ class Session:
         with self._voice_lock:
             if self.ended:
                 raise ConflictError("the session has ended")
-            if self.voice is None:
-                self.voice = VoiceListener(self._heard)
-            voice = self.voice
+            voice = self.voices.get(source)
+            if voice is None:
+                voice = self.voices[source] = VoiceListener(self._heard)
         voice.feed(chunk)
 
+    def _robot_audio(self, pcm: bytes) -> None:
+        """A message of the robot's microphone (on Zenoh's thread): heard as the console's microphone is, while the
+        user answers by voice (otherwise dropped: nothing of it is kept). A malformed one is refused whole."""
+        if self.ended or not self.channel.counts("voice"):
+            return
+        try:
+            if len(pcm) % 2:
+                raise SourceError(f"audio must be whole 16-bit samples, got {len(pcm)} bytes")
+            for start in range(0, len(pcm), MAX_CHUNK_BYTES):  # a robot may send more than a second at once
+                self.hear(pcm[start : start + MAX_CHUNK_BYTES], source="robot")
+        except (SourceError, ConflictError) as exc:
+            log.warning("session %s: the robot's audio: %s", self.id, exc)
+            self.events.publish({"type": "error", "detail": f"the robot's microphone: {exc}"})
+
     def _close_voice(self) -> None:
+        if self.navigator is not None:
+            self.navigator.listen(None)
         with self._voice_lock:
-            voice, self.voice = self.voice, None
-        if voice is not None:
+            voices, self.voices = list(self.voices.values()), {}
+        for voice in voices:
             voice.close(wait=0.5)
 
     def _heard(self, heard: Heard) -> None:
