@@ -45,11 +45,11 @@ def test_bad_recordings_get_clear_errors(tmp_path):
     assert result.exit_code == 1 and "expected 16 kHz mono 16-bit audio, got 44100 Hz" in result.output
 
 
-def fake_set(path, n=40, seed=0):
+def fake_set(path, n=400, seed=0):
     """A set in the shape ``hredm voice train --cache`` writes (random features: enough to choose thresholds on)."""
     rng = np.random.default_rng(seed)
     x = np.clip(rng.standard_normal((n, 40, 160)) * 0.3 - 0.5, -1, 0).astype(np.float32)
-    y = rng.integers(0, 4, n)
+    y = np.arange(n) % 4
     np.savez(path, x_fit=x, y_fit=y, x_held=x, y_held=y)
     np.savez(path.with_name(f"{path.stem}-engines3.npz"), x_fit=x[:5], y_fit=y[:5], x_held=x[:5], y_held=y[:5])
 
@@ -95,4 +95,23 @@ def test_an_ensemble_needs_two_models_and_their_set(tmp_path):
         app, ["voice", "ensemble", str(WEIGHTS), str(WEIGHTS), "--cache", str(tmp_path / "s.npz"), "--out", str(out)]
     )
     assert result.exit_code == 1 and "not a set of hredm voice train" in result.output
+    fake_set(tmp_path / "s.npz", n=120)  # 30 clips of yes: too few to choose a threshold on
+    result = runner.invoke(
+        app, ["voice", "ensemble", str(WEIGHTS), str(WEIGHTS), "--cache", str(tmp_path / "s.npz"), "--out", str(out)]
+    )
+    assert result.exit_code == 1 and "too few held-out clips to choose the yes threshold" in result.output
+    fake_set(tmp_path / "s.npz")
+    with np.load(tmp_path / "s.npz") as saved:
+        x, y = saved["x_held"].copy(), saved["y_held"]
+    x[3, 0, 0] = np.nan
+    np.savez(tmp_path / "s.npz", x_fit=x, y_fit=y, x_held=x, y_held=y)
+    result = runner.invoke(
+        app, ["voice", "ensemble", str(WEIGHTS), str(WEIGHTS), "--cache", str(tmp_path / "s.npz"), "--out", str(out)]
+    )
+    assert result.exit_code == 1 and "not finite" in result.output
+    np.savez(tmp_path / "s.npz", x_fit=x, y_fit=y, x_held=x[:, :, :100], y_held=y)
+    result = runner.invoke(
+        app, ["voice", "ensemble", str(WEIGHTS), str(WEIGHTS), "--cache", str(tmp_path / "s.npz"), "--out", str(out)]
+    )
+    assert result.exit_code == 1 and "held-out clips of shape (400, 40, 100)" in result.output
     assert not out.exists()  # nothing half-written

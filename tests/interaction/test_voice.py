@@ -319,3 +319,77 @@ def test_speech_cut_as_too_long_then_flushed_keeps_its_place_on_the_clock(recogn
     judge(itertools.chain(finder.feed(np.concatenate([np.zeros(RATE // 2, np.int16), espeak("yes", *VOICE)])),
                           finder.end()))  # fmt: skip
     assert heard[-1].answer is None and "after other speech" in heard[-1].reason
+
+
+@needs_espeak
+def test_a_burst_of_held_up_audio_is_dated_when_it_was_said():
+    """Found by a hostile review: chunks held up on the way and then sent in a burst were each dated by their
+    arrival, so a yes said before a proposal was shown seemed said after it."""
+    from hredm.interaction.voice import Utterances
+    from hredm.interaction.voice_samples import espeak
+
+    yes = espeak("yes", *VOICE)
+    loud = np.flatnonzero(np.abs(yes) > 500)
+    audio = np.zeros(5 * RATE, np.int16)
+    audio[int(2.5 * RATE) : int(2.5 * RATE) + len(yes) - loud[0]] = yes[loud[0] :]  # said at 2.5 s
+    finder, dates = Utterances(), []
+    for k in range(20):  # quarter seconds: the first 8 arrive as said, the rest all at once at 5 s
+        at = 0.25 * (k + 1) if k < 8 else 5.0
+        for _ in finder.feed(audio[k * 4000 : (k + 1) * 4000], at=at):
+            dates.append(finder.started_at)
+    assert dates == [pytest.approx(2.5, abs=0.05)]  # when it was said, not when it arrived (about 4.5 s)
+    assert finder.date(0) == pytest.approx(0.0) and finder.fed_seconds == 5.0
+
+
+def test_a_yes_right_after_lost_audio_is_unclear():
+    from hredm.interaction.voice import YES, RunOn
+
+    yes = Heard(answer=YES, kind="answer", reason="yes")
+    run_on = RunOn()
+    run_on.lost(2.0)
+    after = run_on.judge(yes, 2.5, 3.0)
+    assert after.answer is None and after.kind == "unclear" and "after lost audio" in after.reason
+    assert RunOn().judge(yes, 2.5, 3.0).answer == YES  # nothing lost, nothing said before: a yes
+    later = RunOn()
+    later.lost(2.0)
+    assert later.judge(yes, 3.5, 4.0).answer == YES  # a real pause after the loss
+
+
+def test_an_utterance_that_lost_audio_to_a_full_queue_is_never_a_yes():
+    """Found by a hostile review: a flood of audio dropped the words before a yes (the oldest are dropped when the
+    decoder falls behind), and what was left was heard as a lone yes."""
+    from hredm.interaction.voice import YES
+
+    started, release = threading.Event(), threading.Event()
+
+    class SaysYes:
+        calls = 0
+
+        def hear(self, samples):
+            SaysYes.calls += 1
+            if SaysYes.calls == 1:  # the first utterance holds the decoder up while audio floods in
+                started.set()
+                release.wait(10)
+            return Heard(answer=YES, kind="answer", reason="yes", seconds=len(samples) / RATE)
+
+    heard: list[Heard] = []
+    listener = VoiceListener(heard.append, recognizer=SaysYes(), max_queue=2)  # type: ignore[arg-type]
+    loud = (np.sin(np.arange(RATE // 2) / 3) * 20000).astype(np.int16)
+    silence = np.zeros(RATE // 2, np.int16)
+    for part in (silence, loud, silence, silence):  # fed as fast as it is decoded: nothing dropped
+        listener.feed(part.tobytes())
+        while not listener._queue.empty() and not started.is_set():
+            time.sleep(0.01)
+    assert started.wait(10)
+    for part in (loud, loud, loud, silence, loud, silence):  # only the last two are left (the queue holds two)
+        listener.feed(part.tobytes())
+    release.set()
+    listener.flush()
+    deadline = time.monotonic() + 10
+    while len(heard) < 2 and time.monotonic() < deadline:
+        time.sleep(0.05)
+    listener.close()
+    assert listener.dropped > 0
+    assert heard[0].answer == YES  # before anything was lost
+    (after,) = heard[1:]  # what was left right after the loss: it may have ended a "not"
+    assert after.answer is None and after.kind == "unclear" and "after lost audio" in after.reason

@@ -70,6 +70,15 @@ def test_a_missing_or_foreign_model_gets_a_clear_error(tmp_path):
     onnx.save(model, tmp_path / "newer.onnx")
     with pytest.raises(DataFileError, match="takes 'mfcc' inputs"):
         WordNet(tmp_path / "newer.onnx")
+    for meta, message in (
+        ('{"yes_threshold": 0.9, "no_threshold": 0.9}', r"takes input of shape \[1\]"),  # a graph of another shape
+        ('{"yes_threshold": NaN, "no_threshold": 0.9}', "thresholds must be probabilities"),
+        ('{"yes_threshold": 1.5, "no_threshold": 0.9}', "thresholds must be probabilities"),
+    ):
+        entry.value = meta
+        onnx.save(model, tmp_path / "odd.onnx")
+        with pytest.raises(DataFileError, match=message):
+            WordNet(tmp_path / "odd.onnx")
     with pytest.raises(ConfigError, match="judges must be one of"):
         YesNoRecognizer(VoiceSettings(judges="whoever"))
 

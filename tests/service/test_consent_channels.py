@@ -49,7 +49,8 @@ def pcm(text):
 
     audio = np.concatenate([np.zeros(RATE // 2, np.int16), espeak(text, "en-us+f2", 150, 50), np.zeros(RATE, np.int16)])
     data = audio.astype("<i2").tobytes()
-    return [b"PCM1" + data[i : i + 8000] for i in range(0, len(data), 8000)]
+    # a fresh stream, as the console's microphone starts one ("PCM0"), and goes on ("PCM1")
+    return [(b"PCM1" if i else b"PCM0") + data[i : i + 8000] for i in range(0, len(data), 8000)]
 
 
 def test_answering_settings_round_trip_and_bad_ones_change_nothing(client):
@@ -205,6 +206,38 @@ def test_a_yes_begun_before_the_proposal_answers_nothing_even_sent_in_one_chunk(
         record, _ = until(ws, "interaction")
     assert heard["answer"] == "yes" and heard["proposal"] is None  # heard, and taken as said before
     assert record["accepted"] is False and record["consent_via"] == "timeout"
+
+
+@needs_espeak
+def test_a_not_on_one_microphone_and_a_yes_on_the_other_are_no_yes(client):
+    """Found by a hostile review: each microphone's stream alone saw a lone yes ("not" said to the console, "yes"
+    heard by the robot's microphone a moment after). The robot's stream is fed here as its messages are."""
+    from hredm.interaction.voice import RATE
+    from hredm.interaction.voice_samples import espeak
+
+    user = make_user(client, channels=["voice"], answer_seconds=10)
+    session = start(client, user["id"])
+    (live,) = [s for s in client.app.state.services.sessions.live() if s.id == session["id"]]
+    with client.websocket_connect(ws_url(client, session["id"])) as ws:
+        ws.receive_json()
+        propose(ws, "answer_time")
+        time.sleep(0.2)
+        console = pcm("not")  # half a second of silence, "not", a second of silence
+        said = 0.5 + len(espeak("not", "en-us+f2", 150, 50)) / RATE + 0.3  # the robot hears "yes" 0.3 s after
+        robot = np.zeros(int(said * RATE) + RATE * 3, np.int16)
+        yes = espeak("yes", "en-us+f2", 150, 50)
+        robot[int(said * RATE) : int(said * RATE) + len(yes)] = yes
+        robot_bytes = robot.astype("<i2").tobytes()
+        for i in range(len(robot_bytes) // 8000):  # a quarter second of each stream, every quarter second
+            if i < len(console):
+                ws.send_bytes(console[i])
+            live.hear(robot_bytes[i * 8000 : (i + 1) * 8000], source="robot", new_stream=i == 0)
+            time.sleep(0.25)
+        record, seen = until(ws, "interaction")
+    yeses = [e for e in seen if e["type"] == "heard" and (e["scores"] or {"yes": 0})["yes"] > 0.5]
+    assert yeses and all(e["kind"] == "unclear" and "after other speech" in e["reason"] for e in yeses), yeses
+    assert record["accepted"] is False
+    assert not any(e["type"] == "consent" and e["consent"] == "accepted" for e in seen)
 
 
 def test_a_nod_counts_only_if_all_its_motion_came_after_the_proposal(client, monkeypatch):

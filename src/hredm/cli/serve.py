@@ -39,6 +39,12 @@ def serve(
     robot_router: str | None = typer.Option(
         None, "--robot-router", help="A Zenoh router with named robots (hredm robot serve --name); one per session."
     ),
+    robot_microphone: bool = typer.Option(
+        False,
+        "--robot-microphone",
+        help="Hear the robot's own microphone (its audio topic) for users who answer by voice (default: off, or "
+        "HREDM_ROBOT_MICROPHONE); only on a bus where nobody else may publish it.",
+    ),
     ssl_certfile: Path | None = typer.Option(None, "--ssl-certfile", help="TLS certificate: serve HTTPS and WSS."),
     ssl_keyfile: Path | None = typer.Option(None, "--ssl-keyfile", help="TLS private key (with --ssl-certfile)."),
     allow_insecure_remote: bool = typer.Option(
@@ -84,6 +90,7 @@ def serve(
         "robot_transport": ros_transport,
         "robot_domain_id": domain_id,
         "robot_router": robot_router,
+        "robot_microphone": robot_microphone or None,
         "ssl_certfile": ssl_certfile,
         "ssl_keyfile": ssl_keyfile,
         "allow_insecure_remote": allow_insecure_remote or None,

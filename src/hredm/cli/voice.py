@@ -87,14 +87,15 @@ def ensemble(
     members: list[Path] = typer.Argument(..., help="Two or more word models (.onnx) trained on the same --cache."),
     out: Path = typer.Option(..., help="Where to write the one model made of them (.onnx)."),
     cache: Path = typer.Option(..., help="The set they were trained on (its held-out clips choose the thresholds)."),
+    engine_takes: int = typer.Option(3, help="The --engine-takes they were trained with (which engines' set)."),
 ) -> None:
     """Make one word model of several: the mean of their probabilities, with thresholds chosen anew on the set's
     held-out clips (needs onnx, in the train extra).
 
-    Example (the shipped model): hredm voice ensemble runs/yesno-7.onnx runs/yesno-8.onnx --cache
+    Example: hredm voice ensemble runs/yesno-7.onnx runs/yesno-8.onnx --cache
     runs/yesno-set7.npz --out src/hredm/interaction/weights/yesno.onnx
     """
     from hredm.interaction.voice_train import ensemble as run
 
-    run([str(m) for m in members], out, cache, progress=lambda line: typer.echo(line))
+    run([str(m) for m in members], out, cache, progress=lambda line: typer.echo(line), engine_takes=engine_takes)
     typer.echo(f"Wrote {out}")

@@ -566,6 +566,12 @@ class RobotServer:
         return messages.encode(message)
 
 
+def speech_seconds(text: str) -> float:
+    """How long a robot may take to say ``text``, generously: a second to begin and the audio's way back, then
+    0.09 s a character (text-to-speech at 160 words a minute takes about 0.07)."""
+    return 1.0 + 0.09 * len(text)
+
+
 def read_odometry(data: bytes) -> tuple[Pose, float]:
     """The pose and forward speed of an ``odom`` message."""
     message = messages.decode(data, "nav_msgs/msg/Odometry")
@@ -647,6 +653,9 @@ class BusNavigator:
         self._warned: dict[GoalId, float] = {}
         self._generation, self._pause = 0, cancel_every
         self._microphone: Any = None  # the subscriber of listen(), while it listens
+        self.speaking_until = -math.inf
+        """Until when (``time.monotonic``) the robot is, at a guess, still saying what it was last sent (:meth:`say`:
+        :func:`speech_seconds`): its microphone hears its own voice until then."""
         self.link = link = RosLink(config)
         self._speech = session.declare_publisher(link.key(SPEECH))
         self._tracked = session.declare_publisher(link.key(FACES_TRACKED))
@@ -1043,11 +1052,15 @@ class BusNavigator:
         the answer timeout) for the robot to acknowledge. What it has not acknowledged by then is still retried in
         the background (``on_stop(what, False)`` says so), until it is or the Zenoh session ends; the publishers
         and subscribers go when nothing is left to stop."""
-        self.listen(None)  # nobody is left to hear
         with self._lock:
             if self._closed:
                 return
             self._closed = True
+            microphone, self._microphone = self._microphone, None  # nobody is left to hear (listen() now refuses)
+        if microphone is not None:
+            with contextlib.suppress(Exception):
+                microphone.undeclare()
+        with self._lock:
             # What this navigator sent is cancelled until acknowledged; its cancel of every goal (a courtesy to an
             # earlier session) is not, or it would cancel the next session's goals: that session sends its own.
             self._cancel_every_goal = None
@@ -1080,17 +1093,22 @@ class BusNavigator:
         """Hear the robot's microphone (:data:`AUDIO`): ``on_audio`` is called, on Zenoh's thread, with the bytes
         of each message (16 kHz mono 16-bit PCM, little-endian, by agreement: audio_common's ``audio_capture`` with
         ``format:=wave``, ``channels:=1``, ``sample_rate:=16000``, ``sample_format:=S16LE``); a message that is not
-        an ``AudioData`` is logged and dropped. ``None`` stops listening (as does :meth:`close`). Audio is passed
-        on, never kept."""
+        an ``AudioData`` is dropped (logged once a minute at most, with how many: a flood of them must not flood the
+        log). ``None`` stops listening (as does :meth:`close`). Audio is passed on, never kept."""
         with self._lock:
             old, self._microphone = self._microphone, None
             if on_audio is not None and not self._closed:
+                malformed = {"count": 0, "logged": -math.inf}
 
                 def receive(sample: Any) -> None:
                     try:
                         pcm = messages.read_audio_data(sample.payload.to_bytes())
                     except ValueError as exc:
-                        log.warning("ignored a malformed audio message: %s", exc)
+                        malformed["count"] += 1
+                        if time.monotonic() - malformed["logged"] >= 60.0:
+                            malformed["logged"] = time.monotonic()
+                            log.warning("ignored %d malformed audio message(s), the last: %s", malformed["count"], exc)
+                            malformed["count"] = 0
                         return
                     on_audio(pcm)
 
@@ -1101,6 +1119,7 @@ class BusNavigator:
 
     def say(self, text: str) -> None:
         """Send a spoken prompt to the robot (``hredm/speech``)."""
+        self.speaking_until = max(self.speaking_until, time.monotonic()) + speech_seconds(text)
         self._put(self._speech, messages.string(text))
 
     def show_expression(self, face: str, name: str, confidence: float, frame_id: str = "camera") -> None:

@@ -23,6 +23,7 @@ Uses the pocketsphinx wheel's own US English acoustic model and dictionary: noth
 
 from __future__ import annotations
 
+import collections
 import contextlib
 import itertools
 import logging
@@ -128,8 +129,8 @@ class Heard:
         seconds: The utterance's length.
         quiet: Ignored as too quiet to be speech (everything else, noise and clicks included, may have been a
             word: :class:`RunOn` counts it).
-        started_at: When the audio in which it began arrived (``time.monotonic``; 0 when decided from a file):
-            what was begun before a proposal was shown never answers it.
+        started_at: When it began, at the latest (``time.monotonic``, :meth:`Utterances.date`; 0 when decided
+            from a file): what was begun before a proposal was shown never answers it.
         ended_at: When the audio that ended it arrived.
     """
 
@@ -384,6 +385,9 @@ class Utterances:
     before speech starts, and a cut at :data:`MAX_UTTERANCE` seconds (speech that long is no one-word answer)."""
 
     MAX_UTTERANCE = 3.0
+    ORIGIN_WINDOW = 30.0
+    """Seconds of feeds whose earliest bound dates the stream (:meth:`date`): a burst held up for less than this is
+    dated back in full; after a gap in the audio, utterances are dated too early for this long."""
 
     def __init__(self) -> None:
         self._endpointer = self._detector()
@@ -395,8 +399,7 @@ class Utterances:
         self.stop = 0.0
         """Where it ended: its start plus its length."""
         self.started_at = 0.0
-        """When the last utterance began, by the clock of :meth:`feed`'s ``at``: the time its audio was fed less
-        the audio fed after its first sample (a chunk, or a burst, of speech begun earlier is dated back)."""
+        """When the last utterance began, by the clock of :meth:`feed`'s ``at`` (see :meth:`date`)."""
         self.ended_at = 0.0
         """When it ended, by the same clock: its start plus its length."""
         self._fed = 0  # samples fed so far
@@ -404,6 +407,9 @@ class Utterances:
         self._next = 0  # where the next sample the detector gives back lies in the stream
         self._utterance_at = (0, 0.0)  # the utterance under way: its first sample, and when it was fed
         self._at = 0.0  # when the last samples were fed
+        # (when fed, the latest the stream can have begun by that feed) over the last ORIGIN_WINDOW seconds, the
+        # bounds rising from the first: the first is the window's least (a sliding minimum)
+        self._bounds: collections.deque[tuple[float, float]] = collections.deque()
         self._dither = np.random.default_rng(0)
 
     @staticmethod
@@ -430,6 +436,12 @@ class Utterances:
         self._pending += np.clip(dithered, -32768, 32767).astype("<i2").tobytes()
         self._fed += len(samples)
         self._at = at
+        bound = at - self._fed / RATE  # audio never arrives before it was said: the stream began by then
+        while self._bounds and self._bounds[-1][1] >= bound:
+            self._bounds.pop()
+        self._bounds.append((at, bound))
+        while self._bounds[0][0] < at - self.ORIGIN_WINDOW:
+            self._bounds.popleft()
         used = 0  # bytes of _pending given to the detector (cut once per call or utterance: a long chunk in one
         # piece was copied per frame, quadratic in its length)
         while len(self._pending) - used >= self._frame:
@@ -441,7 +453,7 @@ class Utterances:
                 if not was:  # the detector gives speech back a window late, from where it began
                     self._next = self._origin + round(self._endpointer.speech_start * RATE)
                 if not self._speech:
-                    self._utterance_at = (self._next, at - (self._fed - self._next) / RATE)
+                    self._utterance_at = (self._next, self.date(self._next))
                 self._speech.append(speech)
                 self._next += len(speech) // 2
             too_long = sum(map(len, self._speech)) >= 2 * RATE * self.MAX_UTTERANCE
@@ -450,6 +462,25 @@ class Utterances:
                 yield from self._flush()
         self._pending = self._pending[used:]
 
+    @property
+    def fed_seconds(self) -> float:
+        """The audio fed so far, in seconds: where the stream stands."""
+        return self._fed / RATE
+
+    def date(self, sample: int) -> float:
+        """When sample ``sample`` of the stream was said, at the latest, by the clock of :meth:`feed`'s ``at``.
+
+        Audio never arrives before it was said, so each feed bounds when the stream began: no later than the time
+        it was fed less all the audio fed so far. The earliest such bound of the last :data:`ORIGIN_WINDOW` seconds
+        dates every sample (one stream is continuous: a chunk for every stretch of time, silence included). A burst
+        of audio held up on the way (a stalled network, a message of many seconds) is so dated back to when it was
+        said, not to when it arrived (found by a hostile review: a yes said before a proposal came, in a burst, as
+        if said after it). A sender that leaves gaps has its later audio dated earlier than it was said: it may
+        answer nothing (never the other way); it starts a new stream after a pause instead (a fresh detector)."""
+        if not self._bounds:
+            return sample / RATE
+        return self._bounds[0][1] + sample / RATE
+
     def end(self) -> Iterator[np.ndarray]:
         """The stream ended: the utterance under way, if any."""
         if self._endpointer.in_speech:
@@ -457,7 +488,7 @@ class Utterances:
             rest = self._endpointer.end_stream(self._pending[: self._frame] or bytes(self._frame))
             if rest is not None:
                 if not self._speech:  # the rest of speech cut as too long just before (found by the third review)
-                    self._utterance_at = (self._next, self._at - (self._fed - self._next) / RATE)
+                    self._utterance_at = (self._next, self.date(self._next))
                 self._speech.append(rest)
                 self._next += len(rest) // 2
         # A fresh detector from here: its clock starts at the stream's next sample (the one ended kept its own,
@@ -494,6 +525,7 @@ class RunOn:
 
     def __init__(self) -> None:
         self._speech_ended: float | None = None
+        self._lost_at: float | None = None
 
     def judge(self, heard: Heard, start: float, stop: float) -> Heard:
         """``heard`` as it stands after what came before it; ``start`` and ``stop`` in seconds of the stream."""
@@ -502,16 +534,23 @@ class RunOn:
             self._speech_ended = stop if before is None else max(before, stop)
         if heard.answer == YES and before is not None and start - before < RUN_ON_SECONDS:
             gap = max(start - before, 0.0)
-            return replace(heard, answer=None, kind="unclear", reason=f"a yes {gap:.2f} s after other speech")
+            what = "lost audio" if before == self._lost_at else "other speech"
+            return replace(heard, answer=None, kind="unclear", reason=f"a yes {gap:.2f} s after {what}")
         return heard
+
+    def lost(self, at: float) -> None:
+        """Audio was lost at ``at`` (seconds of the stream): it may have been a "not", so a yes right after it is
+        unclear, as after speech (found by a hostile review: a flood of audio dropped the words before a yes)."""
+        self._speech_ended = self._lost_at = at if self._speech_ended is None else max(self._speech_ended, at)
 
 
 class VoiceListener:
     """Audio chunks in (any thread), decisions out (``on_heard``, called on the listener's own thread).
 
     Chunks wait in a bounded queue; when the decoder falls behind, the oldest audio is dropped (counted in
-    :attr:`dropped`), never decoded late as an answer to a later proposal. :attr:`cpu_seconds` and
-    :attr:`audio_seconds` measure the decoder's cost.
+    :attr:`dropped`), never decoded late as an answer to a later proposal. Where audio was dropped the utterance
+    under way ends and is never a yes, nor is a yes that begins right after (:meth:`RunOn.lost`).
+    :attr:`cpu_seconds` and :attr:`audio_seconds` measure the decoder's cost.
     """
 
     def __init__(
@@ -527,21 +566,23 @@ class VoiceListener:
         self._closed = False
         self.cpu_seconds = 0.0
         self.audio_seconds = 0.0
-        self._queue: queue.Queue[tuple[np.ndarray, float] | None] = queue.Queue(max_queue)
+        self._queue: queue.Queue[tuple[np.ndarray, float, int] | None] = queue.Queue(max_queue)
+        self._numbers = itertools.count()  # each chunk's: one missing where audio was dropped
         self._utterances = Utterances()
         self._run_on = RunOn()
         self._thread = threading.Thread(target=self._run, name="voice", daemon=True)
         self._thread.start()
 
-    def feed(self, chunk: bytes) -> None:
-        """One chunk of 16-bit little-endian PCM at 16 kHz.
+    def feed(self, chunk: bytes, at: float | None = None) -> None:
+        """One chunk of 16-bit little-endian PCM at 16 kHz, arrived at ``at`` (``time.monotonic``; by default now:
+        a sender that cuts a long message into chunks dates each by the audio that follows it in the message).
 
         Raises:
             SourceError: For a malformed chunk (see :func:`pcm_samples`); nothing of it is used.
         """
         if self._closed:
             raise SourceError("the voice listener is closed")
-        item = (pcm_samples(chunk), time.monotonic())
+        item = (pcm_samples(chunk), time.monotonic() if at is None else at, next(self._numbers))
         while True:
             try:
                 self._queue.put_nowait(item)
@@ -555,7 +596,7 @@ class VoiceListener:
 
     def flush(self) -> None:
         """The stream paused or ended: decide the utterance under way now."""
-        self._queue.put((np.zeros(0, np.int16), time.monotonic()))
+        self._queue.put((np.zeros(0, np.int16), time.monotonic(), next(self._numbers)))
 
     def close(self, wait: float = 5.0) -> None:
         """Stop listening: audio not yet decoded is dropped, and the thread ends after the utterance under way."""
@@ -570,29 +611,42 @@ class VoiceListener:
         self._thread.join(wait)
 
     def _run(self) -> None:
+        expected = 0
         while True:
             item = self._queue.get()
             if item is None:
                 return
-            samples, fed_at = item
-            start = time.thread_time()
+            samples, fed_at, number = item
+            if number != expected:  # audio was dropped before this chunk: what was under way is cut there
+                self._deliver(self._utterances.end(), fed_at, cut=True)
+                self._run_on.lost(self._utterances.fed_seconds)
+            expected = number + 1
             self.audio_seconds += len(samples) / RATE
-            found = self._utterances.end() if len(samples) == 0 else self._utterances.feed(samples, fed_at)
-            for utterance in found:
-                found_in = self._utterances
-                try:
-                    heard = self._run_on.judge(self.recognizer.hear(utterance), found_in.start, found_in.stop)
-                    heard = replace(heard, started_at=found_in.started_at, ended_at=fed_at)
-                except Exception:  # a decoder failure must not silence the listener: this utterance is lost
-                    log.exception("voice: an utterance could not be decoded")
-                    continue
-                self.cpu_seconds += time.thread_time() - start
-                start = time.thread_time()
-                try:
-                    self.on_heard(heard)
-                except Exception:  # a failing consumer must not silence the listener
-                    log.exception("voice: a decision could not be delivered")
+            self._deliver(
+                self._utterances.end() if len(samples) == 0 else self._utterances.feed(samples, fed_at), fed_at
+            )
+
+    def _deliver(self, found: Iterator[np.ndarray], fed_at: float, cut: bool = False) -> None:
+        """Decide each utterance ``found`` (the detector runs as it is iterated) and hand it on; ``cut``: audio was
+        lost in it."""
+        start = time.thread_time()
+        for utterance in found:
+            found_in = self._utterances
+            try:
+                heard = self._run_on.judge(self.recognizer.hear(utterance), found_in.start, found_in.stop)
+                heard = replace(heard, started_at=found_in.started_at, ended_at=fed_at)
+            except Exception:  # a decoder failure must not silence the listener: this utterance is lost
+                log.exception("voice: an utterance could not be decoded")
+                continue
+            if cut and heard.answer == YES:
+                heard = replace(heard, answer=None, kind="unclear", reason="yes-like, but audio was lost in it")
             self.cpu_seconds += time.thread_time() - start
+            try:
+                self.on_heard(heard)
+            except Exception:  # a failing consumer must not silence the listener
+                log.exception("voice: a decision could not be delivered")
+            start = time.thread_time()
+        self.cpu_seconds += time.thread_time() - start
 
 
 def hear_file(path: str | Path, recognizer: YesNoRecognizer | None = None) -> list[Heard]:

@@ -14,6 +14,7 @@ megabyte), with the yes threshold chosen on held-out tuning voices in the model'
 from __future__ import annotations
 
 import json
+import math
 from dataclasses import dataclass
 from functools import lru_cache
 from pathlib import Path
@@ -158,8 +159,17 @@ class WordNet:
             raise DataFileError(str(path), "not an hredm yes/no model (no hredm_yesno metadata)") from exc
         if self.inputs not in INPUTS:
             raise DataFileError(str(path), f"takes {self.inputs!r} inputs; this hredm knows {', '.join(INPUTS)}")
+        if not all(math.isfinite(t) and 0.0 <= t <= 1.0 for t in (self.yes_threshold, self.no_threshold)):
+            raise DataFileError(str(path), "its thresholds must be probabilities (in [0, 1])")
+        (given,), (out,) = self._session.get_inputs(), self._session.get_outputs()
+        wanted = [1, INPUTS.index(self.inputs) + 1, N_MELS, FRAMES]
+        fixed = [d if isinstance(d, int) else None for d in given.shape]  # a named dimension takes any size
+        if len(fixed) != 4 or any(d not in (None, w) for d, w in zip(fixed, wanted, strict=True)):
+            raise DataFileError(str(path), f"takes input of shape {given.shape}; a word model takes {wanted}")
+        if len(out.shape) != 2 or (isinstance(out.shape[1], int) and out.shape[1] != len(CLASSES)):
+            raise DataFileError(str(path), f"gives output of shape {out.shape}; a word model gives [1, {len(CLASSES)}]")
         self.info: dict[str, object] = info
-        self._input = self._session.get_inputs()[0].name
+        self._input = given.name
 
     def scores(self, samples: np.ndarray) -> WordScores:
         """The four probabilities for one utterance (int16 samples at 16 kHz)."""

@@ -364,19 +364,36 @@ def held_out_clips(cache: str | Path, engine_takes: int = 3) -> tuple[np.ndarray
             raise DataFileError(str(path), "no such set (hredm voice train --engines --cache writes it)") from exc
         except (KeyError, ValueError, OSError) as exc:
             raise DataFileError(str(path), f"not a set of hredm voice train ({exc})") from exc
-    return np.concatenate(xs), np.concatenate(ys)
+        x, y = xs[-1], ys[-1]
+        if x.ndim != 3 or x.shape[1:] != (N_MELS, FRAMES) or y.shape != (len(x),):
+            raise DataFileError(str(path), f"held-out clips of shape {x.shape} and labels {y.shape}: not a set of ours")
+        if not np.isfinite(x).all() or not np.isin(y, np.arange(len(CLASSES))).all():
+            raise DataFileError(str(path), "held-out clips with values that are not finite, or unknown labels")
+    x, y = np.concatenate(xs), np.concatenate(ys)
+    for label, needed in (("yes", 50), ("no", 50)):
+        positives = int(np.sum(y == CLASSES.index(label)))
+        if positives < needed or len(y) - positives < 1 / TARGET_FALSE_ACCEPT[label]:
+            raise DataFileError(str(cache), f"too few held-out clips to choose the {label} threshold on "
+                                f"({positives} of {label}, {len(y) - positives} others)")  # fmt: skip
+    return x, y
 
 
 def ensemble(
-    members: list[str | Path], out: str | Path, cache: str | Path, progress: Callable[[str], None] = print
+    members: list[str | Path],
+    out: str | Path,
+    cache: str | Path,
+    progress: Callable[[str], None] = print,
+    engine_takes: int = 3,
 ) -> dict[str, object]:
     """One model from several: the mean of their probabilities, in one ONNX graph that :class:`voice_net.WordNet`
     loads as it loads one (it gives them what each takes, ``mel+floor``). The thresholds are chosen anew, as
     :func:`train` chooses them, on the held-out clips of ``cache`` (:func:`held_out_clips`): the members must
-    have been trained on that set, and none on its held-out voices. Returns the metadata written.
+    have been trained on that set (``engine_takes`` as they were), and none on its held-out voices. Returns the
+    metadata written; nothing is written when anything fails.
 
     Raises:
-        DataFileError: If a member is not a model of ours, or the set is missing.
+        DataFileError: If a member is not a model of ours, the set is missing or too small, or the merged model
+            cannot run or gives probabilities that are not finite.
         ConfigError: For fewer than two members.
     """
     import onnx
@@ -387,7 +404,7 @@ def ensemble(
     if len(members) < 2:
         raise ConfigError(f"an ensemble needs at least two models, got {len(members)}")
     nets = [WordNet(path) for path in members]  # each checked as the recogniser checks it
-    x_held, y_held = held_out_clips(cache)
+    x_held, y_held = held_out_clips(cache, engine_takes)
     graphs, nodes = [], []
     shape = [1, 2, N_MELS, FRAMES]
     slice_args = [
@@ -428,7 +445,12 @@ def ensemble(
         trial = Path(tmp) / "ensemble.onnx"
         trial.write_bytes(proto.SerializeToString())
         merged = WordNet(trial)
-        p_held = np.stack([merged.probabilities(f) for f in x_held])
+        try:
+            p_held = np.stack([merged.probabilities(f) for f in x_held])
+        except Exception as exc:  # onnxruntime's own untyped errors: members whose graphs do not go together
+            raise DataFileError(str(members[0]), f"the models could not be run as one ({exc})") from exc
+    if not np.isfinite(p_held).all():
+        raise DataFileError(str(cache), "the merged model gives probabilities that are not finite on its clips")
     yes_threshold, yes_recall, yes_fa = _threshold(p_held[:, 0], y_held == 0, TARGET_FALSE_ACCEPT["yes"])
     no_threshold, no_recall, no_fa = _threshold(p_held[:, 1], y_held == 1, TARGET_FALSE_ACCEPT["no"])
     info.update(

@@ -114,6 +114,7 @@ def create_app(settings: Settings | None = None) -> FastAPI:
                 navigator=navigator,
                 perception=perception,
                 fleet=fleet,
+                robot_microphone=settings.robot_microphone,
             )
             stack.callback(sessions.stop_all)  # first out: every last interaction is written before the file closes
             app.state.services = Services(

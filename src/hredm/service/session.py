@@ -5,12 +5,13 @@ from __future__ import annotations
 
 import collections
 import hashlib
+import itertools
 import logging
 import math
 import threading
 import time
 from collections.abc import Callable
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from typing import Any, Protocol
 
 import numpy as np
@@ -26,7 +27,7 @@ from hredm.interaction.channels import ConsoleUser
 from hredm.interaction.consent import ConsentSettings
 from hredm.interaction.engine import InteractionEngine, LoopConfig, Reading
 from hredm.interaction.memory import Memory
-from hredm.interaction.voice import MAX_CHUNK_BYTES, NO, YES, Heard, VoiceListener
+from hredm.interaction.voice import MAX_CHUNK_BYTES, NO, RATE, RUN_ON_SECONDS, YES, Heard, VoiceListener
 from hredm.perception.gestures import Gesture
 from hredm.perception.pipeline import PerceptionConfig, PerceptionPipeline
 from hredm.perception.sources import Frame, decode_image
@@ -35,6 +36,8 @@ from hredm.service.events import EventHub
 from hredm.studies.store import StudyStore
 
 log = logging.getLogger(__name__)
+MAX_ROBOT_MESSAGE = 20 * MAX_CHUNK_BYTES
+"""The longest message of the robot's microphone: 10 s of audio (audio_capture sends a fraction of a second)."""
 LAPSED = ("paused", "stopped")  # a proposal no one answered because the caregiver stepped in: not a proposal made
 
 
@@ -102,7 +105,9 @@ class Session:
         model: DecisionModel | None = None,
         study: StudyRun | None = None,
         rng: np.random.Generator | None = None,
+        robot_microphone: bool = False,
     ) -> None:
+        self.robot_microphone = robot_microphone and navigator is not None
         self.user_id, self.catalog, self.mode, self.memory = user_id, catalog, mode, memory
         self.study = study
         self.robot_name = robot_name
@@ -119,6 +124,9 @@ class Session:
         )
         self.voices: dict[str, VoiceListener] = {}  # by source (console, robot): each started by its first audio
         self._voice_lock = threading.Lock()
+        self._speech_ended: dict[int, float] = {}  # by listener: when its last speech ended (dated, monotonic)
+        self._listener_numbers = itertools.count()
+        self._robot_errors = 0.0  # when the robot's audio was last reported as bad (once a minute at most)
         self.engine = InteractionEngine(
             memory,
             user_id,
@@ -164,9 +172,9 @@ class Session:
         return self.events.history
 
     def start(self) -> None:
-        self._thread.start()
-        if self.navigator is not None:  # a robot on the bus may carry a microphone of its own
+        if self.robot_microphone and self.navigator is not None:  # the robot's own microphone, when allowed
             self.navigator.listen(self._robot_audio)
+        self._thread.start()
 
     def _loop(self) -> None:
         try:
@@ -228,10 +236,12 @@ class Session:
         """More time for the proposal being asked; the seconds now left (see :meth:`ConsoleUser.extend`)."""
         return self.channel.extend(seconds, proposal)
 
-    def hear(self, chunk: bytes, source: str = "console") -> None:
+    def hear(self, chunk: bytes, source: str = "console", at: float | None = None, new_stream: bool = False) -> None:
         """One chunk of the user's microphone (16 kHz mono 16-bit PCM), decoded on the voice thread of its
-        ``source`` (the console's, or the robot's: each a stream of its own): a clear yes or no said while a
-        proposal is asked answers it, anything unclear asks once more, the rest answers nothing.
+        ``source`` (the console's, or the robot's: each a stream of its own), arrived at ``at`` (by default now):
+        a clear yes or no said while a proposal is asked answers it, anything unclear asks once more, the rest
+        answers nothing. A stream is continuous (silence included); ``new_stream``: the microphone started again
+        after a pause, and this chunk begins a fresh stream.
 
         Raises:
             ConflictError: If the user does not answer by voice.
@@ -242,24 +252,53 @@ class Session:
         with self._voice_lock:
             if self.ended:
                 raise ConflictError("the session has ended")
-            voice = self.voices.get(source)
+            voice = None if new_stream else self.voices.get(source)
+        if voice is None:  # built outside the lock (it loads the models): another source's audio does not wait
+            key = next(self._listener_numbers)
+            fresh = VoiceListener(lambda heard: self._heard(heard, key))
+            with self._voice_lock:
+                if self.ended:  # it ended while the listener was built: _close_voice has closed the others
+                    stale = [fresh]
+                elif new_stream:
+                    stale = [v for v in (self.voices.get(source),) if v is not None]
+                    self.voices[source] = fresh
+                else:
+                    voice = self.voices.setdefault(source, fresh)
+                    stale = [] if voice is fresh else [fresh]
+                voice = self.voices.get(source) if not self.ended else None
+            for old in stale:
+                old.close(wait=0.0)
             if voice is None:
-                voice = self.voices[source] = VoiceListener(self._heard)
-        voice.feed(chunk)
+                raise ConflictError("the session has ended")
+        voice.feed(chunk, at)
 
     def _robot_audio(self, pcm: bytes) -> None:
         """A message of the robot's microphone (on Zenoh's thread): heard as the console's microphone is, while the
-        user answers by voice (otherwise dropped: nothing of it is kept). A malformed one is refused whole."""
+        user answers by voice (otherwise dropped: nothing of it is kept). A malformed one is refused whole. While
+        the robot says something of ours (and a moment after), what it hears is its own voice: heard as silence."""
+        arrived = time.monotonic()
         if self.ended or not self.channel.counts("voice"):
             return
         try:
-            if len(pcm) % 2:
-                raise SourceError(f"audio must be whole 16-bit samples, got {len(pcm)} bytes")
+            if len(pcm) % 2 or len(pcm) > MAX_ROBOT_MESSAGE:
+                raise SourceError(f"audio must be whole 16-bit samples, at most 10 s a message, got {len(pcm)} bytes")
+            assert self.navigator is not None
+            seconds = len(pcm) / 2 / RATE
+            if arrived - seconds < self.navigator.speaking_until:
+                pcm = bytes(len(pcm))  # the robot's own voice (or some of it) is not the user's answer
             for start in range(0, len(pcm), MAX_CHUNK_BYTES):  # a robot may send more than a second at once
-                self.hear(pcm[start : start + MAX_CHUNK_BYTES], source="robot")
-        except (SourceError, ConflictError) as exc:
+                end = min(start + MAX_CHUNK_BYTES, len(pcm))
+                # each piece dated by the audio after it: the message's last sample was said by its arrival
+                self.hear(pcm[start:end], source="robot", at=arrived - (len(pcm) - end) / 2 / RATE)
+        except ConflictError:
+            return  # the session ended, or the user stopped answering by voice, just now
+        except HredmError as exc:
             log.warning("session %s: the robot's audio: %s", self.id, exc)
-            self.events.publish({"type": "error", "detail": f"the robot's microphone: {exc}"})
+            if arrived - self._robot_errors >= 60.0:  # the console hears of it, not of every message
+                self._robot_errors = arrived
+                self.events.publish({"type": "error", "detail": f"the robot's microphone: {exc.public_message()}"})
+        except Exception:  # on Zenoh's thread: a bug here must not vanish into its log
+            log.exception("session %s: the robot's audio could not be heard", self.id)
 
     def _close_voice(self) -> None:
         if self.navigator is not None:
@@ -269,8 +308,20 @@ class Session:
         for voice in voices:
             voice.close(wait=0.5)
 
-    def _heard(self, heard: Heard) -> None:
+    def _heard(self, heard: Heard, listener: int) -> None:
         asked = self.channel.proposal
+        # A yes begun right after speech on another microphone (or an earlier stream) is part of what was said
+        # there ("not" on one, "yes" on the other; found by a hostile review): the listeners' own check sees one
+        # stream each, this one sees them all, by when their speech was said.
+        with self._voice_lock:
+            others = [t for k, t in self._speech_ended.items() if k != listener]
+            if not heard.quiet:
+                self._speech_ended[listener] = max(
+                    self._speech_ended.get(listener, -math.inf), heard.started_at + heard.seconds
+                )
+        if heard.answer == YES and others and heard.started_at - max(others) < RUN_ON_SECONDS:
+            gap = max(heard.started_at - max(others), 0.0)
+            heard = replace(heard, answer=None, kind="unclear", reason=f"a yes {gap:.2f} s after other speech")
         # Begun before this proposal was shown (decoded late, sent in a burst, or meant for the last one): it answers
         # nothing. ``started_at`` dates the utterance's first sample by the stream's own clock.
         late = asked is not None and heard.started_at < self.channel.offered_at

@@ -61,6 +61,7 @@ class SessionManager:
         recognizer: Builds the emotion recogniser on the first camera session.
         perception: Settings of camera sessions' perception (the face detector among them).
         fleet: Named robots behind a Zenoh router: each session drives one of them, chosen or free.
+        robot_microphone: Sessions on a robot hear its own microphone (``Settings.robot_microphone``).
     """
 
     def __init__(
@@ -75,8 +76,10 @@ class SessionManager:
         recognizer: Callable[[], EmotionRecognizer] | None = None,
         perception: PerceptionConfig | None = None,
         fleet: RobotFleet | None = None,
+        robot_microphone: bool = False,
     ) -> None:
         self.memory, self.house, self.config, self.speedup = memory, house, config, speedup
+        self.robot_microphone = robot_microphone
         self.fleet = fleet
         if fleet is not None:
             fleet.directory.listen(self._robot_changed)
@@ -244,6 +247,7 @@ class SessionManager:
                 model=model,
                 study=study,
                 rng=rng,
+                robot_microphone=self.robot_microphone,
             )
         except BaseException:
             if navigator is not None:

@@ -52,6 +52,9 @@ class Settings(BaseSettings):
     robot_router: A Zenoh router's endpoint behind which named robots run (``hredm robot serve --name``): each
         session drives one of them, the one asked for or a free one (not with ``robot_connect``).
     robot_timeout: Seconds to wait for the robot to answer a goal.
+    robot_microphone: Hear the robot's own microphone (its ``audio`` topic on the bus) for users who answer by
+        voice. Off by default: whoever may publish on the bus could then speak for the user, so give it only on a
+        bus where only the robot may publish its ``audio`` (docs/consent.md).
     db_busy_timeout: Seconds a write waits for another process's lock on the database before it fails (503).
     session_lease: Seconds a session stays this process's in the database without a renewal (renewed every
         third of it); a replica that dies frees its users after at most this long.
@@ -96,6 +99,7 @@ class Settings(BaseSettings):
     bus_user: str | None = None
     bus_password: SecretStr | None = None
     robot_timeout: Annotated[float, Field(gt=0)] = 5.0
+    robot_microphone: bool = False
     db_busy_timeout: Annotated[float, Field(ge=0, le=600)] = 5.0
     session_lease: Annotated[float, Field(gt=0, le=3600)] = 30.0
     max_sessions: Annotated[int, Field(ge=1, le=1000)] = 32

@@ -115,7 +115,8 @@ const Answering = (() => {
     if (name === "n" || name === "N") { event.preventDefault(); reply(false); }
   }
 
-  // -- the microphone: 16 kHz mono 16-bit PCM, tagged "PCM1", a quarter second a message ------------------------
+  // -- the microphone: 16 kHz mono 16-bit PCM, a quarter second a message, tagged "PCM0" for the first after the
+  // microphone started and "PCM1" after it: one continuous stream (the service dates speech by the audio before it)
 
   async function startMic(sendBinary) {
     if (answer.mic) return;
@@ -124,14 +125,18 @@ const Answering = (() => {
     const context = new AudioContext({ sampleRate: 16000 });
     const source = context.createMediaStreamSource(answer.mic);
     const node = context.createScriptProcessor(4096, 1, 1);
+    let first = true;
     node.onaudioprocess = (e) => {
-      // The robot's own voice is not the user's answer: nothing is sent while the browser speaks.
-      if ("speechSynthesis" in window && speechSynthesis.speaking) return;
+      // The robot's own voice is not the user's answer: silence is sent while the browser speaks.
+      const speaking = "speechSynthesis" in window && speechSynthesis.speaking;
       const input = e.inputBuffer.getChannelData(0);
       const out = new DataView(new ArrayBuffer(4 + 2 * input.length));
-      [80, 67, 77, 49].forEach((b, i) => out.setUint8(i, b));  // "PCM1"
-      for (let i = 0; i < input.length; i++) {
-        out.setInt16(4 + 2 * i, Math.max(-32768, Math.min(32767, Math.round(input[i] * 32767))), true);
+      [80, 67, 77, first ? 48 : 49].forEach((b, i) => out.setUint8(i, b));  // "PCM0", then "PCM1"
+      first = false;
+      if (!speaking) {
+        for (let i = 0; i < input.length; i++) {
+          out.setInt16(4 + 2 * i, Math.max(-32768, Math.min(32767, Math.round(input[i] * 32767))), true);
+        }
       }
       sendBinary(out.buffer);
     };
