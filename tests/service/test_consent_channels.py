@@ -209,6 +209,36 @@ def test_a_yes_begun_before_the_proposal_answers_nothing_even_sent_in_one_chunk(
 
 
 @needs_espeak
+def test_a_yes_held_up_on_the_network_and_sent_after_the_proposal_answers_nothing(client):
+    """Found by a hostile review: quarter-second chunks held up by a stalled network and then sent in a burst were
+    each dated by their arrival, so a yes said before the proposal appeared seemed said after it."""
+    from hredm.interaction.voice import RATE
+    from hredm.interaction.voice_samples import espeak
+
+    user = make_user(client, channels=["voice"], answer_seconds=8)
+    session = start(client, user["id"])
+    with client.websocket_connect(ws_url(client, session["id"])) as ws:
+        ws.receive_json()
+        audio = np.zeros(4 * RATE, np.int16)
+        yes = espeak("yes", "en-us+f2", 150, 50)
+        audio[int(0.6 * RATE) : int(0.6 * RATE) + len(yes)] = yes  # said 0.6 s into the stream
+        chunks = [audio[i : i + 4000].astype("<i2").tobytes() for i in range(0, len(audio), 4000)]
+        began = time.monotonic()
+        for i, chunk in enumerate(chunks[:2]):  # the first half second arrives as it is said
+            time.sleep(0.25)
+            ws.send_bytes((b"PCM1" if i else b"PCM0") + chunk)
+        time.sleep(max(0.0, began + 1.0 - time.monotonic()))  # the network stalls; the yes is said meanwhile
+        propose(ws, "answer_time")  # the proposal appears after the yes was said
+        time.sleep(max(0.0, began + 4.0 - time.monotonic()))
+        for chunk in chunks[2:]:  # everything held up arrives at once
+            ws.send_bytes(b"PCM1" + chunk)
+        heard, _ = until(ws, "heard")
+        record, _ = until(ws, "interaction")
+    assert heard["answer"] == "yes" and heard["proposal"] is None  # heard, and taken as said before
+    assert record["accepted"] is False and record["consent_via"] == "timeout"
+
+
+@needs_espeak
 def test_a_not_on_one_microphone_and_a_yes_on_the_other_are_no_yes(client):
     """Found by a hostile review: each microphone's stream alone saw a lone yes ("not" said to the console, "yes"
     heard by the robot's microphone a moment after). The robot's stream is fed here as its messages are."""
