@@ -14,6 +14,7 @@ from hredm.errors import DataFileError, SourceError
 from hredm.interaction.voice import (
     MAX_CHUNK_BYTES,
     RATE,
+    YES,
     Heard,
     VoiceListener,
     YesNoRecognizer,
@@ -110,9 +111,10 @@ def test_the_listener_decodes_on_its_own_thread_from_chunks(recognizer):
         done.set()
 
     listener = VoiceListener(on_heard, recognizer=recognizer)
-    audio = np.concatenate([spoken("yes"), np.zeros(RATE, np.int16)]).astype("<i2").tobytes()
-    for start in range(0, len(audio), 8000):  # quarter-second chunks, as the console sends
-        listener.feed(audio[start : start + 8000])
+    audio = np.concatenate([spoken("yes"), np.zeros(2 * RATE, np.int16)]).astype("<i2").tobytes()
+    began = time.monotonic()
+    for start in range(0, len(audio), 8000):  # quarter-second chunks, as the console sends them (as they are said)
+        listener.feed(audio[start : start + 8000], at=began + (start + 8000) / 2 / RATE)
     assert done.wait(20)
     listener.close()
     assert [h.answer for h in heard] == ["yes"] and threads == ["voice"]
@@ -376,13 +378,14 @@ def test_an_utterance_that_lost_audio_to_a_full_queue_is_never_a_yes():
     listener = VoiceListener(heard.append, recognizer=SaysYes(), max_queue=2)  # type: ignore[arg-type]
     loud = (np.sin(np.arange(RATE // 2) / 3) * 20000).astype(np.int16)
     silence = np.zeros(RATE // 2, np.int16)
+    clock = itertools.count(1)  # each half second arrives as it is said
     for part in (silence, loud, silence, silence):  # fed as fast as it is decoded: nothing dropped
-        listener.feed(part.tobytes())
+        listener.feed(part.tobytes(), at=next(clock) / 2)
         while not listener._queue.empty() and not started.is_set():
             time.sleep(0.01)
     assert started.wait(10)
     for part in (loud, loud, loud, silence, loud, silence):  # only the last two are left (the queue holds two)
-        listener.feed(part.tobytes())
+        listener.feed(part.tobytes(), at=next(clock) / 2)
     release.set()
     listener.flush()
     deadline = time.monotonic() + 10
@@ -390,6 +393,85 @@ def test_an_utterance_that_lost_audio_to_a_full_queue_is_never_a_yes():
         time.sleep(0.05)
     listener.close()
     assert listener.dropped > 0
-    assert heard[0].answer == YES  # before anything was lost
+    # before anything was lost, but held for the stream's pace, and audio was lost before that showed
+    assert heard[0].answer is None and "audio was lost right after it" in heard[0].reason
     (after,) = heard[1:]  # what was left right after the loss: it may have ended a "not"
     assert after.answer is None and after.kind == "unclear" and "after lost audio" in after.reason
+
+
+def _listen(feeds, recognizer, wait=20.0):
+    """What a listener hears of ``feeds`` (chunk, arrived at, new stream, masked), in order."""
+    heard: list[Heard] = []
+    listener = VoiceListener(heard.append, recognizer=recognizer, max_queue=len(feeds) + 1)  # nothing dropped
+    for chunk, at, new_stream, masked in feeds:
+        listener.feed(chunk.astype("<i2").tobytes(), at, new_stream=new_stream, masked=masked)
+    listener.flush()
+    deadline = time.monotonic() + wait
+    while not listener.caught_up(feeds[-1][1]) and time.monotonic() < deadline:
+        time.sleep(0.05)
+    listener.close()
+    return [h for h in heard if not h.quiet]
+
+
+def _quarters(audio):
+    return [audio[i : i + RATE // 4] for i in range(0, len(audio), RATE // 4)]
+
+
+@needs_espeak
+def test_a_yes_in_a_burst_held_up_from_the_streams_first_chunk_is_dated_back_and_unclear(recognizer):
+    """Found by a hostile review: a stream whose audio stalled after its first chunk (and for longer than the
+    dating's window) had the yes in the burst dated by its arrival, as if said after a proposal shown meanwhile."""
+    from hredm.interaction.voice import Utterances
+
+    audio = np.zeros(40 * RATE, np.int16)
+    yes = spoken("yes")
+    audio[10 * RATE : 10 * RATE + len(yes)] = yes  # said about 10 s into the stream
+    feeds = [(c, 0.25 if k == 0 else 40.0, k == 0, False) for k, c in enumerate(_quarters(audio))]
+    finder = Utterances()
+    for chunk, at, _, _ in feeds:
+        for _ in finder.feed(chunk, at):
+            assert finder.started_at == pytest.approx(10.5, abs=0.3)  # when it was said (it arrived at 40 s)
+            assert finder.behind > 20
+    (heard,) = _listen(feeds, recognizer)  # and nothing after it: the stream may still be catching up
+    assert heard.answer is None and heard.kind == "unclear" and "stream ended" in heard.reason
+    live_on = [(c, 40.0 + 0.25 * (k + 1), False, False) for k, c in enumerate(_quarters(np.zeros(2 * RATE, np.int16)))]
+    (heard,) = _listen(feeds + live_on, recognizer)  # then goes on live: it came that much late
+    assert heard.answer is None and heard.kind == "unclear" and heard.reason.endswith(" s late")
+    assert float(heard.reason.split()[-3]) == pytest.approx(40 - 11.8, abs=0.5)  # said by 11.8 s, arrived at 40
+    live = [(c, 0.25 * (k + 1), k == 0, False) for k, c in enumerate(_quarters(audio[: 14 * RATE]))]
+    assert [h.answer for h in _listen(live, recognizer)] == ["yes"]  # the same audio, as it is said
+
+
+@needs_espeak
+def test_a_yes_right_after_silence_in_place_of_the_robots_voice_is_unclear(recognizer):
+    """Found by a hostile review: a "not" said over the robot's voice is lost with it, and a yes right after
+    seemed said alone."""
+    audio = np.zeros(6 * RATE, np.int16)
+    yes = spoken("yes")
+    audio[2 * RATE : 2 * RATE + len(yes)] = yes  # the yes's padding starts the stream's third second
+    chunks = _quarters(audio)
+
+    def feeds(masked_until):
+        return [(c, 0.25 * (k + 1), k == 0, 0.25 * (k + 1) <= masked_until) for k, c in enumerate(chunks)]
+
+    (right_after,) = _listen(feeds(2.0), recognizer)  # masked up to the yes
+    assert right_after.answer is None and "after lost audio" in right_after.reason
+    assert [h.answer for h in _listen(feeds(0.5), recognizer)] == ["yes"]  # a real pause after the mask
+
+
+@needs_espeak
+def test_a_new_stream_ends_the_utterance_under_way_and_a_yes_right_after_is_unclear(recognizer):
+    """Found by a hostile review: a new stream (PCM0) dropped the "not" its detector held, and the yes said right
+    after it seemed alone; after a real pause between the streams, the yes counts."""
+    nope, yes = spoken("not"), spoken("yes")
+    first = np.concatenate([np.zeros(RATE, np.int16), nope[: len(nope) - len(nope) // 4]])  # cut in "not"'s tail
+    second = np.concatenate([nope[len(nope) - len(nope) // 4 :], yes[RATE // 3 :], np.zeros(RATE, np.int16)])
+
+    def feeds(pause):
+        one = [(c, 0.25 * (k + 1), k == 0, False) for k, c in enumerate(_quarters(first))]
+        start = one[-1][1] + pause
+        return one + [(c, start + 0.25 * (k + 1), k == 0, False) for k, c in enumerate(_quarters(second))]
+
+    heard = _listen(feeds(0.0), recognizer)
+    assert YES not in [h.answer for h in heard] and heard  # the "not" was decided, and the yes is not alone
+    assert [h.answer for h in _listen(feeds(5.0), recognizer)][-1] == YES

@@ -47,7 +47,9 @@ def pcm(text):
     from hredm.interaction.voice import RATE
     from hredm.interaction.voice_samples import espeak
 
-    audio = np.concatenate([np.zeros(RATE // 2, np.int16), espeak(text, "en-us+f2", 150, 50), np.zeros(RATE, np.int16)])
+    audio = np.concatenate(
+        [np.zeros(RATE // 2, np.int16), espeak(text, "en-us+f2", 150, 50), np.zeros(3 * RATE // 2, np.int16)]
+    )
     data = audio.astype("<i2").tobytes()
     # a fresh stream, as the console's microphone starts one ("PCM0"), and goes on ("PCM1")
     return [(b"PCM1" if i else b"PCM0") + data[i : i + 8000] for i in range(0, len(data), 8000)]
@@ -202,6 +204,9 @@ def test_a_yes_begun_before_the_proposal_answers_nothing_even_sent_in_one_chunk(
         second[: len(yes)] = yes[:RATE]  # "yes" at the start of one second of audio: begun 0.7 s before it arrived
         ws.send_bytes(b"PCM1" + second.tobytes())
         ws.send_bytes(b"PCM1" + np.zeros(RATE, np.int16).tobytes())
+        for _ in range(8):  # then the stream goes on as it is said: a yes is decided once it shows its pace
+            time.sleep(0.25)
+            ws.send_bytes(b"PCM1" + np.zeros(RATE // 4, np.int16).tobytes())
         heard, _ = until(ws, "heard")
         record, _ = until(ws, "interaction")
     assert heard["answer"] == "yes" and heard["proposal"] is None  # heard, and taken as said before
@@ -232,9 +237,13 @@ def test_a_yes_held_up_on_the_network_and_sent_after_the_proposal_answers_nothin
         time.sleep(max(0.0, began + 4.0 - time.monotonic()))
         for chunk in chunks[2:]:  # everything held up arrives at once
             ws.send_bytes(b"PCM1" + chunk)
+        for _ in range(8):  # then the stream goes on live
+            time.sleep(0.25)
+            ws.send_bytes(b"PCM1" + np.zeros(RATE // 4, np.int16).tobytes())
         heard, _ = until(ws, "heard")
         record, _ = until(ws, "interaction")
-    assert heard["answer"] == "yes" and heard["proposal"] is None  # heard, and taken as said before
+    # taken as said before the proposal, and as audio that came late (either alone answers nothing)
+    assert heard["answer"] is None and "late" in heard["reason"] and heard["proposal"] is None
     assert record["accepted"] is False and record["consent_via"] == "timeout"
 
 
@@ -268,6 +277,88 @@ def test_a_not_on_one_microphone_and_a_yes_on_the_other_are_no_yes(client):
     assert yeses and all(e["kind"] == "unclear" and "after other speech" in e["reason"] for e in yeses), yeses
     assert record["accepted"] is False
     assert not any(e["type"] == "consent" and e["consent"] == "accepted" for e in seen)
+
+
+@needs_espeak
+def test_a_not_on_the_robot_and_a_yes_on_a_console_a_second_behind_are_no_yes(client):
+    """Found by a hostile review: each stream's dates are bounds off by its own delay; a console whose audio came a
+    steady second late had its yes dated a second late, and the robot's "not" 0.3 s before it seemed long done."""
+    from hredm.interaction.voice import RATE
+    from hredm.interaction.voice_samples import espeak
+
+    user = make_user(client, channels=["voice"], answer_seconds=10)
+    session = start(client, user["id"])
+    (live,) = [s for s in client.app.state.services.sessions.live() if s.id == session["id"]]
+    with client.websocket_connect(ws_url(client, session["id"])) as ws:
+        ws.receive_json()
+        propose(ws, "answer_time")
+        time.sleep(0.2)
+        nope, yes = espeak("not", "en-us+f2", 150, 50), espeak("yes", "en-us+f2", 150, 50)
+        robot, console = np.zeros(6 * RATE, np.int16), np.zeros(6 * RATE, np.int16)
+        robot[RATE // 2 : RATE // 2 + len(nope)] = nope
+        said = RATE // 2 + len(nope) + int(0.3 * RATE)  # the yes, into the console, 0.3 s after the robot's "not"
+        console[said : said + len(yes)] = yes
+        quarters = [(robot[i : i + RATE // 4], console[i : i + RATE // 4]) for i in range(0, len(robot), RATE // 4)]
+        for i in range(len(quarters) + 4):  # the console's audio comes a second behind the robot's
+            if i < len(quarters):
+                live.hear(quarters[i][0].astype("<i2").tobytes(), source="robot")
+            if i >= 4:
+                ws.send_bytes((b"PCM0" if i == 4 else b"PCM1") + quarters[i - 4][1].astype("<i2").tobytes())
+            time.sleep(0.25)
+        record, seen = until(ws, "interaction")
+    yeses = [e for e in seen if e["type"] == "heard" and (e["scores"] or {"yes": 0})["yes"] > 0.5]
+    assert yeses and all(e["kind"] == "unclear" and "another microphone" in e["reason"] for e in yeses), yeses
+    assert record["accepted"] is False
+
+
+@needs_espeak
+def test_a_yes_right_after_silence_sent_while_the_browser_speaks_is_unclear(client):
+    """Found by a hostile review: the browser sends silence while it speaks, and a "not" said over the robot's
+    voice was lost with it; a yes right after then seemed alone. Silence marked ``PCM2`` is lost audio."""
+    from hredm.interaction.voice import RATE
+
+    user = make_user(client, channels=["voice"], answer_seconds=10)
+    session = start(client, user["id"])
+    with client.websocket_connect(ws_url(client, session["id"])) as ws:
+        ws.receive_json()
+        propose(ws, "answer_time")
+        for i in range(4):  # a second of the browser's own voice, sent as silence
+            ws.send_bytes((b"PCM0" if i == 0 else b"PCM2") + np.zeros(RATE // 4, np.int16).tobytes())
+            time.sleep(0.25)
+        for chunk in pcm("yes")[1:]:  # the yes begins 0.5 s after the browser stopped speaking
+            ws.send_bytes(chunk)
+            time.sleep(0.25)
+        heard, _ = until(ws, "heard")
+        record, _ = until(ws, "interaction")
+    assert heard["answer"] is None and "after lost audio" in heard["reason"]
+    assert record["accepted"] is False
+
+
+def test_many_new_streams_build_one_listener_and_a_bad_one_changes_nothing(client, monkeypatch):
+    """Found by a hostile review: every ``PCM0`` built a listener (its models loaded on the event loop) and a bad
+    one replaced the stream before it was refused."""
+    from hredm.service import session as session_module
+
+    built = []
+
+    class Counting(session_module.VoiceListener):
+        def __init__(self, *args, **kwargs):
+            built.append(self)
+            super().__init__(*args, **kwargs)
+
+    monkeypatch.setattr(session_module, "VoiceListener", Counting)
+    user = make_user(client, channels=["voice"], answer_seconds=10)
+    session = start(client, user["id"])
+    (live,) = [s for s in client.app.state.services.sessions.live() if s.id == session["id"]]
+    with client.websocket_connect(ws_url(client, session["id"])) as ws:
+        ws.receive_json()
+        for _ in range(100):
+            ws.send_bytes(b"PCM0" + bytes(2))
+        ws.send_bytes(b"PCM0")  # empty: refused
+        error, _ = until(ws, "error")
+        assert "empty" in error["detail"]
+        assert client.get(f"/api/sessions/{session['id']}", headers=AUTH).status_code == 200
+    assert len(built) == 1 and list(live.voices) == ["console"]
 
 
 def test_a_nod_counts_only_if_all_its_motion_came_after_the_proposal(client, monkeypatch):

@@ -58,8 +58,11 @@ class Microphone:
 
 
 def after_the_robot_spoke(proposal):
-    """Wait until the robot has said the proposal: what its microphone hears meanwhile is its own voice."""
-    time.sleep(speech_seconds(proposal["text"]) + 0.2)
+    """Wait until the robot has said the proposal: what its microphone hears meanwhile is its own voice (and audio
+    held up a second on its way as well), and a yes right after it is unclear (a "not" may have been said under it)."""
+    from hredm.interaction.voice import BEHIND_SECONDS, RUN_ON_SECONDS
+
+    time.sleep(speech_seconds(proposal["text"]) + BEHIND_SECONDS + RUN_ON_SECONDS + 0.3)
 
 
 @contextlib.contextmanager
@@ -93,7 +96,7 @@ def session_on_the_robot(client, **answering):
 @needs_espeak
 def test_a_yes_and_a_no_said_to_the_robot_answer_its_proposals(settings):
     with robot_with_a_microphone(settings) as (client, microphone, watch):
-        sid = session_on_the_robot(client, channels=["voice"])
+        sid = session_on_the_robot(client, channels=["voice"], answer_seconds=20)
         with client.websocket_connect(ws_url(client, sid)) as ws:
             ws.receive_json()
             ws.send_json({"type": "emotion", "emotion": "sadness"})
@@ -101,7 +104,9 @@ def test_a_yes_and_a_no_said_to_the_robot_answer_its_proposals(settings):
             after_the_robot_spoke(proposal)
             microphone.say("no")
             record, seen = until(ws, "interaction")
-            assert record["accepted"] is False and record["consent_via"] == "voice"
+            assert record["accepted"] is False and record["consent_via"] == "voice", [
+                e for e in seen if e["type"] in ("heard", "error")
+            ]
             assert any(e["type"] == "heard" and e["answer"] == "no" for e in seen)
             assert not watch.statuses  # no goal after a no
             ws.send_json({"type": "emotion", "emotion": "sadness"})
@@ -140,7 +145,7 @@ def test_a_not_on_the_console_and_a_yes_to_the_robot_are_no_yes(settings):
     from tests.service.test_consent_channels import pcm
 
     with robot_with_a_microphone(settings) as (client, microphone, watch):
-        sid = session_on_the_robot(client, channels=["voice"], answer_seconds=6)
+        sid = session_on_the_robot(client, channels=["voice"], answer_seconds=20)
         with client.websocket_connect(ws_url(client, sid)) as ws:
             ws.receive_json()
             ws.send_json({"type": "emotion", "emotion": "sadness"})
@@ -190,7 +195,7 @@ def test_malformed_robot_audio_is_refused_and_a_user_who_does_not_speak_is_not_h
 @needs_espeak
 def test_the_robots_microphone_is_not_heard_unless_the_service_is_told_to(settings):
     with robot_with_a_microphone(settings, robot_microphone=False) as (client, microphone, watch):
-        sid = session_on_the_robot(client, channels=["voice", "buttons"])
+        sid = session_on_the_robot(client, channels=["voice", "buttons"], answer_seconds=20)
         with client.websocket_connect(ws_url(client, sid)) as ws:
             ws.receive_json()
             ws.send_json({"type": "emotion", "emotion": "sadness"})

@@ -27,6 +27,7 @@ import collections
 import contextlib
 import itertools
 import logging
+import math
 import queue
 import threading
 import time
@@ -386,8 +387,9 @@ class Utterances:
 
     MAX_UTTERANCE = 3.0
     ORIGIN_WINDOW = 30.0
-    """Seconds of feeds whose earliest bound dates the stream (:meth:`date`): a burst held up for less than this is
-    dated back in full; after a gap in the audio, utterances are dated too early for this long."""
+    """Seconds of the stream's audio (not of arrival: a stall of any length keeps the bounds from before it) whose
+    feeds' earliest bound dates the stream (:meth:`date`); after a gap in the audio, utterances are dated too early
+    for this long."""
 
     def __init__(self) -> None:
         self._endpointer = self._detector()
@@ -407,9 +409,13 @@ class Utterances:
         self._next = 0  # where the next sample the detector gives back lies in the stream
         self._utterance_at = (0, 0.0)  # the utterance under way: its first sample, and when it was fed
         self._at = 0.0  # when the last samples were fed
-        # (when fed, the latest the stream can have begun by that feed) over the last ORIGIN_WINDOW seconds, the
-        # bounds rising from the first: the first is the window's least (a sliding minimum)
-        self._bounds: collections.deque[tuple[float, float]] = collections.deque()
+        # (samples fed by then, the latest the stream can have begun by that feed) over the stream's last
+        # ORIGIN_WINDOW seconds, the bounds rising from the first: the first is the window's least (a sliding minimum)
+        self._bounds: collections.deque[tuple[int, float]] = collections.deque()
+        self._bound = 0.0  # the last feed's bound
+        self.behind = 0.0
+        """How late the audio that ended the last utterance arrived, beyond the stream's own pace (see
+        :attr:`lag`)."""
         self._dither = np.random.default_rng(0)
 
     @staticmethod
@@ -439,9 +445,10 @@ class Utterances:
         bound = at - self._fed / RATE  # audio never arrives before it was said: the stream began by then
         while self._bounds and self._bounds[-1][1] >= bound:
             self._bounds.pop()
-        self._bounds.append((at, bound))
-        while self._bounds[0][0] < at - self.ORIGIN_WINDOW:
+        self._bounds.append((self._fed, bound))
+        while self._bounds[0][0] < self._fed - self.ORIGIN_WINDOW * RATE:
             self._bounds.popleft()
+        self._bound = bound
         used = 0  # bytes of _pending given to the detector (cut once per call or utterance: a long chunk in one
         # piece was copied per frame, quadratic in its length)
         while len(self._pending) - used >= self._frame:
@@ -466,6 +473,36 @@ class Utterances:
     def fed_seconds(self) -> float:
         """The audio fed so far, in seconds: where the stream stands."""
         return self._fed / RATE
+
+    @property
+    def bound(self) -> float:
+        """The latest the stream can have begun, by the last feed alone."""
+        return self._bound
+
+    @property
+    def origin(self) -> float:
+        """The latest the stream can have begun, by all the feeds of the window: what :meth:`date` counts from."""
+        return self._bounds[0][1] if self._bounds else 0.0
+
+    @property
+    def lag(self) -> float:
+        """How much later than the stream's own pace the last feed arrived, in seconds: about 0 for a live stream
+        (its audio arrives as it is said), the length of the stall for audio held up on the way and sent in a
+        burst, whatever its dating (found by a hostile review: a burst from a stream's first chunk on was dated
+        too late by its arrival)."""
+        return self._bound - self._bounds[0][1] if self._bounds else 0.0
+
+    @property
+    def in_speech(self) -> bool:
+        """Whether an utterance is under way (begun, not yet ended)."""
+        return bool(self._endpointer.in_speech or self._speech)
+
+    def new_stream(self) -> Iterator[np.ndarray]:
+        """The microphone started again: the utterance under way ends (:meth:`end`), and the stream's dating starts
+        afresh (its samples keep counting on, so gaps between utterances are measured across the two)."""
+        yield from self.end()
+        self._bounds.clear()
+        self._bound = 0.0
 
     def date(self, sample: int) -> float:
         """When sample ``sample`` of the stream was said, at the latest, by the clock of :meth:`feed`'s ``at``.
@@ -505,8 +542,20 @@ class Utterances:
             first, fed_at = self._utterance_at
             self.start, self.stop = first / RATE, first / RATE + seconds
             self.started_at, self.ended_at = fed_at, fed_at + seconds
+            self.behind = self.lag
             yield np.frombuffer(data, dtype="<i2").astype(np.int16)
 
+
+BEHIND_SECONDS = 1.0
+"""A yes whose audio arrived later than this beyond its stream's pace (:attr:`Utterances.lag`: held up on the way,
+sent in a burst) is unclear: when it was said is not known well enough to answer the proposal on screen."""
+
+PACE_SECONDS = 0.5
+"""A yes is decided once this much more of its stream has arrived at the pace it is said (within
+:data:`PACE_SLACK_SECONDS`): audio arriving faster than it is said is a stream catching up after a stall, and the
+yes is only dated (and its lateness known) once it has caught up (found by a hostile review: a stream held up from
+its first chunk, and sent in a burst, had a yes said before a proposal dated after it)."""
+PACE_SLACK_SECONDS = 0.25
 
 RUN_ON_SECONDS = 1.0
 """A yes that begins less than this after other speech ended is part of what was said before it (measured on the
@@ -538,10 +587,37 @@ class RunOn:
             return replace(heard, answer=None, kind="unclear", reason=f"a yes {gap:.2f} s after {what}")
         return heard
 
+    def skip(self, seconds: float) -> None:
+        """``seconds`` of time passed between two samples with no audio (a new stream after a pause)."""
+        if self._speech_ended is not None:
+            self._speech_ended -= seconds
+        if self._lost_at is not None:
+            self._lost_at -= seconds
+
     def lost(self, at: float) -> None:
         """Audio was lost at ``at`` (seconds of the stream): it may have been a "not", so a yes right after it is
         unclear, as after speech (found by a hostile review: a flood of audio dropped the words before a yes)."""
         self._speech_ended = self._lost_at = at if self._speech_ended is None else max(self._speech_ended, at)
+
+
+@dataclass(frozen=True)
+class _Held:
+    heard: Heard
+    first: int  # the yes's first sample in the stream
+    bound: float  # the bound of the feed that ended it
+    ended: float  # where the stream stood then, in seconds
+    ended_at: float  # when that feed arrived
+    since: float  # where the pace is being measured from, in seconds of the stream
+    since_at: float  # and when that audio arrived
+
+
+@dataclass(frozen=True)
+class _Chunk:
+    samples: np.ndarray
+    at: float
+    number: int
+    new_stream: bool = False
+    masked: bool = False
 
 
 class VoiceListener:
@@ -566,37 +642,65 @@ class VoiceListener:
         self._closed = False
         self.cpu_seconds = 0.0
         self.audio_seconds = 0.0
-        self._queue: queue.Queue[tuple[np.ndarray, float, int] | None] = queue.Queue(max_queue)
+        self._queue: queue.Queue[_Chunk | None] = queue.Queue(max_queue)
         self._numbers = itertools.count()  # each chunk's: one missing where audio was dropped
         self._utterances = Utterances()
         self._run_on = RunOn()
+        self._unfinished = 0  # chunks fed and neither decoded in full nor dropped
+        self._held: list[_Held] = []  # yeses waiting for the stream to show its pace
+        self._sound_at = -math.inf  # where in the stream the last chunk loud enough to be speech ended
+        self._min_dbfs = (settings or getattr(self.recognizer, "settings", None) or VoiceSettings()).min_dbfs
+        self._count_lock = threading.Lock()
+        self.decoded_at = -math.inf
+        """When the last chunk decoded in full arrived (``feed``'s ``at``)."""
+        self.fed_at = -math.inf
+        """When the last chunk fed arrived."""
         self._thread = threading.Thread(target=self._run, name="voice", daemon=True)
         self._thread.start()
 
-    def feed(self, chunk: bytes, at: float | None = None) -> None:
+    def feed(self, chunk: bytes, at: float | None = None, new_stream: bool = False, masked: bool = False) -> None:
         """One chunk of 16-bit little-endian PCM at 16 kHz, arrived at ``at`` (``time.monotonic``; by default now:
         a sender that cuts a long message into chunks dates each by the audio that follows it in the message).
+        ``new_stream``: the microphone started again with this chunk (the utterance under way ends, the stream is
+        dated afresh). ``masked``: the chunk is silence put in place of audio that is not the user's (the robot's
+        own voice): a "not" may have been said under it, so it is treated as lost audio.
 
         Raises:
             SourceError: For a malformed chunk (see :func:`pcm_samples`); nothing of it is used.
         """
         if self._closed:
             raise SourceError("the voice listener is closed")
-        item = (pcm_samples(chunk), time.monotonic() if at is None else at, next(self._numbers))
+        at = time.monotonic() if at is None else at
+        item = _Chunk(pcm_samples(chunk), at, next(self._numbers), new_stream, masked)
+        self.fed_at = max(self.fed_at, at)
+        with self._count_lock:
+            self._unfinished += 1
         while True:
             try:
                 self._queue.put_nowait(item)
                 return
             except queue.Full:
                 try:
-                    self._queue.get_nowait()
+                    dropped = self._queue.get_nowait()
                     self.dropped += 1
+                    if dropped is not None:
+                        with self._count_lock:
+                            self._unfinished -= 1
                 except queue.Empty:
                     pass
 
     def flush(self) -> None:
         """The stream paused or ended: decide the utterance under way now."""
-        self._queue.put((np.zeros(0, np.int16), time.monotonic(), next(self._numbers)))
+        with self._count_lock:
+            self._unfinished += 1
+        self._queue.put(_Chunk(np.zeros(0, np.int16), time.monotonic(), next(self._numbers)))
+
+    def caught_up(self, since: float) -> bool:
+        """Whether everything that arrived by ``since`` has been decoded and no utterance is under way: what this
+        microphone heard by then has been delivered."""
+        if self._closed:
+            return True
+        return self._unfinished <= 0 and not self._utterances.in_speech and self.decoded_at >= since
 
     def close(self, wait: float = 5.0) -> None:
         """Stop listening: audio not yet decoded is dropped, and the thread ends after the utterance under way."""
@@ -616,15 +720,36 @@ class VoiceListener:
             item = self._queue.get()
             if item is None:
                 return
-            samples, fed_at, number = item
-            if number != expected:  # audio was dropped before this chunk: what was under way is cut there
+            samples, fed_at = item.samples, item.at
+            seconds = len(samples) / RATE
+            if item.new_stream:  # what the last stream held is decided; pauses between words span the two
+                self._deliver(self._utterances.new_stream(), fed_at)
+                self._release(broken="its stream ended right after it")
+                if self._sound_at > self._utterances.fed_seconds - RUN_ON_SECONDS:
+                    # sound at the old stream's end that its detector had not yet taken for speech (a short "not"
+                    # cut by the new stream, found by a hostile review): as lost audio
+                    self._run_on.lost(self._sound_at)
+                self._run_on.skip(max(fed_at - seconds - self.decoded_at, 0.0) if expected else 0.0)
+            if item.number != expected:  # audio was dropped before this chunk: what was under way is cut there
                 self._deliver(self._utterances.end(), fed_at, cut=True)
+                self._release(broken="audio was lost right after it")
                 self._run_on.lost(self._utterances.fed_seconds)
-            expected = number + 1
-            self.audio_seconds += len(samples) / RATE
+            if item.masked:  # as dropped audio: what was under way is cut, and a yes right after is unclear
+                self._deliver(self._utterances.end(), fed_at, cut=True)
+            expected = item.number + 1
+            self.audio_seconds += seconds
+            if len(samples) and _dbfs(samples - np.mean(samples, dtype=np.float64)) >= self._min_dbfs:
+                self._sound_at = self._utterances.fed_seconds + seconds  # where this chunk will end
             self._deliver(
                 self._utterances.end() if len(samples) == 0 else self._utterances.feed(samples, fed_at), fed_at
             )
+            if item.masked:
+                self._deliver(self._utterances.end(), fed_at, cut=True)
+                self._run_on.lost(self._utterances.fed_seconds)
+            self._release(fed_at, broken="its stream ended right after it" if len(samples) == 0 else None)
+            self.decoded_at = fed_at
+            with self._count_lock:
+                self._unfinished -= 1
 
     def _deliver(self, found: Iterator[np.ndarray], fed_at: float, cut: bool = False) -> None:
         """Decide each utterance ``found`` (the detector runs as it is iterated) and hand it on; ``cut``: audio was
@@ -641,12 +766,43 @@ class VoiceListener:
             if cut and heard.answer == YES:
                 heard = replace(heard, answer=None, kind="unclear", reason="yes-like, but audio was lost in it")
             self.cpu_seconds += time.thread_time() - start
-            try:
-                self.on_heard(heard)
-            except Exception:  # a failing consumer must not silence the listener
-                log.exception("voice: a decision could not be delivered")
+            if heard.answer == YES:  # decided once the stream shows it is not catching up (:meth:`_release`)
+                at = found_in.fed_seconds
+                self._held.append(_Held(heard, round(found_in.start * RATE), found_in.bound, at, fed_at, at, fed_at))
+            else:
+                self._hand_on(heard)
             start = time.thread_time()
         self.cpu_seconds += time.thread_time() - start
+
+    def _release(self, fed_at: float = 0.0, broken: str | None = None) -> None:
+        """Decide the yeses held (:data:`PACE_SECONDS`): each once its stream has gone on at the pace it is said,
+        dated then by all the stream's bounds, and unclear if it came late; all of them unclear if the stream was
+        ``broken`` (ended, lost audio) before that."""
+        waiting = []
+        for held in self._held:
+            heard = held.heard
+            if broken:
+                self._hand_on(replace(heard, answer=None, kind="unclear", reason=f"yes-like, but {broken}"))
+                continue
+            audio = self._utterances.fed_seconds - held.since
+            if audio < PACE_SECONDS:
+                waiting.append(held)
+                continue
+            if audio - (fed_at - held.since_at) > PACE_SLACK_SECONDS:  # still catching up: look again further on
+                waiting.append(replace(held, since=self._utterances.fed_seconds, since_at=fed_at))
+                continue
+            behind = held.bound - self._utterances.origin
+            heard = replace(heard, started_at=self._utterances.date(held.first))
+            if behind > BEHIND_SECONDS:
+                heard = replace(heard, answer=None, kind="unclear", reason=f"yes-like, but it came {behind:.1f} s late")
+            self._hand_on(heard)
+        self._held = waiting
+
+    def _hand_on(self, heard: Heard) -> None:
+        try:
+            self.on_heard(heard)
+        except Exception:  # a failing consumer must not silence the listener
+            log.exception("voice: a decision could not be delivered")
 
 
 def hear_file(path: str | Path, recognizer: YesNoRecognizer | None = None) -> list[Heard]:

@@ -27,7 +27,17 @@ from hredm.interaction.channels import ConsoleUser
 from hredm.interaction.consent import ConsentSettings
 from hredm.interaction.engine import InteractionEngine, LoopConfig, Reading
 from hredm.interaction.memory import Memory
-from hredm.interaction.voice import MAX_CHUNK_BYTES, NO, RATE, RUN_ON_SECONDS, YES, Heard, VoiceListener
+from hredm.interaction.voice import (
+    BEHIND_SECONDS,
+    MAX_CHUNK_BYTES,
+    NO,
+    RATE,
+    RUN_ON_SECONDS,
+    YES,
+    Heard,
+    VoiceListener,
+    pcm_samples,
+)
 from hredm.perception.gestures import Gesture
 from hredm.perception.pipeline import PerceptionConfig, PerceptionPipeline
 from hredm.perception.sources import Frame, decode_image
@@ -36,8 +46,15 @@ from hredm.service.events import EventHub
 from hredm.studies.store import StudyStore
 
 log = logging.getLogger(__name__)
-MAX_ROBOT_MESSAGE = 20 * MAX_CHUNK_BYTES
+MAX_ROBOT_MESSAGE = 10 * MAX_CHUNK_BYTES
 """The longest message of the robot's microphone: 10 s of audio (audio_capture sends a fraction of a second)."""
+LIVE_SECONDS = 3.0
+"""A microphone whose audio arrived within this many seconds is live: a yes on another waits for what it heard."""
+CROSS_SKEW_SECONDS = 2.0
+"""How far two microphones' streams may lag each other (the console's over the network, the robot's over the bus)
+and still be judged together: beyond it, a "not" on one and a "yes" on the other may be taken for a yes."""
+CROSS_HOLD_SECONDS = 3.0
+"""How long past that a yes waits for a microphone that is behind before it is unclear."""
 LAPSED = ("paused", "stopped")  # a proposal no one answered because the caregiver stepped in: not a proposal made
 
 
@@ -124,8 +141,10 @@ class Session:
         )
         self.voices: dict[str, VoiceListener] = {}  # by source (console, robot): each started by its first audio
         self._voice_lock = threading.Lock()
-        self._speech_ended: dict[int, float] = {}  # by listener: when its last speech ended (dated, monotonic)
+        # by listener: its speech of the last seconds, (began, ended, taken for yes), dated (monotonic)
+        self._speech: dict[int, collections.deque[tuple[float, float, bool]]] = {}
         self._listener_numbers = itertools.count()
+        self._keys: dict[str, int] = {}  # each source's listener's number
         self._robot_errors = 0.0  # when the robot's audio was last reported as bad (once a minute at most)
         self.engine = InteractionEngine(
             memory,
@@ -236,41 +255,46 @@ class Session:
         """More time for the proposal being asked; the seconds now left (see :meth:`ConsoleUser.extend`)."""
         return self.channel.extend(seconds, proposal)
 
-    def hear(self, chunk: bytes, source: str = "console", at: float | None = None, new_stream: bool = False) -> None:
+    def hear(
+        self,
+        chunk: bytes,
+        source: str = "console",
+        at: float | None = None,
+        new_stream: bool = False,
+        masked: bool = False,
+    ) -> None:
         """One chunk of the user's microphone (16 kHz mono 16-bit PCM), decoded on the voice thread of its
         ``source`` (the console's, or the robot's: each a stream of its own), arrived at ``at`` (by default now):
         a clear yes or no said while a proposal is asked answers it, anything unclear asks once more, the rest
         answers nothing. A stream is continuous (silence included); ``new_stream``: the microphone started again
-        after a pause, and this chunk begins a fresh stream.
+        after a pause, and this chunk begins a fresh stream; ``masked``: silence in place of what was not the
+        user's (see :meth:`VoiceListener.feed`).
 
         Raises:
             ConflictError: If the user does not answer by voice.
-            SourceError: If the chunk is malformed (nothing of it is used).
+            SourceError: If the chunk is malformed (nothing of it is used, and nothing changes).
         """
         if not self.channel.counts("voice"):
             raise ConflictError("this user does not answer by voice: add the voice channel to their settings first")
+        pcm_samples(chunk)  # a malformed chunk is refused before anything is built or restarted
         with self._voice_lock:
             if self.ended:
                 raise ConflictError("the session has ended")
-            voice = None if new_stream else self.voices.get(source)
+            voice = self.voices.get(source)
         if voice is None:  # built outside the lock (it loads the models): another source's audio does not wait
             key = next(self._listener_numbers)
             fresh = VoiceListener(lambda heard: self._heard(heard, key))
             with self._voice_lock:
-                if self.ended:  # it ended while the listener was built: _close_voice has closed the others
-                    stale = [fresh]
-                elif new_stream:
-                    stale = [v for v in (self.voices.get(source),) if v is not None]
-                    self.voices[source] = fresh
-                else:
-                    voice = self.voices.setdefault(source, fresh)
-                    stale = [] if voice is fresh else [fresh]
-                voice = self.voices.get(source) if not self.ended else None
-            for old in stale:
-                old.close(wait=0.0)
+                voice = None if self.ended else self.voices.setdefault(source, fresh)
+                if voice is fresh:
+                    self._keys[source] = key
+            if voice is not fresh:  # the session ended, or another chunk of this source built one first
+                fresh.close(wait=0.0)
             if voice is None:
                 raise ConflictError("the session has ended")
-        voice.feed(chunk, at)
+        # One listener a source, for the session: a new stream restarts its detector and dating (found by a hostile
+        # review: a listener built for every PCM0 held up the service, and dropped the "not" under way)
+        voice.feed(chunk, at, new_stream=new_stream, masked=masked)
 
     def _robot_audio(self, pcm: bytes) -> None:
         """A message of the robot's microphone (on Zenoh's thread): heard as the console's microphone is, while the
@@ -284,12 +308,16 @@ class Session:
                 raise SourceError(f"audio must be whole 16-bit samples, at most 10 s a message, got {len(pcm)} bytes")
             assert self.navigator is not None
             seconds = len(pcm) / 2 / RATE
-            if arrived - seconds < self.navigator.speaking_until:
+            # Said at most BEHIND_SECONDS before its place in the stream (later than that, a yes is unclear anyway):
+            # audio held up on its way from the robot is its own voice too (found by a hostile review).
+            masked = arrived - seconds - BEHIND_SECONDS < self.navigator.speaking_until
+            if masked:
                 pcm = bytes(len(pcm))  # the robot's own voice (or some of it) is not the user's answer
             for start in range(0, len(pcm), MAX_CHUNK_BYTES):  # a robot may send more than a second at once
                 end = min(start + MAX_CHUNK_BYTES, len(pcm))
                 # each piece dated by the audio after it: the message's last sample was said by its arrival
-                self.hear(pcm[start:end], source="robot", at=arrived - (len(pcm) - end) / 2 / RATE)
+                at = arrived - (len(pcm) - end) / 2 / RATE
+                self.hear(pcm[start:end], source="robot", at=at, masked=masked)
         except ConflictError:
             return  # the session ended, or the user stopped answering by voice, just now
         except HredmError as exc:
@@ -309,22 +337,64 @@ class Session:
             voice.close(wait=0.5)
 
     def _heard(self, heard: Heard, listener: int) -> None:
-        asked = self.channel.proposal
-        # A yes begun right after speech on another microphone (or an earlier stream) is part of what was said
-        # there ("not" on one, "yes" on the other; found by a hostile review): the listeners' own check sees one
-        # stream each, this one sees them all, by when their speech was said.
+        """An utterance decided by ``listener`` (on its thread). A yes while another microphone is live waits until
+        that one has heard as far (:meth:`_decide_yes`)."""
+        asked, offered_at = self.channel.proposal, self.channel.offered_at
         with self._voice_lock:
-            others = [t for k, t in self._speech_ended.items() if k != listener]
             if not heard.quiet:
-                self._speech_ended[listener] = max(
-                    self._speech_ended.get(listener, -math.inf), heard.started_at + heard.seconds
+                spoken = self._speech.setdefault(listener, collections.deque(maxlen=16))
+                # its end by its arrival: the latest it can have ended, whatever the stream's gaps (found by a
+                # hostile review: after a gap in a stream, its dates are early)
+                spoken.append(
+                    (heard.started_at, max(heard.ended_at, heard.started_at + heard.seconds), heard.answer == YES)
                 )
-        if heard.answer == YES and others and heard.started_at - max(others) < RUN_ON_SECONDS:
-            gap = max(heard.started_at - max(others), 0.0)
-            heard = replace(heard, answer=None, kind="unclear", reason=f"a yes {gap:.2f} s after other speech")
+            others = [v for k, v in self._live_listeners() if k != listener]
+        if heard.answer == YES and others:
+            deadline = heard.ended_at + CROSS_SKEW_SECONDS + CROSS_HOLD_SECONDS
+            self._decide_yes(heard, listener, asked, offered_at, deadline)
+        else:
+            self._decided(heard, asked, offered_at)
+
+    def _live_listeners(self) -> list[tuple[int, VoiceListener]]:
+        """The listeners fed within the last :data:`LIVE_SECONDS` (under the voice lock), by key."""
+        now = time.monotonic()
+        return [(self._keys[k], v) for k, v in self.voices.items() if v.fed_at >= now - LIVE_SECONDS]
+
+    def _decide_yes(self, heard: Heard, listener: int, asked: int | None, offered_at: float, deadline: float) -> None:
+        """A yes on one microphone is part of what was said on the others: "not" on one and "yes" on the other, or
+        "not … yes" where one heard only the yes (found by hostile reviews). It is decided once every other live
+        microphone has decoded what arrived until :data:`CROSS_SKEW_SECONDS` after it, and is unclear if any of
+        them heard speech, other than a yes, ending less than :data:`RUN_ON_SECONDS` plus that skew before it
+        began (their dates are bounds that differ by each stream's delay), or later."""
+        with self._voice_lock:
+            others = [(k, v) for k, v in self._live_listeners() if k != listener]
+            waiting = [k for k, v in others if not v.caught_up(heard.ended_at + CROSS_SKEW_SECONDS)]
+        if waiting and time.monotonic() < deadline and not self.ended:
+            timer = threading.Timer(0.1, self._decide_yes, (heard, listener, asked, offered_at, deadline))
+            timer.daemon = True
+            timer.start()
+            return
+        if waiting:
+            heard = replace(heard, answer=None, kind="unclear", reason="yes-like, but another microphone is behind")
+        else:
+            with self._voice_lock:
+                ends = [
+                    ended
+                    for k, spoken in self._speech.items()
+                    if k != listener
+                    for _, ended, yes in spoken
+                    if not yes and ended > heard.started_at - RUN_ON_SECONDS - CROSS_SKEW_SECONDS
+                ]
+            if ends:
+                gap = max(heard.started_at - max(ends), 0.0)
+                reason = f"a yes {gap:.2f} s after other speech on another microphone"
+                heard = replace(heard, answer=None, kind="unclear", reason=reason)
+        self._decided(heard, asked, offered_at)
+
+    def _decided(self, heard: Heard, asked: int | None, offered_at: float) -> None:
         # Begun before this proposal was shown (decoded late, sent in a burst, or meant for the last one): it answers
         # nothing. ``started_at`` dates the utterance's first sample by the stream's own clock.
-        late = asked is not None and heard.started_at < self.channel.offered_at
+        late = asked is not None and heard.started_at < offered_at
         self.events.publish({"type": "heard", **heard.to_dict(), "proposal": None if late else asked})
         if asked is None or late:
             return

@@ -116,7 +116,9 @@ const Answering = (() => {
   }
 
   // -- the microphone: 16 kHz mono 16-bit PCM, a quarter second a message, tagged "PCM0" for the first after the
-  // microphone started and "PCM1" after it: one continuous stream (the service dates speech by the audio before it)
+  // microphone started (or after audio that could not be sent) and "PCM1" after it: one continuous stream (the
+  // service dates speech by the audio before it); "PCM2" for silence sent in place of the browser's own voice.
+  // sendBinary says whether it sent the message.
 
   async function startMic(sendBinary) {
     if (answer.mic) return;
@@ -127,18 +129,20 @@ const Answering = (() => {
     const node = context.createScriptProcessor(4096, 1, 1);
     let first = true;
     node.onaudioprocess = (e) => {
-      // The robot's own voice is not the user's answer: silence is sent while the browser speaks.
+      // The robot's own voice is not the user's answer: silence is sent while the browser speaks, marked as such
+      // (a "not" said over it is lost, and the service treats it so).
       const speaking = "speechSynthesis" in window && speechSynthesis.speaking;
       const input = e.inputBuffer.getChannelData(0);
       const out = new DataView(new ArrayBuffer(4 + 2 * input.length));
-      [80, 67, 77, first ? 48 : 49].forEach((b, i) => out.setUint8(i, b));  // "PCM0", then "PCM1"
-      first = false;
+      const tag = first ? 48 : speaking ? 50 : 49;  // "PCM0", "PCM2", "PCM1"
+      [80, 67, 77, tag].forEach((b, i) => out.setUint8(i, b));
       if (!speaking) {
         for (let i = 0; i < input.length; i++) {
           out.setInt16(4 + 2 * i, Math.max(-32768, Math.min(32767, Math.round(input[i] * 32767))), true);
         }
       }
-      sendBinary(out.buffer);
+      // audio that could not be sent leaves a gap: the next message starts a new stream (found by a hostile review)
+      first = sendBinary(out.buffer) !== true;
     };
     source.connect(node); node.connect(context.destination);
     answer.micContext = context; answer.micNode = node;

@@ -180,7 +180,11 @@ async function toggleMic() {
     Answering.stopMic();
   } else {
     try {
-      await Answering.startMic((buffer) => { if (state.socket?.readyState === WebSocket.OPEN) state.socket.send(buffer); });
+      await Answering.startMic((buffer) => {
+        if (state.socket?.readyState !== WebSocket.OPEN) return false;
+        state.socket.send(buffer);
+        return true;
+      });
     } catch (error) { setStatus(`no microphone: ${error.message}`); }
   }
   button.setAttribute("aria-pressed", String(Answering.micOn));

@@ -38,7 +38,11 @@ function handle(event) {
 async function toggleMic() {
   if (Answering.micOn) Answering.stopMic();
   else {
-    try { await Answering.startMic((buffer) => { if (view.socket?.readyState === WebSocket.OPEN) view.socket.send(buffer); }); }
+    try { await Answering.startMic((buffer) => {
+      if (view.socket?.readyState !== WebSocket.OPEN) return false;
+      view.socket.send(buffer);
+      return true;
+    }); }
     catch (error) { status(`No microphone: ${error.message}`); }
   }
   byId("mic").setAttribute("aria-pressed", String(Answering.micOn));
