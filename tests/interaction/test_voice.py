@@ -461,17 +461,35 @@ def test_a_yes_right_after_silence_in_place_of_the_robots_voice_is_unclear(recog
 
 @needs_espeak
 def test_a_new_stream_ends_the_utterance_under_way_and_a_yes_right_after_is_unclear(recognizer):
-    """Found by a hostile review: a new stream (PCM0) dropped the "not" its detector held, and the yes said right
-    after it seemed alone; after a real pause between the streams, the yes counts."""
+    """Found by hostile reviews: a new stream (PCM0) dropped the "not" its detector held, and the yes said right
+    after it seemed alone; what came before a new stream's first sample is not known either (audio the sender
+    could not send). A yes a while into a new stream counts."""
     nope, yes = spoken("not"), spoken("yes")
     first = np.concatenate([np.zeros(RATE, np.int16), nope[: len(nope) - len(nope) // 4]])  # cut in "not"'s tail
-    second = np.concatenate([nope[len(nope) - len(nope) // 4 :], yes[RATE // 3 :], np.zeros(RATE, np.int16)])
+    second = np.concatenate([nope[len(nope) - len(nope) // 4 :], yes[RATE // 3 :], np.zeros(2 * RATE, np.int16)])
 
-    def feeds(pause):
+    def feeds(second, pause):
         one = [(c, 0.25 * (k + 1), k == 0, False) for k, c in enumerate(_quarters(first))]
         start = one[-1][1] + pause
         return one + [(c, start + 0.25 * (k + 1), k == 0, False) for k, c in enumerate(_quarters(second))]
 
-    heard = _listen(feeds(0.0), recognizer)
-    assert YES not in [h.answer for h in heard] and heard  # the "not" was decided, and the yes is not alone
-    assert [h.answer for h in _listen(feeds(5.0), recognizer)][-1] == YES
+    heard = _listen(feeds(second, 0.0), recognizer)
+    assert YES not in [h.answer for h in heard] and len(heard) == 2  # the "not" was decided, and the yes unclear
+    assert "after lost audio" in heard[-1].reason or "after other speech" in heard[-1].reason
+    later = np.concatenate([np.zeros(3 * RATE // 2, np.int16), yes, np.zeros(2 * RATE, np.int16)])
+    assert [h.answer for h in _listen(feeds(later, 5.0), recognizer)][-1] == YES
+
+
+@needs_espeak
+def test_a_yes_in_a_stream_catching_up_a_little_faster_than_it_is_said_is_unclear(recognizer):
+    """Found by the second review: a stream held up from its first chunk, then sent at 1.6 times its pace, passed
+    a half-second look at its pace, and its yes was dated by the stall's end."""
+    audio = np.zeros(30 * RATE, np.int16)
+    yes = spoken("yes")
+    audio[2 * RATE : 2 * RATE + len(yes)] = yes  # said 2.5 s into the stream
+    feeds = []
+    for k, chunk in enumerate(_quarters(audio)):  # all held up until 8 s, then sent at 1.6 times its pace
+        said = 0.25 * (k + 1)
+        feeds.append((chunk, max(said, 8.0 + (said - 0.25) / 1.6), k == 0, False))
+    (heard,) = _listen(feeds, recognizer)
+    assert heard.answer is None and heard.kind == "unclear" and heard.reason.endswith(" s late")

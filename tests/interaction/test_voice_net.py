@@ -61,7 +61,7 @@ def test_a_missing_or_foreign_model_gets_a_clear_error(tmp_path):
         [helper.make_tensor_value_info("x", TensorProto.FLOAT, [1])],
         [helper.make_tensor_value_info("y", TensorProto.FLOAT, [1])],
     )
-    onnx.save(helper.make_model(graph), tmp_path / "other.onnx")
+    onnx.save(helper.make_model(graph, opset_imports=[helper.make_opsetid("", 17)]), tmp_path / "other.onnx")
     with pytest.raises(DataFileError, match="not an hredm yes/no model"):
         WordNet(tmp_path / "other.onnx")
     model = onnx.load(tmp_path / "other.onnx")

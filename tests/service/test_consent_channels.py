@@ -47,11 +47,11 @@ def pcm(text):
     from hredm.interaction.voice import RATE
     from hredm.interaction.voice_samples import espeak
 
-    audio = np.concatenate(
-        [np.zeros(RATE // 2, np.int16), espeak(text, "en-us+f2", 150, 50), np.zeros(3 * RATE // 2, np.int16)]
-    )
+    lead = np.zeros(3 * RATE // 2, np.int16)  # a yes at once when a stream starts is unclear (what came before?)
+    audio = np.concatenate([lead, espeak(text, "en-us+f2", 150, 50), np.zeros(3 * RATE // 2, np.int16)])
     data = audio.astype("<i2").tobytes()
-    # a fresh stream, as the console's microphone starts one ("PCM0"), and goes on ("PCM1")
+    # a fresh stream, as the console's microphone starts one ("PCM0"), and goes on ("PCM1"); a yes is decided once
+    # a second more of the stream has come
     return [(b"PCM1" if i else b"PCM0") + data[i : i + 8000] for i in range(0, len(data), 8000)]
 
 
@@ -224,18 +224,18 @@ def test_a_yes_held_up_on_the_network_and_sent_after_the_proposal_answers_nothin
     session = start(client, user["id"])
     with client.websocket_connect(ws_url(client, session["id"])) as ws:
         ws.receive_json()
-        audio = np.zeros(4 * RATE, np.int16)
+        audio = np.zeros(5 * RATE, np.int16)
         yes = espeak("yes", "en-us+f2", 150, 50)
-        audio[int(0.6 * RATE) : int(0.6 * RATE) + len(yes)] = yes  # said 0.6 s into the stream
+        audio[int(1.6 * RATE) : int(1.6 * RATE) + len(yes)] = yes  # said 1.6 s into the stream
         chunks = [audio[i : i + 4000].astype("<i2").tobytes() for i in range(0, len(audio), 4000)]
         began = time.monotonic()
-        for i, chunk in enumerate(chunks[:2]):  # the first half second arrives as it is said
+        for i, chunk in enumerate(chunks[:6]):  # the first 1.5 s arrive as they are said
             time.sleep(0.25)
             ws.send_bytes((b"PCM1" if i else b"PCM0") + chunk)
-        time.sleep(max(0.0, began + 1.0 - time.monotonic()))  # the network stalls; the yes is said meanwhile
+        time.sleep(max(0.0, began + 2.0 - time.monotonic()))  # the network stalls; the yes is said meanwhile
         propose(ws, "answer_time")  # the proposal appears after the yes was said
-        time.sleep(max(0.0, began + 4.0 - time.monotonic()))
-        for chunk in chunks[2:]:  # everything held up arrives at once
+        time.sleep(max(0.0, began + 5.0 - time.monotonic()))
+        for chunk in chunks[6:]:  # everything held up arrives at once
             ws.send_bytes(b"PCM1" + chunk)
         for _ in range(8):  # then the stream goes on live
             time.sleep(0.25)
@@ -261,8 +261,8 @@ def test_a_not_on_one_microphone_and_a_yes_on_the_other_are_no_yes(client):
         ws.receive_json()
         propose(ws, "answer_time")
         time.sleep(0.2)
-        console = pcm("not")  # half a second of silence, "not", a second of silence
-        said = 0.5 + len(espeak("not", "en-us+f2", 150, 50)) / RATE + 0.3  # the robot hears "yes" 0.3 s after
+        console = pcm("not")  # 1.5 s of silence, "not", 1.5 s of silence
+        said = 1.5 + len(espeak("not", "en-us+f2", 150, 50)) / RATE + 0.3  # the robot hears "yes" 0.3 s after
         robot = np.zeros(int(said * RATE) + RATE * 3, np.int16)
         yes = espeak("yes", "en-us+f2", 150, 50)
         robot[int(said * RATE) : int(said * RATE) + len(yes)] = yes
@@ -325,7 +325,7 @@ def test_a_yes_right_after_silence_sent_while_the_browser_speaks_is_unclear(clie
         for i in range(4):  # a second of the browser's own voice, sent as silence
             ws.send_bytes((b"PCM0" if i == 0 else b"PCM2") + np.zeros(RATE // 4, np.int16).tobytes())
             time.sleep(0.25)
-        for chunk in pcm("yes")[1:]:  # the yes begins 0.5 s after the browser stopped speaking
+        for chunk in pcm("yes")[4:]:  # the yes begins 0.5 s after the browser stopped speaking
             ws.send_bytes(chunk)
             time.sleep(0.25)
         heard, _ = until(ws, "heard")

@@ -151,10 +151,10 @@ def test_a_not_on_the_console_and_a_yes_to_the_robot_are_no_yes(settings):
             ws.send_json({"type": "emotion", "emotion": "sadness"})
             proposal, _ = until(ws, "proposal")
             after_the_robot_spoke(proposal)
-            chunks = pcm("not")  # half a second of silence, "not", a second of silence
+            chunks = pcm("not")  # 1.5 s of silence, "not", 1.5 s of silence
             for i, chunk in enumerate(chunks):
                 ws.send_bytes(chunk)
-                if i == len(chunks) - 3:  # about 0.3 s after "not" ended, the robot hears "yes"
+                if i == len(chunks) - 5:  # about 0.3 s after "not" ended, the robot hears "yes"
                     microphone.say("yes", wait=False)
                 time.sleep(0.25)
             record, seen = until(ws, "interaction")

@@ -550,12 +550,12 @@ BEHIND_SECONDS = 1.0
 """A yes whose audio arrived later than this beyond its stream's pace (:attr:`Utterances.lag`: held up on the way,
 sent in a burst) is unclear: when it was said is not known well enough to answer the proposal on screen."""
 
-PACE_SECONDS = 0.5
+PACE_SECONDS = 1.0
 """A yes is decided once this much more of its stream has arrived at the pace it is said (within
 :data:`PACE_SLACK_SECONDS`): audio arriving faster than it is said is a stream catching up after a stall, and the
-yes is only dated (and its lateness known) once it has caught up (found by a hostile review: a stream held up from
-its first chunk, and sent in a burst, had a yes said before a proposal dated after it)."""
-PACE_SLACK_SECONDS = 0.25
+yes is only dated (and its lateness known) once it has caught up (found by hostile reviews: a stream held up from
+its first chunk had a yes said before a proposal dated after it, sent in a burst or at 1.6 times its pace)."""
+PACE_SLACK_SECONDS = 0.15
 
 RUN_ON_SECONDS = 1.0
 """A yes that begins less than this after other speech ended is part of what was said before it (measured on the
@@ -598,6 +598,10 @@ class RunOn:
         """Audio was lost at ``at`` (seconds of the stream): it may have been a "not", so a yes right after it is
         unclear, as after speech (found by a hostile review: a flood of audio dropped the words before a yes)."""
         self._speech_ended = self._lost_at = at if self._speech_ended is None else max(self._speech_ended, at)
+
+
+def _unclear(heard: Heard, why: str) -> Heard:
+    return replace(heard, answer=None, kind="unclear", reason=f"yes-like, but {why}")
 
 
 @dataclass(frozen=True)
@@ -671,7 +675,10 @@ class VoiceListener:
         if self._closed:
             raise SourceError("the voice listener is closed")
         at = time.monotonic() if at is None else at
-        item = _Chunk(pcm_samples(chunk), at, next(self._numbers), new_stream, masked)
+        samples = pcm_samples(chunk)
+        if masked:  # silence, whatever it holds (found by the second review: a yes inside was heard)
+            samples = np.zeros_like(samples)
+        item = _Chunk(samples, at, next(self._numbers), new_stream, masked)
         self.fed_at = max(self.fed_at, at)
         with self._count_lock:
             self._unfinished += 1
@@ -694,6 +701,16 @@ class VoiceListener:
         with self._count_lock:
             self._unfinished += 1
         self._queue.put(_Chunk(np.zeros(0, np.int16), time.monotonic(), next(self._numbers)))
+
+    def end_stalled(self) -> None:
+        """A stream that stopped with an utterance under way (nothing more to decode): decide it now."""
+        if not self._closed and self._unfinished <= 0 and self._utterances.in_speech:
+            self.flush()
+
+    @property
+    def idle(self) -> bool:
+        """Whether everything fed has been decoded and no utterance is under way."""
+        return self._closed or (self._unfinished <= 0 and not self._utterances.in_speech)
 
     def caught_up(self, since: float) -> bool:
         """Whether everything that arrived by ``since`` has been decoded and no utterance is under way: what this
@@ -730,6 +747,9 @@ class VoiceListener:
                     # cut by the new stream, found by a hostile review): as lost audio
                     self._run_on.lost(self._sound_at)
                 self._run_on.skip(max(fed_at - seconds - self.decoded_at, 0.0) if expected else 0.0)
+                # and what came before the new stream's first sample is not known (audio the sender could not send,
+                # found by the second review): a yes at once is unclear
+                self._run_on.lost(self._utterances.fed_seconds)
             if item.number != expected:  # audio was dropped before this chunk: what was under way is cut there
                 self._deliver(self._utterances.end(), fed_at, cut=True)
                 self._release(broken="audio was lost right after it")
@@ -746,7 +766,8 @@ class VoiceListener:
             if item.masked:
                 self._deliver(self._utterances.end(), fed_at, cut=True)
                 self._run_on.lost(self._utterances.fed_seconds)
-            self._release(fed_at, broken="its stream ended right after it" if len(samples) == 0 else None)
+            broken = "its stream ended right after it" if len(samples) == 0 else None
+            self._release(fed_at, broken="audio was lost right after it" if item.masked else broken)
             self.decoded_at = fed_at
             with self._count_lock:
                 self._unfinished -= 1
@@ -767,6 +788,8 @@ class VoiceListener:
                 heard = replace(heard, answer=None, kind="unclear", reason="yes-like, but audio was lost in it")
             self.cpu_seconds += time.thread_time() - start
             if heard.answer == YES:  # decided once the stream shows it is not catching up (:meth:`_release`)
+                if len(self._held) >= 8:  # a stream that never keeps pace holds no more than this
+                    self._hand_on(_unclear(self._held.pop(0).heard, "its stream never kept pace"))
                 at = found_in.fed_seconds
                 self._held.append(_Held(heard, round(found_in.start * RATE), found_in.bound, at, fed_at, at, fed_at))
             else:

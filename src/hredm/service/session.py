@@ -348,27 +348,30 @@ class Session:
                 spoken.append(
                     (heard.started_at, max(heard.ended_at, heard.started_at + heard.seconds), heard.answer == YES)
                 )
-            others = [v for k, v in self._live_listeners() if k != listener]
+            others = [k for k in self._keys.values() if k != listener]
         if heard.answer == YES and others:
             deadline = heard.ended_at + CROSS_SKEW_SECONDS + CROSS_HOLD_SECONDS
             self._decide_yes(heard, listener, asked, offered_at, deadline)
         else:
             self._decided(heard, asked, offered_at)
 
-    def _live_listeners(self) -> list[tuple[int, VoiceListener]]:
-        """The listeners fed within the last :data:`LIVE_SECONDS` (under the voice lock), by key."""
-        now = time.monotonic()
-        return [(self._keys[k], v) for k, v in self.voices.items() if v.fed_at >= now - LIVE_SECONDS]
-
     def _decide_yes(self, heard: Heard, listener: int, asked: int | None, offered_at: float, deadline: float) -> None:
         """A yes on one microphone is part of what was said on the others: "not" on one and "yes" on the other, or
         "not … yes" where one heard only the yes (found by hostile reviews). It is decided once every other live
-        microphone has decoded what arrived until :data:`CROSS_SKEW_SECONDS` after it, and is unclear if any of
-        them heard speech, other than a yes, ending less than :data:`RUN_ON_SECONDS` plus that skew before it
-        began (their dates are bounds that differ by each stream's delay), or later."""
+        microphone has decoded what arrived until :data:`CROSS_SKEW_SECONDS` after it (and one that stopped has
+        decided what it held), and is unclear if any of them heard speech, other than a yes, ending (by its
+        arrival) less than :data:`RUN_ON_SECONDS` plus that skew before it began, or later."""
+        now = time.monotonic()
         with self._voice_lock:
-            others = [(k, v) for k, v in self._live_listeners() if k != listener]
-            waiting = [k for k, v in others if not v.caught_up(heard.ended_at + CROSS_SKEW_SECONDS)]
+            others = [(self._keys[source], v) for source, v in self.voices.items() if self._keys[source] != listener]
+        waiting = []
+        for _, voice in others:
+            if voice.fed_at >= now - LIVE_SECONDS:
+                if not voice.caught_up(heard.ended_at + CROSS_SKEW_SECONDS):
+                    waiting.append(voice)
+            elif not voice.idle:  # a stream that stopped with speech under way (found by the second review): decided
+                waiting.append(voice)
+                voice.end_stalled()
         if waiting and time.monotonic() < deadline and not self.ended:
             timer = threading.Timer(0.1, self._decide_yes, (heard, listener, asked, offered_at, deadline))
             timer.daemon = True
