@@ -449,6 +449,7 @@ def test_a_yes_right_after_silence_in_place_of_the_robots_voice_is_unclear(recog
     audio = np.zeros(6 * RATE, np.int16)
     yes = spoken("yes")
     audio[2 * RATE : 2 * RATE + len(yes)] = yes  # the yes's padding starts the stream's third second
+    audio[RATE : 2 * RATE] = (np.sin(np.arange(RATE) / 5) * 8000).astype(np.int16)  # the robot's voice, 1–2 s
     chunks = _quarters(audio)
 
     def feeds(masked_until):
@@ -456,7 +457,10 @@ def test_a_yes_right_after_silence_in_place_of_the_robots_voice_is_unclear(recog
 
     (right_after,) = _listen(feeds(2.0), recognizer)  # masked up to the yes
     assert right_after.answer is None and "after lost audio" in right_after.reason
-    assert [h.answer for h in _listen(feeds(0.5), recognizer)] == ["yes"]  # a real pause after the mask
+    quiet = np.concatenate([np.zeros(2 * RATE, np.int16), audio[2 * RATE :]])  # nothing under the mask
+    quiet_feeds = [(c, 0.25 * (k + 1), k == 0, 0.25 * (k + 1) <= 2.0) for k, c in enumerate(_quarters(quiet))]
+    # found by the third review: a prompt yes right after the browser spoke, with nothing said over it, counts
+    assert [h.answer for h in _listen(quiet_feeds, recognizer)] == ["yes"]
 
 
 @needs_espeak
@@ -481,15 +485,29 @@ def test_a_new_stream_ends_the_utterance_under_way_and_a_yes_right_after_is_uncl
 
 
 @needs_espeak
-def test_a_yes_in_a_stream_catching_up_a_little_faster_than_it_is_said_is_unclear(recognizer):
-    """Found by the second review: a stream held up from its first chunk, then sent at 1.6 times its pace, passed
-    a half-second look at its pace, and its yes was dated by the stall's end."""
-    audio = np.zeros(30 * RATE, np.int16)
+@pytest.mark.parametrize("speed", [1.6, 1.12])
+def test_a_yes_in_a_stream_catching_up_a_little_faster_than_it_is_said_is_unclear(recognizer, speed):
+    """Found by the second and third reviews: a stream held up from its first chunk, then sent at 1.6 times its
+    pace, passed a half-second look at its pace; at 1.12 times, a second's look with its slack; and its yes was
+    dated by the stall's end."""
+    audio = np.zeros((30 if speed > 1.5 else 90) * RATE, np.int16)
     yes = spoken("yes")
     audio[2 * RATE : 2 * RATE + len(yes)] = yes  # said 2.5 s into the stream
     feeds = []
-    for k, chunk in enumerate(_quarters(audio)):  # all held up until 8 s, then sent at 1.6 times its pace
+    for k, chunk in enumerate(_quarters(audio)):  # all held up until 8 s, then sent faster than its pace
         said = 0.25 * (k + 1)
-        feeds.append((chunk, max(said, 8.0 + (said - 0.25) / 1.6), k == 0, False))
+        feeds.append((chunk, max(said, 8.0 + (said - 0.25) / speed), k == 0, False))
     (heard,) = _listen(feeds, recognizer)
     assert heard.answer is None and heard.kind == "unclear" and heard.reason.endswith(" s late")
+
+
+@needs_espeak
+def test_speech_right_after_a_yes_makes_it_unclear(recognizer):
+    """Found by the third review: something unclear said within the second a yes is held ("yes … um, wait") asked
+    again, and the yes held was then taken."""
+    yes, other = spoken("yes"), spoken("wait")[int(0.15 * RATE) :]  # "wait" begun about half a second after
+    audio = np.concatenate([np.zeros(2 * RATE, np.int16), yes[: -RATE // 3], other, np.zeros(2 * RATE, np.int16)])
+    feeds = [(c, 0.25 * (k + 1), k == 0, False) for k, c in enumerate(_quarters(audio))]
+    heard = _listen(feeds, recognizer)
+    assert YES not in [h.answer for h in heard]
+    assert any("speech followed it" in h.reason for h in heard), [h.reason for h in heard]

@@ -312,9 +312,10 @@ def test_a_not_on_the_robot_and_a_yes_on_a_console_a_second_behind_are_no_yes(cl
 
 
 @needs_espeak
-def test_a_yes_right_after_silence_sent_while_the_browser_speaks_is_unclear(client):
+def test_a_yes_right_after_sound_heard_while_the_browser_spoke_is_unclear(client):
     """Found by a hostile review: the browser sends silence while it speaks, and a "not" said over the robot's
-    voice was lost with it; a yes right after then seemed alone. Silence marked ``PCM2`` is lost audio."""
+    voice was lost with it; a yes right after then seemed alone. What is marked ``PCM2`` is heard as silence, and
+    as lost audio where it held sound."""
     from hredm.interaction.voice import RATE
 
     user = make_user(client, channels=["voice"], answer_seconds=10)
@@ -322,8 +323,9 @@ def test_a_yes_right_after_silence_sent_while_the_browser_speaks_is_unclear(clie
     with client.websocket_connect(ws_url(client, session["id"])) as ws:
         ws.receive_json()
         propose(ws, "answer_time")
-        for i in range(4):  # a second of the browser's own voice, sent as silence
-            ws.send_bytes((b"PCM0" if i == 0 else b"PCM2") + np.zeros(RATE // 4, np.int16).tobytes())
+        voice = (np.sin(np.arange(RATE // 4) / 5) * 8000).astype(np.int16).tobytes()  # the browser's own voice
+        for i in range(8):  # 2 s of it, heard as silence (lost audio: a "not" may be under it)
+            ws.send_bytes((b"PCM0" + bytes(len(voice))) if i == 0 else (b"PCM2" + voice))
             time.sleep(0.25)
         for chunk in pcm("yes")[4:]:  # the yes begins 0.5 s after the browser stopped speaking
             ws.send_bytes(chunk)

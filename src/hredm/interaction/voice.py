@@ -556,6 +556,10 @@ PACE_SECONDS = 1.0
 yes is only dated (and its lateness known) once it has caught up (found by hostile reviews: a stream held up from
 its first chunk had a yes said before a proposal dated after it, sent in a burst or at 1.6 times its pace)."""
 PACE_SLACK_SECONDS = 0.15
+ORIGIN_SETTLED_SECONDS = 0.05
+"""And its stream's dating has settled: over that second, its origin (:attr:`Utterances.origin`) fell no more than
+this (found by the third review: a stream catching up at 1.12 times its pace passes the pace's slack, and its
+origin falls the whole time)."""
 
 RUN_ON_SECONDS = 1.0
 """A yes that begins less than this after other speech ended is part of what was said before it (measured on the
@@ -613,6 +617,7 @@ class _Held:
     ended_at: float  # when that feed arrived
     since: float  # where the pace is being measured from, in seconds of the stream
     since_at: float  # and when that audio arrived
+    since_origin: float  # and the stream's origin then
 
 
 @dataclass(frozen=True)
@@ -622,6 +627,7 @@ class _Chunk:
     number: int
     new_stream: bool = False
     masked: bool = False
+    masked_sound: bool = False  # masked, and there was sound under the mask
 
 
 class VoiceListener:
@@ -676,9 +682,12 @@ class VoiceListener:
             raise SourceError("the voice listener is closed")
         at = time.monotonic() if at is None else at
         samples = pcm_samples(chunk)
-        if masked:  # silence, whatever it holds (found by the second review: a yes inside was heard)
+        # masked: silence, whatever it holds (found by the second review: a yes inside was heard), and lost audio
+        # where it held sound (a "not" may have been said over the robot's voice)
+        loud = masked and _dbfs(samples - np.mean(samples, dtype=np.float64)) >= self._min_dbfs
+        if masked:
             samples = np.zeros_like(samples)
-        item = _Chunk(samples, at, next(self._numbers), new_stream, masked)
+        item = _Chunk(samples, at, next(self._numbers), new_stream, masked, loud)
         self.fed_at = max(self.fed_at, at)
         with self._count_lock:
             self._unfinished += 1
@@ -765,9 +774,10 @@ class VoiceListener:
             )
             if item.masked:
                 self._deliver(self._utterances.end(), fed_at, cut=True)
+            if item.masked_sound:
                 self._run_on.lost(self._utterances.fed_seconds)
             broken = "its stream ended right after it" if len(samples) == 0 else None
-            self._release(fed_at, broken="audio was lost right after it" if item.masked else broken)
+            self._release(fed_at, broken="audio was lost right after it" if item.masked_sound else broken)
             self.decoded_at = fed_at
             with self._count_lock:
                 self._unfinished -= 1
@@ -790,9 +800,11 @@ class VoiceListener:
             if heard.answer == YES:  # decided once the stream shows it is not catching up (:meth:`_release`)
                 if len(self._held) >= 8:  # a stream that never keeps pace holds no more than this
                     self._hand_on(_unclear(self._held.pop(0).heard, "its stream never kept pace"))
-                at = found_in.fed_seconds
-                self._held.append(_Held(heard, round(found_in.start * RATE), found_in.bound, at, fed_at, at, fed_at))
+                at, first = found_in.fed_seconds, round(found_in.start * RATE)
+                self._held.append(_Held(heard, first, found_in.bound, at, fed_at, at, fed_at, found_in.origin))
             else:
+                if not heard.quiet:  # speech right after a yes ("yes … um, wait"; found by the third review)
+                    self._release(broken="speech followed it")
                 self._hand_on(heard)
             start = time.thread_time()
         self.cpu_seconds += time.thread_time() - start
@@ -808,11 +820,13 @@ class VoiceListener:
                 self._hand_on(replace(heard, answer=None, kind="unclear", reason=f"yes-like, but {broken}"))
                 continue
             audio = self._utterances.fed_seconds - held.since
-            if audio < PACE_SECONDS:
+            if audio < PACE_SECONDS or self._utterances.in_speech:  # and what is being said after it is heard out
                 waiting.append(held)
                 continue
-            if audio - (fed_at - held.since_at) > PACE_SLACK_SECONDS:  # still catching up: look again further on
-                waiting.append(replace(held, since=self._utterances.fed_seconds, since_at=fed_at))
+            origin = self._utterances.origin
+            fast = audio - (fed_at - held.since_at) > PACE_SLACK_SECONDS
+            if fast or held.since_origin - origin > ORIGIN_SETTLED_SECONDS:  # still catching up: look again
+                waiting.append(replace(held, since=self._utterances.fed_seconds, since_at=fed_at, since_origin=origin))
                 continue
             behind = held.bound - self._utterances.origin
             heard = replace(heard, started_at=self._utterances.date(held.first))

@@ -310,9 +310,9 @@ class Session:
             seconds = len(pcm) / 2 / RATE
             # Said at most BEHIND_SECONDS before its place in the stream (later than that, a yes is unclear anyway):
             # audio held up on its way from the robot is its own voice too (found by a hostile review).
+            # the robot's own voice (or some of it) is not the user's answer: heard as silence, and as lost audio
+            # where it held sound (VoiceListener.feed)
             masked = arrived - seconds - BEHIND_SECONDS < self.navigator.speaking_until
-            if masked:
-                pcm = bytes(len(pcm))  # the robot's own voice (or some of it) is not the user's answer
             for start in range(0, len(pcm), MAX_CHUNK_BYTES):  # a robot may send more than a second at once
                 end = min(start + MAX_CHUNK_BYTES, len(pcm))
                 # each piece dated by the audio after it: the message's last sample was said by its arrival

@@ -4,8 +4,8 @@ The WebSocket is opened with a single-use ticket from ``POST /api/sessions/{id}/
 travels in a URL) and only from the console's own origin or a configured one. Over it, the browser sends camera
 frames (binary JPEG), microphone audio (binary: the 4 bytes ``PCM1``, then 16 kHz mono 16-bit little-endian PCM,
 at most one second a message; ``PCM0`` instead for the first message after the microphone started; ``PCM2`` for
-silence in place of the browser's own voice; a JPEG never starts so; a stream is continuous, silence sent as
-silence) and commands (JSON text, the same strict models as REST);
+audio heard while the browser itself speaks (heard as silence); a JPEG never starts so; a stream is continuous,
+silence sent as silence) and commands (JSON text, the same strict models as REST);
 it receives every event of the session. Frames are perceived latest-first: a frame that arrives while the
 previous one is still being perceived replaces any frame waiting, and the one replaced is dropped (counted in the
 ``faces`` events' ``dropped``), so a fast camera never builds a backlog. Audio is decoded on the session's voice
@@ -51,8 +51,8 @@ NEW_AUDIO_TAG = b"PCM0"
 """The same for the first chunk after the microphone started (again), or after audio that could not be sent: a
 fresh stream."""
 MASKED_AUDIO_TAG = b"PCM2"
-"""The same for silence sent in place of the browser's own voice (speech synthesis): it goes on from the last
-chunk, and is treated as audio lost (a "not" may have been said under it)."""
+"""The same for audio heard while the browser itself speaks (speech synthesis): it goes on from the last chunk,
+is heard as silence, and as audio lost where it held sound (a "not" may have been said under it)."""
 router = APIRouter(tags=["sessions"], responses=error_responses(404))
 socket_router = APIRouter(tags=["sessions"])  # outside the token check: the socket authenticates by ticket
 

@@ -117,7 +117,7 @@ const Answering = (() => {
 
   // -- the microphone: 16 kHz mono 16-bit PCM, a quarter second a message, tagged "PCM0" for the first after the
   // microphone started (or after audio that could not be sent) and "PCM1" after it: one continuous stream (the
-  // service dates speech by the audio before it); "PCM2" for silence sent in place of the browser's own voice.
+  // service dates speech by the audio before it); "PCM2" for what it hears while the browser itself speaks.
   // sendBinary says whether it sent the message.
 
   async function startMic(sendBinary) {
@@ -129,17 +129,15 @@ const Answering = (() => {
     const node = context.createScriptProcessor(4096, 1, 1);
     let first = true;
     node.onaudioprocess = (e) => {
-      // The robot's own voice is not the user's answer: silence is sent while the browser speaks, marked as such
-      // (a "not" said over it is lost, and the service treats it so).
+      // The robot's own voice is not the user's answer: what is heard while the browser speaks is marked so (the
+      // service hears it as silence, and as lost audio where it held sound: a "not" may have been said over it).
       const speaking = "speechSynthesis" in window && speechSynthesis.speaking;
       const input = e.inputBuffer.getChannelData(0);
       const out = new DataView(new ArrayBuffer(4 + 2 * input.length));
       const tag = first ? 48 : speaking ? 50 : 49;  // "PCM0", "PCM2", "PCM1"
       [80, 67, 77, tag].forEach((b, i) => out.setUint8(i, b));
-      if (!speaking) {
-        for (let i = 0; i < input.length; i++) {
-          out.setInt16(4 + 2 * i, Math.max(-32768, Math.min(32767, Math.round(input[i] * 32767))), true);
-        }
+      for (let i = 0; i < input.length; i++) {
+        out.setInt16(4 + 2 * i, Math.max(-32768, Math.min(32767, Math.round(input[i] * 32767))), true);
       }
       // audio that could not be sent leaves a gap: the next message starts a new stream (found by a hostile review)
       first = sendBinary(out.buffer) !== true;
