@@ -43,6 +43,14 @@ def speak_into(ws, text):
         time.sleep(0.25)
 
 
+def voice_session(client, answer_seconds=10):
+    """A session of a user who answers by voice: its REST view, and the live session itself."""
+    user = make_user(client, channels=["voice"], answer_seconds=answer_seconds)
+    session = start(client, user["id"])
+    (live,) = [s for s in client.app.state.services.sessions.live() if s.id == session["id"]]
+    return session, live
+
+
 def pcm(text):
     from hredm.interaction.voice import RATE
     from hredm.interaction.voice_samples import espeak
@@ -254,9 +262,7 @@ def test_a_not_on_one_microphone_and_a_yes_on_the_other_are_no_yes(client):
     from hredm.interaction.voice import RATE
     from hredm.interaction.voice_samples import espeak
 
-    user = make_user(client, channels=["voice"], answer_seconds=10)
-    session = start(client, user["id"])
-    (live,) = [s for s in client.app.state.services.sessions.live() if s.id == session["id"]]
+    session, live = voice_session(client)
     with client.websocket_connect(ws_url(client, session["id"])) as ws:
         ws.receive_json()
         propose(ws, "answer_time")
@@ -286,9 +292,7 @@ def test_a_not_on_the_robot_and_a_yes_on_a_console_a_second_behind_are_no_yes(cl
     from hredm.interaction.voice import RATE
     from hredm.interaction.voice_samples import espeak
 
-    user = make_user(client, channels=["voice"], answer_seconds=10)
-    session = start(client, user["id"])
-    (live,) = [s for s in client.app.state.services.sessions.live() if s.id == session["id"]]
+    session, live = voice_session(client)
     with client.websocket_connect(ws_url(client, session["id"])) as ws:
         ws.receive_json()
         propose(ws, "answer_time")

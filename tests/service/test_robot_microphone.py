@@ -65,6 +65,24 @@ def after_the_robot_spoke(proposal):
     time.sleep(speech_seconds(proposal["text"]) + BEHIND_SECONDS + RUN_ON_SECONDS + 0.3)
 
 
+def a_proposal(ws):
+    """The session's first event read, then a sad user: the proposal it makes."""
+    ws.receive_json()
+    ws.send_json({"type": "emotion", "emotion": "sadness"})
+    proposal, _ = until(ws, "proposal")
+    return proposal
+
+
+def declined_while_the_robot_hears_yes(client, sid, microphone):
+    """A proposal, "yes" on the robot's microphone after the robot spoke, and a click on No: the record, the events."""
+    with client.websocket_connect(ws_url(client, sid)) as ws:
+        proposal = a_proposal(ws)
+        after_the_robot_spoke(proposal)
+        microphone.say("yes")
+        ws.send_json({"type": "consent", "accept": False, "proposal": proposal["id"]})
+        return until(ws, "interaction")
+
+
 @contextlib.contextmanager
 def robot_with_a_microphone(settings, **changes):
     """A router, the simulated robot on it, a service driving it, and the robot's microphone (a publisher of its
@@ -98,9 +116,7 @@ def test_a_yes_and_a_no_said_to_the_robot_answer_its_proposals(settings):
     with robot_with_a_microphone(settings) as (client, microphone, watch):
         sid = session_on_the_robot(client, channels=["voice"], answer_seconds=20)
         with client.websocket_connect(ws_url(client, sid)) as ws:
-            ws.receive_json()
-            ws.send_json({"type": "emotion", "emotion": "sadness"})
-            proposal, _ = until(ws, "proposal")
+            proposal = a_proposal(ws)
             after_the_robot_spoke(proposal)
             microphone.say("no")
             record, seen = until(ws, "interaction")
@@ -124,9 +140,7 @@ def test_while_the_robot_speaks_its_microphone_hears_nothing(settings):
     with robot_with_a_microphone(settings) as (client, microphone, _):
         sid = session_on_the_robot(client, channels=["voice"], answer_seconds=20)
         with client.websocket_connect(ws_url(client, sid)) as ws:
-            ws.receive_json()
-            ws.send_json({"type": "emotion", "emotion": "sadness"})
-            proposal, _ = until(ws, "proposal")
+            proposal = a_proposal(ws)
             microphone.say(proposal["text"])  # its own voice, as its microphone hears it
             after_the_robot_spoke(proposal)
             microphone.say("yes")
@@ -147,9 +161,7 @@ def test_a_not_on_the_console_and_a_yes_to_the_robot_are_no_yes(settings):
     with robot_with_a_microphone(settings) as (client, microphone, watch):
         sid = session_on_the_robot(client, channels=["voice"], answer_seconds=20)
         with client.websocket_connect(ws_url(client, sid)) as ws:
-            ws.receive_json()
-            ws.send_json({"type": "emotion", "emotion": "sadness"})
-            proposal, _ = until(ws, "proposal")
+            proposal = a_proposal(ws)
             after_the_robot_spoke(proposal)
             chunks = pcm("not")  # 1.5 s of silence, "not", 1.5 s of silence
             for i, chunk in enumerate(chunks):
@@ -179,30 +191,16 @@ def test_malformed_robot_audio_is_refused_and_a_user_who_does_not_speak_is_not_h
             until(ws, "answer_time")  # the session goes on: the bad audio cost nothing
             client.post(f"/api/sessions/{sid}/control", json={"action": "stop"}, headers=AUTH)
         nodder = session_on_the_robot(client, channels=["nod", "buttons"])
-        with client.websocket_connect(ws_url(client, nodder)) as ws:
-            ws.receive_json()
-            ws.send_json({"type": "emotion", "emotion": "sadness"})
-            proposal, _ = until(ws, "proposal")
-            after_the_robot_spoke(proposal)
-            microphone.say("yes")
-            ws.send_json({"type": "consent", "accept": False, "proposal": proposal["id"]})
-            record, seen = until(ws, "interaction")
-            assert record["accepted"] is False and record["consent_via"] == "click"
-            assert not any(e["type"] == "heard" for e in seen)  # not even decoded
-            assert not watch.statuses
+        record, seen = declined_while_the_robot_hears_yes(client, nodder, microphone)
+        assert record["accepted"] is False and record["consent_via"] == "click"
+        assert not any(e["type"] == "heard" for e in seen)  # not even decoded
+        assert not watch.statuses
 
 
 @needs_espeak
 def test_the_robots_microphone_is_not_heard_unless_the_service_is_told_to(settings):
     with robot_with_a_microphone(settings, robot_microphone=False) as (client, microphone, watch):
         sid = session_on_the_robot(client, channels=["voice", "buttons"], answer_seconds=20)
-        with client.websocket_connect(ws_url(client, sid)) as ws:
-            ws.receive_json()
-            ws.send_json({"type": "emotion", "emotion": "sadness"})
-            proposal, _ = until(ws, "proposal")
-            after_the_robot_spoke(proposal)
-            microphone.say("yes")
-            ws.send_json({"type": "consent", "accept": False, "proposal": proposal["id"]})
-            record, seen = until(ws, "interaction")
-            assert record["accepted"] is False and record["consent_via"] == "click"
-            assert not any(e["type"] == "heard" for e in seen) and not watch.statuses
+        record, seen = declined_while_the_robot_hears_yes(client, sid, microphone)
+        assert record["accepted"] is False and record["consent_via"] == "click"
+        assert not any(e["type"] == "heard" for e in seen) and not watch.statuses
