@@ -431,7 +431,7 @@ def test_a_yes_in_a_burst_held_up_from_the_streams_first_chunk_is_dated_back_and
     for chunk, at, _, _ in feeds:
         for _ in finder.feed(chunk, at):
             assert finder.started_at == pytest.approx(10.5, abs=0.3)  # when it was said (it arrived at 40 s)
-            assert finder.behind > 20
+            assert finder.lag > 20  # and it came late
     (heard,) = _listen(feeds, recognizer)  # and nothing after it: the stream may still be catching up
     assert heard.answer is None and heard.kind == "unclear" and "stream ended" in heard.reason
     live_on = [(c, 40.0 + 0.25 * (k + 1), False, False) for k, c in enumerate(_quarters(np.zeros(2 * RATE, np.int16)))]

@@ -413,9 +413,6 @@ class Utterances:
         # ORIGIN_WINDOW seconds, the bounds rising from the first: the first is the window's least (a sliding minimum)
         self._bounds: collections.deque[tuple[int, float]] = collections.deque()
         self._bound = 0.0  # the last feed's bound
-        self.behind = 0.0
-        """How late the audio that ended the last utterance arrived, beyond the stream's own pace (see
-        :attr:`lag`)."""
         self._dither = np.random.default_rng(0)
 
     @staticmethod
@@ -542,7 +539,6 @@ class Utterances:
             first, fed_at = self._utterance_at
             self.start, self.stop = first / RATE, first / RATE + seconds
             self.started_at, self.ended_at = fed_at, fed_at + seconds
-            self.behind = self.lag
             yield np.frombuffer(data, dtype="<i2").astype(np.int16)
 
 
@@ -613,8 +609,6 @@ class _Held:
     heard: Heard
     first: int  # the yes's first sample in the stream
     bound: float  # the bound of the feed that ended it
-    ended: float  # where the stream stood then, in seconds
-    ended_at: float  # when that feed arrived
     since: float  # where the pace is being measured from, in seconds of the stream
     since_at: float  # and when that audio arrived
     since_origin: float  # and the stream's origin then
@@ -801,7 +795,7 @@ class VoiceListener:
                 if len(self._held) >= 8:  # a stream that never keeps pace holds no more than this
                     self._hand_on(_unclear(self._held.pop(0).heard, "its stream never kept pace"))
                 at, first = found_in.fed_seconds, round(found_in.start * RATE)
-                self._held.append(_Held(heard, first, found_in.bound, at, fed_at, at, fed_at, found_in.origin))
+                self._held.append(_Held(heard, first, found_in.bound, at, fed_at, found_in.origin))
             else:
                 if not heard.quiet:  # speech right after a yes ("yes … um, wait"; found by the third review)
                     self._release(broken="speech followed it")
