@@ -190,7 +190,7 @@ def test_malformed_robot_audio_is_refused_and_a_user_who_does_not_speak_is_not_h
             ws.send_json({"type": "emotion", "emotion": "sadness"})
             until(ws, "answer_time")  # the session goes on: the bad audio cost nothing
             client.post(f"/api/sessions/{sid}/control", json={"action": "stop"}, headers=AUTH)
-        nodder = session_on_the_robot(client, channels=["nod", "buttons"])
+        nodder = session_on_the_robot(client, channels=["nod", "buttons"], answer_seconds=20)
         record, seen = declined_while_the_robot_hears_yes(client, nodder, microphone)
         assert record["accepted"] is False and record["consent_via"] == "click"
         assert not any(e["type"] == "heard" for e in seen)  # not even decoded
