@@ -718,9 +718,7 @@ class VoiceListener:
     def caught_up(self, since: float) -> bool:
         """Whether everything that arrived by ``since`` has been decoded and no utterance is under way: what this
         microphone heard by then has been delivered."""
-        if self._closed:
-            return True
-        return self._unfinished <= 0 and not self._utterances.in_speech and self.decoded_at >= since
+        return self.idle and (self._closed or self.decoded_at >= since)
 
     def close(self, wait: float = 5.0) -> None:
         """Stop listening: audio not yet decoded is dropped, and the thread ends after the utterance under way."""
