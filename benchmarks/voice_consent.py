@@ -25,6 +25,7 @@ import numpy as np
 from scipy.stats import binomtest
 
 from hredm.interaction.voice import JUDGES, RATE, VoiceSettings, YesNoRecognizer, hear_samples
+from hredm.interaction.voice_net import WEIGHTS, WordNet
 from hredm.interaction.voice_samples import HALVES, voice_set, voices
 
 
@@ -54,6 +55,7 @@ def main() -> None:
     settings = VoiceSettings(judges=args.judges, sure_yes=args.sure_yes, filler_weight=args.filler_weight,
                              word_weight=args.word_weight)  # fmt: skip
     recognizer = YesNoRecognizer(settings, net_path=args.model)
+    threshold = "" if args.judges == "sphinx" else WordNet(args.model or WEIGHTS).yes_threshold
     rng = np.random.default_rng(args.seed)
     chosen = voices(args.half)[: args.voices or None]
     print(f"{args.half}: {len(chosen)} voices; judges {args.judges} (sure yes {args.sure_yes:g}); filler weight "
@@ -90,7 +92,7 @@ def main() -> None:
             probabilities = [round(v, 5) for v in (top.yes, top.no, top.other, top.noise)] if top else [""] * 4
             rows.append([sample.truth, sample.text, sample.voice, sample.speed, sample.pitch, sample.noise or "",
                          "" if sample.snr is None else sample.snr, "|".join(h.answer or h.kind for h in heard),
-                         "|".join(h.words for h in heard), *probabilities])  # fmt: skip
+                         "|".join(h.words for h in heard), *probabilities, threshold])  # fmt: skip
         if sample.truth != "yes" and "yes" in answers:
             false_accepts.append(sample.name)
             if args.show_false_accepts:
@@ -114,7 +116,7 @@ def main() -> None:
         with open(args.save, "w", newline="") as f:
             out = csv.writer(f)
             out.writerow(["truth", "text", "voice", "speed", "pitch", "noise", "snr", "heard", "words", "p_yes",
-                          "p_no", "p_other", "p_noise"])  # fmt: skip
+                          "p_no", "p_other", "p_noise", "yes_threshold"])  # fmt: skip
             out.writerows(rows)
 
 

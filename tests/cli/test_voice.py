@@ -115,3 +115,32 @@ def test_an_ensemble_needs_two_models_and_their_set(tmp_path):
     )
     assert result.exit_code == 1 and "held-out clips of shape (400, 40, 100)" in result.output
     assert not out.exists()  # nothing half-written
+
+
+def test_a_model_is_copied_with_other_thresholds_and_bad_ones_are_refused(tmp_path):
+    pytest.importorskip("onnx")
+    from hredm.interaction.voice_net import WEIGHTS, WordNet
+
+    out = tmp_path / "low.onnx"
+    result = runner.invoke(app, ["voice", "threshold", str(WEIGHTS), "--yes", "0.5", "--why", "replay", "--out",
+                                 str(out)])  # fmt: skip
+    assert result.exit_code == 0, result.output
+    shipped, low = WordNet(), WordNet(out)
+    assert low.yes_threshold == 0.5 and low.no_threshold == shipped.no_threshold
+    assert low.info["thresholds_changed"] == [  # the ones before are kept, with why
+        {"before": {"yes": shipped.yes_threshold, "no": shipped.no_threshold}, "why": "replay"}
+    ]
+    word = (np.random.default_rng(1).standard_normal(8000) * 3000).astype(np.int16)
+    assert low.scores(word) == shipped.scores(word)  # the same network
+    again = tmp_path / "again.onnx"
+    for args, message in (
+        (["--yes", "0.3"], "the yes threshold must be in [0.5, 1), got 0.3"),
+        (["--no", "1"], "the no threshold must be in [0.5, 1), got 1.0"),
+        ([], "give a yes threshold, a no threshold, or both"),
+    ):
+        result = runner.invoke(app, ["voice", "threshold", str(WEIGHTS), *args, "--out", str(again)])
+        assert result.exit_code == 1 and message in result.output, result.output
+    (tmp_path / "junk.onnx").write_bytes(b"junk")
+    result = runner.invoke(app, ["voice", "threshold", str(tmp_path / "junk.onnx"), "--yes", "0.9", "--out", str(out)])
+    assert result.exit_code == 1 and "not a readable ONNX model" in result.output
+    assert not again.exists() and WordNet(out).yes_threshold == 0.5  # nothing written, nothing lost

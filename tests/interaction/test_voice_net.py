@@ -171,7 +171,15 @@ def test_the_trainer_writes_a_model_the_recogniser_loads(tmp_path):
 
     lines: list[str] = []
     tiny = TrainSettings(
-        answer_takes=2, noises=12, epochs=1, voices=4, other_share=0.2, hard_takes=0, width=2, inputs="mel+floor"
+        answer_takes=2,
+        noises=12,
+        epochs=1,
+        voices=4,
+        other_share=0.2,
+        hard_takes=0,
+        width=2,
+        inputs="mel+floor",
+        feature_noise=0.5,
     )
     info = train(tmp_path / "tiny.onnx", tiny, lines.append)
     assert info["settings"]["width"] == 2 and info["inputs"] == "mel+floor"  # type: ignore[index]
@@ -179,12 +187,37 @@ def test_the_trainer_writes_a_model_the_recogniser_loads(tmp_path):
         TrainSettings(width=0)
     with pytest.raises(ConfigError, match="inputs must be one of"):
         TrainSettings(inputs="mfcc")
+    with pytest.raises(ConfigError, match=r"feature_noise must be in \[0, 1\]"):
+        TrainSettings(feature_noise=1.5)
     assert (tmp_path / "tiny.onnx").is_file() and any(line.startswith("set:") for line in lines)
     net = WordNet(tmp_path / "tiny.onnx")
     assert net.yes_threshold == info["yes_threshold"] >= 0.5 and net.inputs == "mel+floor"
     recognizer = YesNoRecognizer(net_path=tmp_path / "tiny.onnx")
     assert recognizer.hear(np.zeros(RATE // 2, np.int16)).answer is None
     assert WEIGHTS.name == "yesno.onnx"
+
+
+@needs_espeak
+def test_noise_added_to_a_words_features_fills_in_around_it_as_it_would_in_the_samples():
+    from hredm.interaction.voice_samples import espeak, mix
+    from hredm.interaction.voice_train import NOISE_MARGIN, add_noise, noise_bank, utterance
+
+    rng = np.random.default_rng(3)
+    bank = noise_bank(rng, per_kind=4, kinds=("white",))
+    word = espeak("yes", "en-us", 160, 50)
+    pad = np.zeros(RATE // 4, np.int16)
+    clean = features(utterance(np.concatenate([pad, word, pad])))
+    speech = ~(clean == -1.0).all(axis=0)
+    real = features(utterance(np.concatenate([pad, mix(word, "white", 0.0, rng), pad])))
+    floors = [np.median(add_noise(clean, bank, snr, rng)[:, speech]) for snr in (40.0, 10.0, 0.0, -5.0)]
+    assert np.median(clean[:, speech]) - 0.02 < floors[0] < floors[1] < floors[2] < floors[3]  # louder, fuller
+    noised = add_noise(clean, bank, 0.0, rng)
+    assert noised.max() == pytest.approx(0.0) and noised.min() >= -1.0 and noised.shape == clean.shape
+    filled = (noised > -1.0).any(axis=0)
+    assert filled[speech].all() and speech.sum() <= filled.sum() <= speech.sum() + 2 * NOISE_MARGIN
+    assert not filled[0] and not filled[-1]  # noise alone a little around the utterance (as the detector cuts it)
+    # within a tenth of the scale (8 dB) of mixing the noise into the samples at the same ratio
+    assert abs(np.median(noised[:, speech]) - np.median(real[:, (real > -1.0).any(axis=0)])) < 0.1
 
 
 def test_other_synthesisers_speak_or_say_why_not():

@@ -55,6 +55,9 @@ def train(
         help="What the network is given: mel (the features alone) or mel+floor (also each band's level above "
         "its noise floor).",
     ),
+    feature_noise: float = typer.Option(
+        0.0, help="The share of clips that get fresh noise at each pass, added to their features (0: none)."
+    ),
 ) -> None:
     """Train the voice channel's word classifier on espeak-ng's tuning voices, and with --engines on other
     synthesisers' voices too (needs torch and espeak-ng; docs/consent.md lists the others).
@@ -76,6 +79,7 @@ def train(
         engine_takes=engine_takes,
         width=width,
         inputs=inputs,
+        feature_noise=feature_noise,
     )
     run(out, settings, progress=lambda line: typer.echo(line), cache=cache)
     typer.echo(f"Wrote {out}")
@@ -99,3 +103,24 @@ def ensemble(
 
     run([str(m) for m in members], out, cache, progress=lambda line: typer.echo(line), engine_takes=engine_takes)
     typer.echo(f"Wrote {out}")
+
+
+@app.command("threshold")
+@reports_errors
+def threshold(
+    model: Path = typer.Argument(..., help="A word model (.onnx)."),
+    out: Path = typer.Option(..., help="Where to write the copy with the new thresholds (.onnx)."),
+    yes: float | None = typer.Option(None, help="The p(yes) a yes needs (unchanged if not given)."),
+    no: float | None = typer.Option(None, help="The p(no) a no needs (unchanged if not given)."),
+    why: str = typer.Option("", help="How they were chosen, kept in the model's metadata."),
+) -> None:
+    """Copy a word model with other thresholds. A lower yes threshold takes more words for yes: choose it on the
+    tuning voices (benchmarks/voice_judges.py --yes-threshold on a --half held run), never on the test voices
+    (needs onnx, in the train extra).
+
+    Example: hredm voice threshold src/hredm/interaction/weights/yesno.onnx --yes 0.5 --out runs/low.onnx
+    """
+    from hredm.interaction.voice_train import with_thresholds
+
+    info = with_thresholds(model, out, yes=yes, no=no, why=why)
+    typer.echo(f"Wrote {out}: yes threshold {info['yes_threshold']:g}, no threshold {info['no_threshold']:g}")

@@ -58,9 +58,9 @@ def _mel_filters() -> np.ndarray:
     return filters
 
 
-def features(samples: np.ndarray) -> np.ndarray:
-    """The network's input for one utterance (int16 at 16 kHz): log-mel energies in dB below the utterance's
-    loudest, scaled to [-1, 0], centred in :data:`FRAMES` frames (silence, -1, around it). Shape (40, 160)."""
+def mel_power(samples: np.ndarray) -> np.ndarray:
+    """The mel bands' power in each 10 ms frame of ``samples`` (int16 at 16 kHz, pre-emphasised): shape
+    (frames, 40)."""
     x = np.asarray(samples, dtype=np.float64) / 32768.0
     x = np.append(x[:1], x[1:] - 0.97 * x[:-1])  # pre-emphasis
     win, hop = 400, 160
@@ -69,7 +69,14 @@ def features(samples: np.ndarray) -> np.ndarray:
     n = 1 + (len(x) - win) // hop
     frames = np.lib.stride_tricks.sliding_window_view(x, win)[::hop][:n] * np.hanning(win)
     power = np.abs(np.fft.rfft(frames, 512)) ** 2
-    db = 10 * np.log10(power @ _mel_filters().T + 1e-10)
+    return power @ _mel_filters().T
+
+
+def features(samples: np.ndarray) -> np.ndarray:
+    """The network's input for one utterance (int16 at 16 kHz): log-mel energies in dB below the utterance's
+    loudest, scaled to [-1, 0], centred in :data:`FRAMES` frames (silence, -1, around it). Shape (40, 160)."""
+    db = 10 * np.log10(mel_power(samples) + 1e-10)
+    n = len(db)
     db = np.clip(db - db.max(), -FLOOR_DB, 0.0) / FLOOR_DB
     out = np.full((FRAMES, N_MELS), -1.0)
     if n > FRAMES:

@@ -29,7 +29,17 @@ import numpy as np
 from hredm.errors import ConfigError, DataFileError
 from hredm.files import atomic_write_bytes
 from hredm.interaction import voice, voice_samples
-from hredm.interaction.voice_net import CLASSES, FRAMES, INPUTS, N_MELS, features, model_input
+from hredm.interaction.voice_net import (
+    CLASSES,
+    FLOOR_DB,
+    FRAMES,
+    INPUTS,
+    N_MELS,
+    above_floor,
+    features,
+    mel_power,
+    model_input,
+)
 
 YES_TEXTS = ("yes", "yes.", "yes!")
 NO_TEXTS = ("no", "no.", "no!")
@@ -73,6 +83,8 @@ class TrainSettings:
     width: The network's channels, as a multiple of (16, 32, 64, 64) (the shipped model: 2).
     inputs: What the network is given (``voice_net.INPUTS``): the features alone, or also each band's level above
         its noise floor.
+    feature_noise: The share of clips that get fresh noise at each pass, added to their features
+        (:func:`add_noise`; 0: none, the shipped model's recipe).
     """
 
     answer_takes: int = 16
@@ -86,8 +98,11 @@ class TrainSettings:
     engine_takes: int = 3
     width: int = 1
     inputs: str = "mel"
+    feature_noise: float = 0.0
 
     def __post_init__(self) -> None:
+        if not 0 <= self.feature_noise <= 1:
+            raise ConfigError(f"feature_noise must be in [0, 1], got {self.feature_noise}")
         if not 1 <= self.width <= 8:
             raise ConfigError(f"width must be in [1, 8], got {self.width}")
         if self.inputs not in INPUTS:
@@ -199,12 +214,76 @@ def _network(width: int = 1, channels: int = 1):
     return Net()
 
 
-def _spec_augment(x, rng: np.random.Generator):
+NOISE_SNRS = (-5.0, 10.0)
+"""The signal-to-noise ratios (dB) of the noise :func:`add_noise` adds at each pass: uniform between these.
+Added to the features, noise is milder than mixed into the samples at the same ratio: for the shipped
+classifier, the mean p of the right answer for 24 words of the held voices (yes and no) was 0.77 with features
+noised at 0 dB, 0.80 with samples mixed at 5 dB (0.91 and 0.88 at 10 dB)."""
+
+
+NOISE_MARGIN = 20
+"""Frames of noise alone :func:`add_noise` may add on each side of an utterance (0.2 s)."""
+
+
+def noise_bank(
+    rng: np.random.Generator, per_kind: int = 30, kinds: tuple[str, ...] = voice_samples.NOISES[:-1]
+) -> np.ndarray:
+    """Noises of each of ``kinds`` (every kind of ``voice_samples.NOISES`` but silence), as mel band powers
+    (n, 168 frames, 40), each scaled so that added to the mel powers of an utterance whose mean power (over its
+    frames, summed over bands) is 1 it gives what mixing the noise into the word's samples at 0 dB SNR gives. The
+    scale is measured on a word of a tuning voice for each noise: its spectrum differs from the noise's,
+    pre-emphasis weighs them differently, and the detector's cut holds silence around the word that the word's RMS
+    does not."""
+    tune = voice_samples.voices("tune")
+    profiles = []
+    for kind in kinds:
+        for _ in range(per_kind):
+            text = ("yes", "no", "hello", "later", "guess")[int(rng.integers(5))]
+            word = voice_samples.espeak(text, tune[int(rng.integers(len(tune)))], int(rng.integers(100, 241)),
+                                        int(rng.integers(10, 91)))  # fmt: skip
+            level = 20 * np.log10(max(float(np.sqrt(np.mean(word.astype(np.float64) ** 2))), 1e-9) / 32768)
+            noise = voice_samples.noise(kind, 1.7, rng, level)
+            found = utterance(np.concatenate([np.zeros(4000, np.int16), word, np.zeros(4000, np.int16)]))
+            if found is not None:  # the utterance as the detector cuts it: what add_noise measures
+                profiles.append(mel_power(noise)[:170] / mel_power(found).sum(axis=1).mean())
+    return np.stack(profiles)
+
+
+def add_noise(f: np.ndarray, bank: np.ndarray, snr_db: float, rng: np.random.Generator) -> np.ndarray:
+    """Features ``f`` (40, 160) of one utterance with a noise of ``bank`` (:func:`noise_bank`) under it at
+    ``snr_db``: its power added to the utterance's in each mel band and frame, then the features made again
+    (in dB below the loudest, floored at 80 dB). The detector cuts noisy speech longer (about 0.15 s more on
+    each side for white noise at 0 to 10 dB): up to :data:`NOISE_MARGIN` frames of the window on each side of the
+    utterance are added to it, noise alone; the rest of the window stays silence."""
+    speech = ~(f == -1.0).all(axis=0)
+    if not speech.any():
+        return f
+    first, last = np.flatnonzero(speech)[[0, -1]]
+    level = (10.0 ** (f[:, first : last + 1].astype(np.float64) * FLOOR_DB / 10)).sum(axis=0).mean()
+    margin = min(int(rng.integers(0, NOISE_MARGIN + 1)), int(first), FRAMES - 1 - int(last))
+    speech[first - margin : last + margin + 1] = True
+    n = int(speech.sum())
+    power = 10.0 ** (f[:, speech].astype(np.float64) * FLOOR_DB / 10)  # relative to the loudest
+    profile = bank[int(rng.integers(len(bank)))]
+    at = int(rng.integers(0, len(profile) - n + 1))
+    power = power + profile[at : at + n].T * level * 10 ** (-snr_db / 10)
+    db = 10 * np.log10(power)
+    out = f.copy()
+    out[:, speech] = np.clip(db - db.max(), -FLOOR_DB, 0.0) / FLOOR_DB
+    return out
+
+
+def _spec_augment(x, rng: np.random.Generator, bank: np.ndarray | None = None, noised: float = 0.0):
     import torch
 
     x = x.clone()
     bands = torch.arange(N_MELS, dtype=torch.float32)
     for i in range(len(x)):
+        if bank is not None and rng.random() < noised:  # fresh noise at each pass (the first channel: the features)
+            snr = float(rng.uniform(*NOISE_SNRS))
+            x[i, 0] = torch.from_numpy(add_noise(x[i, 0].numpy(), bank, snr, rng).astype(np.float32))
+            if x.shape[1] == 2:
+                x[i, 1] = torch.from_numpy(above_floor(x[i, 0].numpy()))
         # A longer or shorter vocal tract (VTLP): the mel bands stretched by up to 12 %, so that the network
         # does not learn a few speakers' formants
         where = (bands * float(rng.uniform(0.88, 1.12))).clamp(0, N_MELS - 1)
@@ -279,13 +358,14 @@ def train(
     schedule = torch.optim.lr_scheduler.OneCycleLR(optimizer, max_lr=2e-3, total_steps=steps)
     x_fit, x_held = model_input(x_fit, settings.inputs), model_input(x_held, settings.inputs)
     xt, yt = torch.from_numpy(x_fit), torch.from_numpy(y_fit)
+    bank = noise_bank(np.random.default_rng(settings.seed + 1)) if settings.feature_noise > 0 else None
     for epoch in range(settings.epochs):
         model.train()
         order = torch.from_numpy(rng.permutation(len(yt)))
         total = 0.0
         for i in range(0, len(order), 64):
             batch = order[i : i + 64]
-            loss = loss_fn(model(_spec_augment(xt[batch], rng)), yt[batch])
+            loss = loss_fn(model(_spec_augment(xt[batch], rng, bank, settings.feature_noise)), yt[batch])
             optimizer.zero_grad()
             loss.backward()
             optimizer.step()
@@ -310,7 +390,7 @@ def train(
         "settings": {"answer_takes": settings.answer_takes, "hard_takes": settings.hard_takes,
                      "noises": settings.noises, "epochs": settings.epochs, "seed": settings.seed,
                      "engines": settings.engines, "engine_takes": settings.engine_takes, "width": settings.width,
-                     "inputs": settings.inputs},
+                     "inputs": settings.inputs, "feature_noise": settings.feature_noise},
     }  # fmt: skip
     progress(f"thresholds: yes {yes_threshold:.3f} (held-out recall {yes_recall:.3f}, false accept {yes_fa:.4f}), "
              f"no {no_threshold:.3f} (recall {no_recall:.3f})")  # fmt: skip
@@ -463,6 +543,46 @@ def ensemble(
     )  # fmt: skip
     progress(f"thresholds: yes {yes_threshold:.3f} (held-out recall {yes_recall:.3f}, false accept {yes_fa:.4f}), "
              f"no {no_threshold:.3f} (recall {no_recall:.3f})")  # fmt: skip
+    del proto.metadata_props[:]
+    entry = proto.metadata_props.add()
+    entry.key, entry.value = "hredm_yesno", json.dumps(info)
+    atomic_write_bytes(out, proto.SerializeToString())
+    return info
+
+
+def with_thresholds(
+    model: str | Path, out: str | Path, yes: float | None = None, no: float | None = None, why: str = ""
+) -> dict[str, object]:
+    """A copy of word model ``model`` at ``out`` with other thresholds (``None``: as they were), and ``why`` (how
+    they were chosen) kept in its metadata beside the ones before. Returns the metadata written; nothing is
+    written when anything fails.
+
+    A lower yes threshold takes more yeses, and more words that are not yes: choose it on the voices thresholds
+    are chosen on (``benchmarks/voice_judges.py --yes-threshold`` on a ``--half held`` run), and measure the test
+    halves after.
+
+    Raises:
+        ConfigError: For a threshold outside (0.5, 1) (below 0.5 another class can be likelier than the one taken),
+            or neither given.
+        DataFileError: If ``model`` is not a model of ours.
+    """
+    import onnx
+
+    from hredm.interaction.voice_net import WordNet
+
+    if yes is None and no is None:
+        raise ConfigError("give a yes threshold, a no threshold, or both")
+    for name, value in (("yes", yes), ("no", no)):
+        if value is not None and not 0.5 <= value < 1:
+            raise ConfigError(f"the {name} threshold must be in [0.5, 1), got {value}")
+    net = WordNet(model)  # checked as the recogniser checks it
+    info = dict(net.info)
+    before = {"yes": net.yes_threshold, "no": net.no_threshold}
+    info["yes_threshold"] = before["yes"] if yes is None else float(yes)
+    info["no_threshold"] = before["no"] if no is None else float(no)
+    previous = info.get("thresholds_changed")
+    info["thresholds_changed"] = [*(previous if isinstance(previous, list) else []), {"before": before, "why": why}]
+    proto = onnx.load(str(model))
     del proto.metadata_props[:]
     entry = proto.metadata_props.add()
     entry.key, entry.value = "hredm_yesno", json.dumps(info)
