@@ -127,8 +127,10 @@ def test_a_model_is_copied_with_other_thresholds_and_bad_ones_are_refused(tmp_pa
     assert result.exit_code == 0, result.output
     shipped, low = WordNet(), WordNet(out)
     assert low.yes_threshold == 0.5 and low.no_threshold == shipped.no_threshold
+    before = shipped.info.get("thresholds_changed", [])
     assert low.info["thresholds_changed"] == [  # the ones before are kept, with why
-        {"before": {"yes": shipped.yes_threshold, "no": shipped.no_threshold}, "why": "replay"}
+        *before,  # type: ignore[misc]
+        {"before": {"yes": shipped.yes_threshold, "no": shipped.no_threshold}, "why": "replay"},
     ]
     word = (np.random.default_rng(1).standard_normal(8000) * 3000).astype(np.int16)
     assert low.scores(word) == shipped.scores(word)  # the same network

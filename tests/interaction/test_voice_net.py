@@ -146,7 +146,7 @@ def test_pocketsphinx_must_agree_unless_the_classifier_is_sure():
 
     yes = espeak("yes", "en-us+f2", 150, 50)
     p_yes = YesNoRecognizer(VoiceSettings(judges="net")).hear(yes).scores.yes
-    assert p_yes > 0.9
+    assert p_yes > WordNet().yes_threshold + 0.1  # above the threshold: a yes of the classifier
     for judges, sure_yes, answer in [("net+sphinx", p_yes - 0.01, "yes"), ("net+sphinx", p_yes + 0.001, None),
                                      ("net+sphinx", 1.0, None), ("net", 1.0, "yes")]:  # fmt: skip
         recognizer = YesNoRecognizer(VoiceSettings(judges=judges, sure_yes=sure_yes))
