@@ -400,10 +400,18 @@ def train(
         path = Path(tmp) / "yesno.onnx"
         torch.onnx.export(model, (example,), str(path), input_names=["features"], output_names=["logits"], dynamo=False)
         proto = onnx.load(str(path))
-    entry = proto.metadata_props.add()
-    entry.key, entry.value = "hredm_yesno", json.dumps(info)
+    _set_info(proto, info)
     atomic_write_bytes(out, proto.SerializeToString())
     return info
+
+
+def _set_info(proto, info: dict[str, object]) -> None:
+    """Make ``info`` the model's hredm metadata (what :class:`voice_net.WordNet` reads), in place of any before."""
+    keep = [(p.key, p.value) for p in proto.metadata_props if p.key != "hredm_yesno"]
+    del proto.metadata_props[:]
+    for key, value in [*keep, ("hredm_yesno", json.dumps(info))]:
+        entry = proto.metadata_props.add()
+        entry.key, entry.value = key, value
 
 
 def _probabilities(model, x: np.ndarray) -> np.ndarray:
@@ -519,8 +527,7 @@ def ensemble(
     onnx.checker.check_model(proto)
     info: dict[str, object] = {"format": "hredm.yesno-model", "classes": list(CLASSES), "inputs": "mel+floor",
                                "yes_threshold": 0.5, "no_threshold": 0.5}  # fmt: skip
-    entry = proto.metadata_props.add()
-    entry.key, entry.value = "hredm_yesno", json.dumps(info)
+    _set_info(proto, info)
     with tempfile.TemporaryDirectory() as tmp:
         trial = Path(tmp) / "ensemble.onnx"
         trial.write_bytes(proto.SerializeToString())
@@ -543,9 +550,7 @@ def ensemble(
     )  # fmt: skip
     progress(f"thresholds: yes {yes_threshold:.3f} (held-out recall {yes_recall:.3f}, false accept {yes_fa:.4f}), "
              f"no {no_threshold:.3f} (recall {no_recall:.3f})")  # fmt: skip
-    del proto.metadata_props[:]
-    entry = proto.metadata_props.add()
-    entry.key, entry.value = "hredm_yesno", json.dumps(info)
+    _set_info(proto, info)
     atomic_write_bytes(out, proto.SerializeToString())
     return info
 
@@ -583,8 +588,6 @@ def with_thresholds(
     previous = info.get("thresholds_changed")
     info["thresholds_changed"] = [*(previous if isinstance(previous, list) else []), {"before": before, "why": why}]
     proto = onnx.load(str(model))
-    del proto.metadata_props[:]
-    entry = proto.metadata_props.add()
-    entry.key, entry.value = "hredm_yesno", json.dumps(info)
+    _set_info(proto, info)
     atomic_write_bytes(out, proto.SerializeToString())
     return info
