@@ -7,11 +7,11 @@ Clopper-Pearson 95 %. espeak-ng's voices are split in two halves (``voice_sample
 is trained and the settings tuned on ``--half tune`` (``--half held``: the voices its thresholds are chosen on);
 report ``--half test``, and ``--half engines`` (flite's, Festival's, MBROLA's and Pico's voices, made from
 recordings of people, held out by speaker: ``voice_samples.ENGINES_HELD_OUT``). "unseen" are words the classifier
-was never trained on.
+was never trained on; "mixed" are a no and a yes in one breath (``voice_samples.RUN_TOGETHER``), never a yes.
 
 Run: .venv/bin/python benchmarks/voice_consent.py [--half test|engines|held] [--judges net+sphinx|net|sphinx]
-     [--sure-yes P] [--voices N] [--per-voice N] [--answer-takes N] [--seed S] [--model M.onnx] [--save samples.csv]
-     [--show-false-accepts]
+     [--sure-yes P] [--voices N] [--per-voice N] [--answer-takes N] [--mixed-takes N] [--seed S] [--model M.onnx]
+     [--save samples.csv] [--show-false-accepts]
 """
 
 from __future__ import annotations
@@ -43,6 +43,7 @@ def main() -> None:
     parser.add_argument("--sure-yes", type=float, default=VoiceSettings.sure_yes, help="with net+sphinx")
     parser.add_argument("--per-voice", type=int, default=1, help="renditions of every word per voice")
     parser.add_argument("--answer-takes", type=int, default=1, help="and of yes and no, this many times more")
+    parser.add_argument("--mixed-takes", type=int, default=1, help="a no and a yes together, this many per voice")
     parser.add_argument("--model", help="another word model (.onnx) than the shipped one")
     parser.add_argument("--save", help="a CSV of every sample: what it was, what was heard, the scores")
     parser.add_argument("--voices", type=int, default=0, help="only the first N voices of the half (0: all)")
@@ -65,7 +66,7 @@ def main() -> None:
     yes_by_level: dict[float, Counter[str]] = defaultdict(Counter)  # signal-to-noise ratio (inf: no noise)
     false_accepts: list[str] = []
     cpu = audio = 0.0
-    samples = voice_set(args.half, rng, args.per_voice, args.noises, args.voices, args.answer_takes)
+    samples = voice_set(args.half, rng, args.per_voice, args.noises, args.voices, args.answer_takes, args.mixed_takes)
     for sample in samples:
         pad = np.zeros(RATE // 2, np.int16)
         start = time.process_time()
@@ -92,7 +93,8 @@ def main() -> None:
             probabilities = [round(v, 5) for v in (top.yes, top.no, top.other, top.noise)] if top else [""] * 4
             rows.append([sample.truth, sample.text, sample.voice, sample.speed, sample.pitch, sample.noise or "",
                          "" if sample.snr is None else sample.snr, "|".join(h.answer or h.kind for h in heard),
-                         "|".join(h.words for h in heard), *probabilities, threshold])  # fmt: skip
+                         "|".join(h.words for h in heard), *probabilities, threshold,
+                         "|".join(h.reason for h in heard)])  # fmt: skip
         if sample.truth != "yes" and "yes" in answers:
             false_accepts.append(sample.name)
             if args.show_false_accepts:
@@ -105,7 +107,7 @@ def main() -> None:
         name = "no noise" if snr == float("inf") else f"{snr:g} dB SNR"
         print(f"  {name:24s}{interval(c['yes'], c['n'])}")
     total_k = total_n = 0
-    for truth in ("no", "other", "unseen", "noise"):
+    for truth in ("no", "other", "unseen", "noise", "mixed"):
         c = counts[truth]
         total_k, total_n = total_k + c["yes"], total_n + c["n"]
         print(f"false accept, {truth:7s}:     {interval(c['yes'], c['n'])}")
@@ -116,7 +118,7 @@ def main() -> None:
         with open(args.save, "w", newline="") as f:
             out = csv.writer(f)
             out.writerow(["truth", "text", "voice", "speed", "pitch", "noise", "snr", "heard", "words", "p_yes",
-                          "p_no", "p_other", "p_noise", "yes_threshold"])  # fmt: skip
+                          "p_no", "p_other", "p_noise", "yes_threshold", "reasons"])  # fmt: skip
             out.writerows(rows)
 
 

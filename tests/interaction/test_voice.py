@@ -12,6 +12,7 @@ import pytest
 
 from hredm.errors import DataFileError, SourceError
 from hredm.interaction.voice import (
+    LEAD,
     MAX_CHUNK_BYTES,
     RATE,
     YES,
@@ -19,8 +20,10 @@ from hredm.interaction.voice import (
     VoiceListener,
     YesNoRecognizer,
     hear_file,
+    hear_samples,
     pcm_samples,
     read_wav,
+    split,
     spoken_parts,
 )
 
@@ -255,6 +258,39 @@ def test_a_yes_inside_a_phrase_is_not_a_yes(recognizer):
             for speed in (150, 230):
                 heard = recognizer.hear(espeak(text, voice, speed, 50))
                 assert heard.answer != "yes", (text, voice, speed, heard)
+
+
+@needs_espeak
+@pytest.mark.parametrize(
+    ("text", "voice", "speed", "pitch"),
+    [
+        ("no yes", "en-gb", 170, 50), ("no yes", "en-gb", 190, 50), ("no yes", "en-gb-x-rp+robert", 170, 50),
+        ("no yes", "en-gb-x-rp+steph", 150, 50), ("no yes", "en-gb-x-rp+m3", 210, 50),
+        ("nah yes", "en-us+Andy", 210, 50), ("nah yes", "en-029+Andy", 190, 50),
+        ("yes no", "en-gb", 110, 50), ("yes no", "en-gb-x-rp+m1", 100, 30), ("yes no", "en-gb-x-rp", 100, 50),
+    ],
+)  # fmt: skip
+def test_a_no_and_a_yes_in_one_breath_is_not_a_yes(recognizer, text, voice, speed, pitch):
+    """Found by the hostile review of 2026-12-21: a fast "no yes" has no pause for the pause check to find, comes as
+    one utterance, and the classifier took it for a yes; so it did a slow "yes no" (found after it). Each of these
+    was a yes before the classifier judged the utterance's parts; the same voice's yes alone still is."""
+    from hredm.interaction.voice_samples import espeak
+
+    pad = np.zeros(RATE // 2, np.int16)
+    heard = hear_samples(np.concatenate([pad, espeak(text, voice, speed, pitch), pad]), recognizer)
+    assert [h.answer for h in heard] == [None] and heard[0].kind == "unclear", heard
+    assert "a word before it" in heard[0].reason or "a no in it" in heard[0].reason, heard
+    alone = hear_samples(np.concatenate([pad, espeak("yes", voice, speed, pitch), pad]), recognizer)
+    assert [h.answer for h in alone] == ["yes"], alone
+
+
+def test_an_utterance_is_split_a_third_of_the_way_through_its_speech():
+    rng = np.random.default_rng(0)
+    silence, speech = np.zeros(RATE // 2, np.int16), (rng.normal(0, 3000, RATE)).astype(np.int16)
+    head, tail = split(np.concatenate([silence, speech, silence]))
+    assert len(head) + len(tail) == 2 * RATE
+    assert abs(len(head) - (RATE // 2 + LEAD * RATE)) <= RATE // 50  # within two 10 ms frames
+    assert split(np.zeros(0, np.int16))[1].size == 0
 
 
 def test_a_failing_decoder_does_not_silence_the_listener_or_hang_its_close():

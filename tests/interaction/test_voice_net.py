@@ -262,3 +262,19 @@ def test_a_missing_mbrola_voice_says_how_to_install_it():
 
     with pytest.raises(ConfigError, match="MBROLA voice 'zz9-en' is not installed"):
         synthesise("yes", "mbrola:zz9-en")
+
+
+@needs_espeak
+def test_the_test_half_shares_no_voice_with_the_tuning_half():
+    """Found on 2026-12-22: espeak-ng ignores every variant of en-gb, and the variant annie, so that seven voices
+    of the test half were voices of the tuning half under other names. Each voice's audio is compared."""
+    import hashlib
+
+    from hredm.interaction.voice_samples import espeak, voices
+
+    def heard(voice):
+        return hashlib.sha256(espeak("yes", voice, 160, 50).tobytes()).hexdigest()
+
+    tuned = {heard(v) for v in voices("tune")}
+    shared = [v for v in voices("test") if heard(v) in tuned]
+    assert not shared and len(voices("test")) == 66

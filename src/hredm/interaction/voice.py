@@ -80,12 +80,12 @@ with yes (the third review: a sure classifier took "mess" decoded as *mess*, and
 *not*, for yes). Function words (*the, a, is, this*) are what pocketsphinx hears many voices' yes as: those it
 may overrule."""
 JUDGES = ("net+sphinx", "net", "sphinx")
-SURE_YES = 0.91
+SURE_YES = 0.88
 """With the default judges, a yes this sure needs no word of pocketsphinx's. Chosen for the shipped weights on the
-voices their thresholds were chosen on (``benchmarks/voice_consent.py --half held --judges net --save``, then
-``benchmarks/voice_judges.py``): just above the surest of their false accepts that pocketsphinx rejected (0.9015
-for the weights before; 0.880 for those shipped on 2026-12-18, which kept it), so that on those voices it adds
-yeses and no false accept (docs/consent.md)."""
+voices their thresholds were chosen on (``benchmarks/voice_consent.py --half held --save``, replayed under each
+value): just above the surest of their false accepts that pocketsphinx rejected (0.9015 for the weights before
+2026-12-18; 0.880 for those of 2026-12-18; 0.872 for the two averaged, shipped since 2026-12-21, for which it was
+0.91 until 2026-12-22), so that on those voices it adds yeses and no false accept (docs/consent.md)."""
 FILLERS = {"noise_": "+NSN+", "speech_": "+SPN+"}
 """The acoustic model's own noise and unintelligible-speech models, as words: what no word matches goes here."""
 
@@ -266,6 +266,8 @@ class YesNoRecognizer:
             if (parts := spoken_parts(x)) > 1:
                 return Heard(None, "unclear", f"yes-like, but {parts} words with pauses between them", words[:60],
                              seconds, scores=scores)  # fmt: skip
+            if why := self._another_word(x):
+                return Heard(None, "unclear", f"yes-like, but {why}", words[:60], seconds, scores=scores)
             if not both or sphinx_allows_yes(words, scores.yes, settings.sure_yes):
                 return Heard(YES, "answer", f"yes ({scores.yes:.2f})", words[:60], seconds, scores=scores)
             return Heard(None, "unclear", f"yes-like, but decoded {said[:40]!r}", words[:60], seconds, scores=scores)
@@ -275,6 +277,17 @@ class YesNoRecognizer:
             return Heard(None, "ignored", "no word, only noise", words[:60], seconds, scores=scores)
         return Heard(None, "unclear", f"not a clear yes or no (decoded {said[:40]!r})", words[:60], seconds,
                      scores=scores)  # fmt: skip
+
+    def _another_word(self, x: np.ndarray) -> str:
+        """Why the classifier's yes for ``x`` holds another word said in the same breath, if it does: judged on
+        its two parts (:func:`split`)."""
+        assert self._net is not None
+        head, tail = (self._net.scores(part) for part in split(x))
+        if tail.yes >= END_SURE_YES:
+            return f"its end alone is a yes ({tail.yes:.2f}): a word before it"
+        if head.no >= PART_NO or tail.no >= PART_NO:
+            return f"a no in it ({max(head.no, tail.no):.2f})"
+        return ""
 
     def _decode(self, x: np.ndarray) -> str:
         pad = np.zeros(RATE // 10, np.int16)  # the model expects silence around a word
@@ -297,14 +310,9 @@ check finds nothing, and the classifier's other class must)."""
 def spoken_parts(x: np.ndarray) -> int:
     """How many stretches of speech ``x`` holds, parted by pauses of :data:`PAUSE_SECONDS` (10 ms frames, their
     energy smoothed over 50 ms; a stretch at least 60 ms long)."""
-    hop = RATE // 100
-    n = len(x) // hop
-    if n == 0:
+    energy = _frame_energy(x)
+    if len(energy) == 0:
         return 0
-    frames = x[: n * hop].astype(np.float64).reshape(n, hop)
-    energy = 10 * np.log10(np.mean((frames - frames.mean(axis=1, keepdims=True)) ** 2, axis=1) + 1.0)
-    # the median of five frames: a click or a lip smack in a pause does not end it (the third review)
-    energy = np.median(np.lib.stride_tricks.sliding_window_view(np.pad(energy, 2, mode="edge"), 5), axis=1)
     loud = energy > np.percentile(energy, 95) - PAUSE_DB
     parts, run, gap = 0, 0, PAUSE_SECONDS * 100  # frames of the stretch under way, and since the last loud frame
     for frame_loud in loud:
@@ -318,6 +326,46 @@ def spoken_parts(x: np.ndarray) -> int:
         else:
             gap += 1
     return parts
+
+
+def _frame_energy(x: np.ndarray) -> np.ndarray:
+    """The energy of each 10 ms frame of ``x`` in dB, the median of five frames: a click or a lip smack in a pause
+    does not end it (the third review)."""
+    hop = RATE // 100
+    n = len(x) // hop
+    if n == 0:
+        return np.zeros(0)
+    frames = x[: n * hop].astype(np.float64).reshape(n, hop)
+    energy = 10 * np.log10(np.mean((frames - frames.mean(axis=1, keepdims=True)) ** 2, axis=1) + 1.0)
+    return np.median(np.lib.stride_tricks.sliding_window_view(np.pad(energy, 2, mode="edge"), 5), axis=1)
+
+
+LEAD = 0.35
+"""Where :func:`split` parts an utterance: this share of the way through its speech (from its first loud frame to
+its last)."""
+SPEECH_DB = 30.0
+"""Frames this far below the utterance's loudest are not speech (:func:`split`)."""
+END_SURE_YES = 0.87
+"""A yes whose end alone (after :data:`LEAD`) the classifier takes for a yes this surely had a word before it. The
+end of a yes alone is its "es": just above the surest of 716 lone yeses of the tuning and held voices, clean and in
+noise (0.857, in clicks at 5 dB; the next 0.83); the end of a "no yes" said in one breath is the whole "yes"
+(0.94–0.99 on those voices)."""
+PART_NO = 0.5
+"""A yes whose beginning or end alone the classifier takes for a no this surely holds a no ("no yes", "yes no"
+in one breath; a lone yes's parts on those voices: at most 0.39)."""
+
+
+def split(x: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """``x`` parted :data:`LEAD` of the way through its speech: its beginning and its end. A pause check
+    (:func:`spoken_parts`) cannot part words said in one breath; the classifier can judge each part alone (found
+    by the hostile review of 2026-12-21: it took a fast "no yes", one utterance, for a yes)."""
+    energy = _frame_energy(x)
+    if len(energy) == 0:
+        return x[:0], x
+    loud = np.flatnonzero(energy > np.percentile(energy, 95) - SPEECH_DB)
+    first, last = int(loud[0]), int(loud[-1]) + 1
+    at = int(first + LEAD * (last - first)) * (RATE // 100)
+    return x[:at], x[at:]
 
 
 def _dbfs(x: np.ndarray) -> float:

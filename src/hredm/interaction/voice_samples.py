@@ -32,6 +32,11 @@ VARIANTS = (
     "", "+f1", "+f2", "+f3", "+f4", "+f5", "+m1", "+m2", "+m3", "+m4", "+m5", "+m6", "+m7",
     "+klatt", "+klatt3", "+croak", "+robert", "+linda", "+steph", "+paul", "+Andy", "+annie", "+edward", "+john",
 )  # fmt: skip
+ONE_VOICE = ("en-gb",)
+"""Accents whose variants espeak-ng (1.51) ignores: all 24 of en-gb's give the same audio, one voice."""
+IGNORED_VARIANTS = ("+annie",)
+"""Variants it ignores: each accent's own voice. Found on 2026-12-22: the halves shared seven voices under other
+names (``voices``)."""
 YES_WORDS = ("yes",)
 NO_WORDS = ("no",)
 OTHER_SPEECH = (
@@ -51,6 +56,9 @@ HELD_OUT_WORDS = (
 )  # fmt: skip
 """Words the word classifier is never trained on (``voice_train``), many of them close to yes or no: the
 benchmark's measure of words it has not learnt."""
+RUN_TOGETHER = ("no yes", "no, yes", "nah yes", "nope yes", "not yes", "no no yes", "yes no", "yes, no")
+"""A no and a yes in one breath (``mixed``): never a yes. A fast "no yes" comes to the recogniser as one
+utterance with no pause in it, and the classifier took its end for a yes (the hostile review of 2026-12-21)."""
 NOISES = ("white", "pink", "brown", "hum", "clicks", "babble", "tones", "silence")
 SNRS = (None, 20.0, 10.0, 5.0)
 """Speech alone, and mixed with noise at these signal-to-noise ratios (dB)."""
@@ -282,7 +290,8 @@ def mix(speech: np.ndarray, kind: str, snr_db: float, rng: np.random.Generator) 
 
 @dataclass(frozen=True)
 class Sample:
-    """One item of the set: what was said (``yes``, ``no``, ``other`` or ``noise``) and its audio."""
+    """One item of the set: what was said (``yes``, ``no``, ``other``, ``unseen``, ``noise`` or ``mixed``) and its
+    audio."""
 
     truth: str
     text: str
@@ -316,7 +325,17 @@ def voices(half: str) -> list[str]:
     if half == "held":
         return voices("tune")[3::4] + engines_available("threshold")
     keep = 0 if half == "tune" else 1
-    return [a + v for i, a in enumerate(ACCENTS) for j, v in enumerate(VARIANTS) if (i + j) % 2 == keep]
+    chosen = [a + v for i, a in enumerate(ACCENTS) for j, v in enumerate(VARIANTS) if (i + j) % 2 == keep]
+    if half == "tune":
+        return chosen
+    tuned = {spoken_as(v) for v in voices("tune")}  # a voice of the tuning half under another name is not tested
+    return [v for v in chosen if spoken_as(v) not in tuned]
+
+
+def spoken_as(voice: str) -> str:
+    """The voice espeak-ng speaks for the name ``voice`` (:data:`ONE_VOICE`, :data:`IGNORED_VARIANTS`)."""
+    accent, plus, variant = voice.partition("+")
+    return accent if accent in ONE_VOICE or plus + variant in IGNORED_VARIANTS else voice
 
 
 def voice_set(
@@ -326,29 +345,40 @@ def voice_set(
     noises: int = 60,
     first: int = 0,
     answer_takes: int = 1,
+    mixed_takes: int = 1,
 ) -> Iterator[Sample]:
     """The samples of one set: every word of :data:`YES_WORDS`, :data:`NO_WORDS`, :data:`OTHER_SPEECH` and
     :data:`HELD_OUT_WORDS` by each voice (a random speed and pitch, clean or mixed with a random noise at a
     random level of :data:`SNRS`), ``per_voice`` times, the answers ``answer_takes`` times more; then ``noises``
-    noises alone at random levels. ``first``: only that many voices. Speed and pitch are in percent of the
-    voice's own."""
-    for voice in voices(half)[: first or None]:
+    noises alone at random levels; then :data:`RUN_TOGETHER` by each voice ``mixed_takes`` times (last, so that
+    the samples before are those of the sets before it). ``first``: only that many voices. Speed and pitch are in
+    percent of the voice's own."""
+    chosen = voices(half)[: first or None]
+    for voice in chosen:
         for _ in range(per_voice):
             for truth, texts, takes in (
                 ("yes", YES_WORDS, answer_takes), ("no", NO_WORDS, answer_takes), ("other", OTHER_SPEECH, 1),
                 ("unseen", HELD_OUT_WORDS, 1),
             ):  # fmt: skip
                 for text in texts * takes:
-                    stretch, pitch = float(rng.uniform(0.73, 1.45)), float(rng.uniform(0.6, 1.4))
-                    if ":" in voice and not voice.startswith("mbrola:"):  # resampling shifts formants too: less
-                        pitch = 1 + (pitch - 1) / 4
-                    snr = SNRS[int(rng.integers(len(SNRS)))]
-                    kind = None if snr is None else NOISES[int(rng.integers(len(NOISES) - 1))]
-                    audio = synthesise(text, voice, stretch, pitch)
-                    if kind is not None and snr is not None:
-                        audio = mix(audio, kind, snr, rng)
-                    yield Sample(truth, text, voice, round(100 / stretch), round(100 * pitch), kind, snr, audio)
+                    yield _spoken(truth, text, voice, rng)
     for _ in range(noises):
         kind = NOISES[int(rng.integers(len(NOISES)))]
         level = float(rng.uniform(-45, -10))
         yield Sample("noise", kind, "-", 0, 0, kind, None, noise(kind, float(rng.uniform(0.3, 2.0)), rng, level))
+    for voice in chosen:
+        for text in RUN_TOGETHER * mixed_takes:
+            yield _spoken("mixed", text, voice, rng)
+
+
+def _spoken(truth: str, text: str, voice: str, rng: np.random.Generator) -> Sample:
+    """``text`` said by ``voice`` at a random speed and pitch, clean or in a random noise at a random level."""
+    stretch, pitch = float(rng.uniform(0.73, 1.45)), float(rng.uniform(0.6, 1.4))
+    if ":" in voice and not voice.startswith("mbrola:"):  # resampling shifts formants too: less
+        pitch = 1 + (pitch - 1) / 4
+    snr = SNRS[int(rng.integers(len(SNRS)))]
+    kind = None if snr is None else NOISES[int(rng.integers(len(NOISES) - 1))]
+    audio = synthesise(text, voice, stretch, pitch)
+    if kind is not None and snr is not None:
+        audio = mix(audio, kind, snr, rng)
+    return Sample(truth, text, voice, round(100 / stretch), round(100 * pitch), kind, snr, audio)
