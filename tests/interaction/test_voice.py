@@ -284,6 +284,21 @@ def test_a_no_and_a_yes_in_one_breath_is_not_a_yes(recognizer, text, voice, spee
     assert [h.answer for h in alone] == ["yes"], alone
 
 
+@needs_espeak
+def test_a_click_after_a_no_and_a_yes_in_one_breath_does_not_let_the_yes_through(recognizer):
+    """Found by the hostile review of 2026-12-22: a 30 ms burst of noise 130 ms after a "no yes" moved the cut into
+    the yes (too short to count as a word of its own, it still ended the speech later)."""
+    from hredm.interaction.voice_samples import espeak
+
+    said = espeak("no yes", "en-gb-x-rp+m3", 210, 50)
+    loud = np.flatnonzero(np.abs(said.astype(np.int32)) > 300)
+    said = said[loud[0] : loud[-1] + 1]
+    burst = np.random.default_rng(0).normal(0, 32768 * 10 ** (-12 / 20), RATE * 3 // 100).astype(np.int16)
+    pad, gap = np.zeros(RATE // 2, np.int16), np.zeros(RATE * 13 // 100, np.int16)
+    heard = hear_samples(np.concatenate([pad, said, gap, burst, pad]), recognizer)
+    assert "yes" not in [h.answer for h in heard], heard
+
+
 def test_an_utterance_is_split_a_third_of_the_way_through_its_speech():
     rng = np.random.default_rng(0)
     silence, speech = np.zeros(RATE // 2, np.int16), (rng.normal(0, 3000, RATE)).astype(np.int16)

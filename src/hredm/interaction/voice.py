@@ -280,13 +280,14 @@ class YesNoRecognizer:
 
     def _another_word(self, x: np.ndarray) -> str:
         """Why the classifier's yes for ``x`` holds another word said in the same breath, if it does: judged on
-        its two parts (:func:`split`)."""
+        its parts (:func:`split`, at each of :data:`CUTS`)."""
         assert self._net is not None
-        head, tail = (self._net.scores(part) for part in split(x))
-        if tail.yes >= END_SURE_YES:
-            return f"its end alone is a yes ({tail.yes:.2f}): a word before it"
-        if head.no >= PART_NO or tail.no >= PART_NO:
-            return f"a no in it ({max(head.no, tail.no):.2f})"
+        for at in CUTS:
+            head, tail = (self._net.scores(part) for part in split(x, at))
+            if at == LEAD and tail.yes >= END_SURE_YES:
+                return f"its end alone is a yes ({tail.yes:.2f}): a word before it"
+            if head.no >= PART_NO or tail.no >= PART_NO:
+                return f"a no in it ({max(head.no, tail.no):.2f})"
         return ""
 
     def _decode(self, x: np.ndarray) -> str:
@@ -341,31 +342,42 @@ def _frame_energy(x: np.ndarray) -> np.ndarray:
 
 
 LEAD = 0.35
-"""Where :func:`split` parts an utterance: this share of the way through its speech (from its first loud frame to
-its last)."""
+"""Where an utterance is cut to judge its end alone (:func:`split`): this share of the way through its speech."""
+CUTS = (LEAD, 0.5, 0.65)
+"""Where it is cut to judge each part for a no: a no after a yes ("yes no" in one breath) lies in the last half or
+third of the speech, and a no before it in the first (the hostile review of 2026-12-22: a cut at 35 % alone
+falls inside the yes of "yes no")."""
 SPEECH_DB = 30.0
 """Frames this far below the utterance's loudest are not speech (:func:`split`)."""
+SPEECH_FRAMES = 6
+"""And a stretch of louder frames shorter than this (10 ms frames) is a click, not speech: it does not move the
+cuts (the same review: a 30 ms burst after a "no yes" moved the cut into the yes)."""
 END_SURE_YES = 0.87
 """A yes whose end alone (after :data:`LEAD`) the classifier takes for a yes this surely had a word before it. The
 end of a yes alone is its "es": just above the surest of 716 lone yeses of the tuning and held voices, clean and in
 noise (0.857, in clicks at 5 dB; the next 0.83); the end of a "no yes" said in one breath is the whole "yes"
 (0.94–0.99 on those voices)."""
 PART_NO = 0.5
-"""A yes whose beginning or end alone the classifier takes for a no this surely holds a no ("no yes", "yes no"
-in one breath; a lone yes's parts on those voices: at most 0.39)."""
+"""A yes whose beginning or end alone, at any of :data:`CUTS`, the classifier takes for a no this surely holds a
+no ("no yes", "yes no" in one breath; a lone yes's parts on those voices: at most 0.41)."""
 
 
-def split(x: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """``x`` parted :data:`LEAD` of the way through its speech: its beginning and its end. A pause check
-    (:func:`spoken_parts`) cannot part words said in one breath; the classifier can judge each part alone (found
-    by the hostile review of 2026-12-21: it took a fast "no yes", one utterance, for a yes)."""
+def split(x: np.ndarray, at: float = LEAD) -> tuple[np.ndarray, np.ndarray]:
+    """``x`` cut ``at`` (a share) of the way through its speech, from its first stretch of at least
+    :data:`SPEECH_FRAMES` loud frames to its last: its beginning and its end. A pause check (:func:`spoken_parts`)
+    cannot part words said in one breath; the classifier can judge each part alone (found by the hostile review of
+    2026-12-21: it took a fast "no yes", one utterance, for a yes)."""
     energy = _frame_energy(x)
-    if len(energy) == 0:
+    loud = energy > np.percentile(energy, 95) - SPEECH_DB if len(energy) else np.zeros(0, bool)
+    edges = np.flatnonzero(np.diff(np.concatenate([[0], loud.astype(np.int8), [0]])))
+    stretches = [(int(i), int(j)) for i, j in zip(edges[::2], edges[1::2], strict=True) if j - i >= SPEECH_FRAMES]
+    if not stretches:
+        stretches = [(int(i), int(j)) for i, j in zip(edges[::2], edges[1::2], strict=True)]
+    if not stretches:
         return x[:0], x
-    loud = np.flatnonzero(energy > np.percentile(energy, 95) - SPEECH_DB)
-    first, last = int(loud[0]), int(loud[-1]) + 1
-    at = int(first + LEAD * (last - first)) * (RATE // 100)
-    return x[:at], x[at:]
+    first, last = stretches[0][0], stretches[-1][1]
+    cut = int(first + at * (last - first)) * (RATE // 100)
+    return x[:cut], x[cut:]
 
 
 def _dbfs(x: np.ndarray) -> float:
