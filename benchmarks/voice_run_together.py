@@ -1,0 +1,68 @@
+"""A no and a yes in one breath: how often the voice channel takes them for a yes (never right).
+
+espeak-ng speaks each pair of words as one phrase in SSML, each word at its own rate: the first word at 125 to
+250 % of the voice's rate and the second at 50 to 100 % for a no before the yes, the other way round for a yes
+before the no (a quick word run into a slow one leaves no pause to part them). Ten voices, clean. Each phrase is
+decided as a stream (``voice.hear_samples``, half a second of silence around it). The grid is the one the hostile
+review of 2026-12-22 used (docs/consent.md). To count the rules of another commit, run this file with that
+commit's ``src`` first on ``PYTHONPATH``.
+
+Run: .venv/bin/python benchmarks/voice_run_together.py [--voices N]
+"""
+
+from __future__ import annotations
+
+import argparse
+import io
+import shutil
+import subprocess
+import sys
+import wave
+
+import numpy as np
+
+from hredm.interaction.voice import RATE, YES, YesNoRecognizer, hear_samples
+from hredm.interaction.voice_samples import _at_rate
+
+PAIRS = (("no", "yes"), ("nah", "yes"), ("nope", "yes"), ("not", "yes"), ("yes", "no"), ("yes", "nope"), ("yes", "nah"))
+VOICES = ("en-us", "en-us+f2", "en-us+m3", "en-gb", "en-gb-x-rp+m1", "en-gb-scotland+f5", "en-029+Andy",
+          "en-gb-x-gbclan+klatt", "en-gb-x-gbcwmd+john", "en-us+steph")  # fmt: skip
+FAST = (125, 150, 200, 250)
+SLOW = (50, 75, 100)
+
+
+def speak(ssml: str, voice: str) -> np.ndarray:
+    """SSML spoken by espeak-ng, as int16 samples at 16 kHz."""
+    done = subprocess.run(["espeak-ng", "-m", "-v", voice, "--stdout", ssml], capture_output=True, timeout=30,
+                          check=True)  # fmt: skip
+    with wave.open(io.BytesIO(done.stdout)) as w:
+        rate = w.getframerate()
+        x = np.frombuffer(w.readframes(w.getnframes()), dtype="<i2").astype(np.float64)
+    return _at_rate(x, rate)
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--voices", type=int, default=len(VOICES), help="only the first N voices")
+    args = parser.parse_args()
+    if shutil.which("espeak-ng") is None:
+        sys.exit("espeak-ng is not installed (apt-get install espeak-ng)")
+    recognizer = YesNoRecognizer()
+    pad = np.zeros(RATE // 2, np.int16)
+    print("phrase      yes taken  (of phrases)")
+    for first, second in PAIRS:
+        taken = n = 0
+        for fast in FAST:
+            for slow in SLOW:
+                rates = (fast, slow) if second == YES else (slow, fast)
+                ssml = (f"<speak><prosody rate='{rates[0]}%'>{first}</prosody> "
+                        f"<prosody rate='{rates[1]}%'>{second}</prosody></speak>")  # fmt: skip
+                for voice in VOICES[: args.voices]:
+                    heard = hear_samples(np.concatenate([pad, speak(ssml, voice), pad]), recognizer)
+                    taken += any(h.answer == YES for h in heard)
+                    n += 1
+        print(f"{first} {second:8s}  {taken:4d}       ({n})", flush=True)
+
+
+if __name__ == "__main__":
+    main()
