@@ -282,8 +282,9 @@ class YesNoRecognizer:
         """Why the classifier's yes for ``x`` holds another word said in the same breath, if it does: judged on
         its parts (:func:`split`, at each of :data:`CUTS`)."""
         assert self._net is not None
+        span = speech_span(x)
         for at in CUTS:
-            head, tail = (self._net.scores(part) for part in split(x, at))
+            head, tail = (self._net.scores(part) for part in _cut(x, span, at))
             if at == LEAD and tail.yes >= END_SURE_YES:
                 return f"its end alone is a yes ({tail.yes:.2f}): a word before it"
             if head.no >= PART_NO or tail.no >= PART_NO:
@@ -363,19 +364,27 @@ no ("no yes", "yes no" in one breath; a lone yes's parts on those voices: at mos
 
 
 def split(x: np.ndarray, at: float = LEAD) -> tuple[np.ndarray, np.ndarray]:
-    """``x`` cut ``at`` (a share) of the way through its speech, from its first stretch of at least
-    :data:`SPEECH_FRAMES` loud frames to its last: its beginning and its end. A pause check (:func:`spoken_parts`)
-    cannot part words said in one breath; the classifier can judge each part alone (found by the hostile review of
-    2026-12-21: it took a fast "no yes", one utterance, for a yes)."""
+    """``x`` cut ``at`` (a share) of the way through its speech (:func:`speech_span`): its beginning and its end.
+    A pause check (:func:`spoken_parts`) cannot part words said in one breath; the classifier can judge each part
+    alone (found by the hostile review of 2026-12-21: it took a fast "no yes", one utterance, for a yes)."""
+    return _cut(x, speech_span(x), at)
+
+
+def speech_span(x: np.ndarray) -> tuple[int, int] | None:
+    """Where the speech of ``x`` lies, in 10 ms frames: from its first stretch of at least :data:`SPEECH_FRAMES`
+    loud frames to the end of its last (any loud frames where no stretch is that long; None for silence)."""
     energy = _frame_energy(x)
     loud = energy > np.percentile(energy, 95) - SPEECH_DB if len(energy) else np.zeros(0, bool)
     edges = np.flatnonzero(np.diff(np.concatenate([[0], loud.astype(np.int8), [0]])))
-    stretches = [(int(i), int(j)) for i, j in zip(edges[::2], edges[1::2], strict=True) if j - i >= SPEECH_FRAMES]
-    if not stretches:
-        stretches = [(int(i), int(j)) for i, j in zip(edges[::2], edges[1::2], strict=True)]
-    if not stretches:
+    stretches = [(int(i), int(j)) for i, j in zip(edges[::2], edges[1::2], strict=True)]
+    long = [(i, j) for i, j in stretches if j - i >= SPEECH_FRAMES] or stretches
+    return (long[0][0], long[-1][1]) if long else None
+
+
+def _cut(x: np.ndarray, span: tuple[int, int] | None, at: float) -> tuple[np.ndarray, np.ndarray]:
+    if span is None:
         return x[:0], x
-    first, last = stretches[0][0], stretches[-1][1]
+    first, last = span
     cut = int(first + at * (last - first)) * (RATE // 100)
     return x[:cut], x[cut:]
 
