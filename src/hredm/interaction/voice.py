@@ -372,7 +372,7 @@ def split(x: np.ndarray, at: float = LEAD) -> tuple[np.ndarray, np.ndarray]:
 
 def speech_span(x: np.ndarray) -> tuple[int, int] | None:
     """Where the speech of ``x`` lies, in 10 ms frames: from its first stretch of at least :data:`SPEECH_FRAMES`
-    loud frames to the end of its last (any loud frames where no stretch is that long; None for silence)."""
+    loud frames to the end of its last (any loud frames where no stretch is that long; None for no frames)."""
     energy = _frame_energy(x)
     loud = energy > np.percentile(energy, 95) - SPEECH_DB if len(energy) else np.zeros(0, bool)
     edges = np.flatnonzero(np.diff(np.concatenate([[0], loud.astype(np.int8), [0]])))
