@@ -13,32 +13,21 @@ Run: .venv/bin/python benchmarks/voice_run_together.py [--voices N]
 from __future__ import annotations
 
 import argparse
-import io
 import shutil
-import subprocess
 import sys
-import wave
 
 import numpy as np
 
 from hredm.interaction.voice import RATE, YES, YesNoRecognizer, hear_samples
-from hredm.interaction.voice_samples import _at_rate
+from hredm.interaction.voice_samples import espeak
 
 PAIRS = (("no", "yes"), ("nah", "yes"), ("nope", "yes"), ("not", "yes"), ("yes", "no"), ("yes", "nope"), ("yes", "nah"))
 VOICES = ("en-us", "en-us+f2", "en-us+m3", "en-gb", "en-gb-x-rp+m1", "en-gb-scotland+f5", "en-029+Andy",
           "en-gb-x-gbclan+klatt", "en-gb-x-gbcwmd+john", "en-us+steph")  # fmt: skip
 FAST = (125, 150, 200, 250)
 SLOW = (50, 75, 100)
-
-
-def speak(ssml: str, voice: str) -> np.ndarray:
-    """SSML spoken by espeak-ng, as int16 samples at 16 kHz."""
-    done = subprocess.run(["espeak-ng", "-m", "-v", voice, "--stdout", ssml], capture_output=True, timeout=30,
-                          check=True)  # fmt: skip
-    with wave.open(io.BytesIO(done.stdout)) as w:
-        rate = w.getframerate()
-        x = np.frombuffer(w.readframes(w.getnframes()), dtype="<i2").astype(np.float64)
-    return _at_rate(x, rate)
+ESPEAK_RATE = 175
+"""espeak-ng's own default rate (words a minute), which the SSML rates are percent of."""
 
 
 def main() -> None:
@@ -58,7 +47,8 @@ def main() -> None:
                 ssml = (f"<speak><prosody rate='{rates[0]}%'>{first}</prosody> "
                         f"<prosody rate='{rates[1]}%'>{second}</prosody></speak>")  # fmt: skip
                 for voice in VOICES[: args.voices]:
-                    heard = hear_samples(np.concatenate([pad, speak(ssml, voice), pad]), recognizer)
+                    said = espeak(ssml, voice, ESPEAK_RATE, 50, ssml=True)
+                    heard = hear_samples(np.concatenate([pad, said, pad]), recognizer)
                     taken += any(h.answer == YES for h in heard)
                     n += 1
         print(f"{first} {second:8s}  {taken:4d}       ({n})", flush=True)

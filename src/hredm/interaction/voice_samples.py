@@ -64,8 +64,9 @@ SNRS = (None, 20.0, 10.0, 5.0)
 """Speech alone, and mixed with noise at these signal-to-noise ratios (dB)."""
 
 
-def espeak(text: str, voice: str = "en-us", speed: int = 160, pitch: int = 50) -> np.ndarray:
-    """``text`` spoken by espeak-ng, as int16 samples at 16 kHz.
+def espeak(text: str, voice: str = "en-us", speed: int = 160, pitch: int = 50, ssml: bool = False) -> np.ndarray:
+    """``text`` spoken by espeak-ng, as int16 samples at 16 kHz (``ssml``: ``text`` is SSML, whose rates are in
+    percent of ``speed``).
 
     Raises:
         ConfigError: If espeak-ng is not installed or fails.
@@ -74,7 +75,7 @@ def espeak(text: str, voice: str = "en-us", speed: int = 160, pitch: int = 50) -
     if program is None:
         raise ConfigError("espeak-ng is not installed (apt-get install espeak-ng)")
     done = subprocess.run(
-        [program, "-v", voice, "-s", str(speed), "-p", str(pitch), "--stdout", text],
+        [program, *(["-m"] if ssml else []), "-v", voice, "-s", str(speed), "-p", str(pitch), "--stdout", text],
         capture_output=True,
         timeout=30,
         check=False,
