@@ -4,10 +4,12 @@ espeak-ng speaks each pair of words as one phrase in SSML, each word at its own 
 250 % of the voice's rate and the second at 50 to 100 % for a no before the yes, the other way round for a yes
 before the no (a quick word run into a slow one leaves no pause to part them). Ten voices, clean. Each phrase is
 decided as a stream (``voice.hear_samples``, half a second of silence around it). The grid is the one the hostile
-review of 2026-12-22 used (docs/consent.md). To count the rules of another commit, run this file with that
-commit's ``src`` first on ``PYTHONPATH``.
+review of 2026-12-22 used (docs/consent.md); half of its voices are tuning voices, which the classifier has
+heard saying such pairs since it is trained on them (``voice_train.RUN_TOGETHER``): ``--unseen`` takes ten
+voices of the test half instead, which it has never heard. To count the rules of another commit, run this file
+with that commit's ``src`` first on ``PYTHONPATH``.
 
-Run: .venv/bin/python benchmarks/voice_run_together.py [--voices N]
+Run: .venv/bin/python benchmarks/voice_run_together.py [--voices N] [--unseen]
 """
 
 from __future__ import annotations
@@ -19,7 +21,7 @@ import sys
 import numpy as np
 
 from hredm.interaction.voice import RATE, YES, YesNoRecognizer, hear_samples
-from hredm.interaction.voice_samples import espeak
+from hredm.interaction.voice_samples import espeak, spoken_as, voices
 
 PAIRS = (("no", "yes"), ("nah", "yes"), ("nope", "yes"), ("not", "yes"), ("yes", "no"), ("yes", "nope"), ("yes", "nah"))
 VOICES = ("en-us", "en-us+f2", "en-us+m3", "en-gb", "en-gb-x-rp+m1", "en-gb-scotland+f5", "en-029+Andy",
@@ -33,9 +35,14 @@ ESPEAK_RATE = 175
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--voices", type=int, default=len(VOICES), help="only the first N voices")
+    parser.add_argument("--unseen", action="store_true", help="ten voices of the test half instead of the grid's")
     args = parser.parse_args()
     if shutil.which("espeak-ng") is None:
         sys.exit("espeak-ng is not installed (apt-get install espeak-ng)")
+    unseen = voices("test")[:: len(voices("test")) // len(VOICES)][: len(VOICES)]
+    chosen = (unseen if args.unseen else VOICES)[: args.voices]
+    tuning = {spoken_as(v) for v in voices("tune")}
+    print(f"voices: {', '.join(chosen)} ({sum(spoken_as(v) in tuning for v in chosen)} of them tuning voices)")
     recognizer = YesNoRecognizer()
     pad = np.zeros(RATE // 2, np.int16)
     print("phrase      yes taken  (of phrases)")
@@ -46,7 +53,7 @@ def main() -> None:
                 rates = (fast, slow) if second == YES else (slow, fast)
                 ssml = (f"<speak><prosody rate='{rates[0]}%'>{first}</prosody> "
                         f"<prosody rate='{rates[1]}%'>{second}</prosody></speak>")  # fmt: skip
-                for voice in VOICES[: args.voices]:
+                for voice in chosen:
                     said = espeak(ssml, voice, ESPEAK_RATE, 50, ssml=True)
                     heard = hear_samples(np.concatenate([pad, said, pad]), recognizer)
                     taken += any(h.answer == YES for h in heard)

@@ -165,6 +165,18 @@ def test_pocketsphinx_must_agree_unless_the_classifier_is_sure():
 
 
 @needs_espeak
+def test_the_trainer_hears_a_yes_and_a_no_run_together_as_one_utterance_of_other():
+    from hredm.interaction.voice_train import RUN_TOGETHER, TRAIN_OTHER, run_together, utterance
+
+    rng = np.random.default_rng(3)
+    pad = np.zeros(RATE // 2, np.int16)
+    found = [utterance(np.concatenate([pad, run_together(a, b, "en-us", rng), pad])) for a, b in RUN_TOGETHER * 2]
+    assert sum(f is not None for f in found) >= len(found) - 2  # one utterance, no pause to part the words
+    assert {" ".join(pair) for pair in RUN_TOGETHER} <= set(TRAIN_OTHER)
+    assert not [w for w in TRAIN_OTHER if "nope" in w and "yes" in w]  # the benchmark's unheard pairs
+
+
+@needs_espeak
 def test_the_trainer_writes_a_model_the_recogniser_loads(tmp_path):
     pytest.importorskip("torch")
     from hredm.interaction.voice_train import TrainSettings, train
@@ -180,15 +192,19 @@ def test_the_trainer_writes_a_model_the_recogniser_loads(tmp_path):
         width=2,
         inputs="mel+floor",
         feature_noise=0.5,
+        mixed_takes=1,
     )
     info = train(tmp_path / "tiny.onnx", tiny, lines.append)
     assert info["settings"]["width"] == 2 and info["inputs"] == "mel+floor"  # type: ignore[index]
+    assert info["settings"]["mixed_takes"] == 1  # type: ignore[index]
     with pytest.raises(ConfigError, match="width must be in"):
         TrainSettings(width=0)
     with pytest.raises(ConfigError, match="inputs must be one of"):
         TrainSettings(inputs="mfcc")
     with pytest.raises(ConfigError, match=r"feature_noise must be in \[0, 1\]"):
         TrainSettings(feature_noise=1.5)
+    with pytest.raises(ConfigError, match="mixed_takes must be 0 or more"):
+        TrainSettings(mixed_takes=-1)
     assert (tmp_path / "tiny.onnx").is_file() and any(line.startswith("set:") for line in lines)
     net = WordNet(tmp_path / "tiny.onnx")
     assert net.yes_threshold == info["yes_threshold"] >= 0.5 and net.inputs == "mel+floor"

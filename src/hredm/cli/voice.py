@@ -58,6 +58,9 @@ def train(
     feature_noise: float = typer.Option(
         0.0, help="The share of clips that get fresh noise at each pass, added to their features (0: none)."
     ),
+    mixed_takes: int = typer.Option(
+        0, help="How many yes-and-no pairs in one breath each espeak-ng voice says, each word at its own rate."
+    ),
 ) -> None:
     """Train the voice channel's word classifier on espeak-ng's tuning voices, and with --engines on other
     synthesisers' voices too (needs torch and espeak-ng; docs/consent.md lists the others).
@@ -80,6 +83,7 @@ def train(
         width=width,
         inputs=inputs,
         feature_noise=feature_noise,
+        mixed_takes=mixed_takes,
     )
     run(out, settings, progress=lambda line: typer.echo(line), cache=cache)
     typer.echo(f"Wrote {out}")

@@ -47,10 +47,22 @@ PHRASES = (
     "not yes", "yes or no", "say yes", "yes please", "oh yes", "yes yes", "no no", "not no", "no way", "oh no",
     "yeah", "yep", "yup", "okay", "sure", "uh huh", "hmm", "um", "er",
 )  # fmt: skip
+RUN_TOGETHER = (("yes", "no"), ("yes", "nah"), ("yes", "not"), ("yes", "no no"), ("no", "yes"), ("nah", "yes"),
+                ("not", "yes"), ("no no", "yes"))  # fmt: skip
+"""A yes and a no in one breath, learnt as "other". Each voice says them as plain text (as every phrase of
+:data:`TRAIN_OTHER`), and espeak-ng's voices say :attr:`TrainSettings.mixed_takes` more of them with each word at
+its own rate (:func:`run_together`). Pairs with "nope" are never trained on: ``voice_samples.RUN_TOGETHER``'s
+"nope yes", and ``voice_run_together.py``'s "nope yes" and "yes nope", measure pairs the network has not heard."""
 TRAIN_OTHER = tuple(
     dict.fromkeys(
         w
-        for w in (*voice.SOUND_ALIKES, *voice.OTHER_WORDS, *voice_samples.OTHER_SPEECH, *PHRASES)
+        for w in (
+            *voice.SOUND_ALIKES,
+            *voice.OTHER_WORDS,
+            *voice_samples.OTHER_SPEECH,
+            *PHRASES,
+            *(" ".join(pair) for pair in RUN_TOGETHER),
+        )
         if w not in (*YES_TEXTS, *NO_TEXTS) and w not in voice_samples.HELD_OUT_WORDS
     )
 )
@@ -84,7 +96,9 @@ class TrainSettings:
     inputs: What the network is given (``voice_net.INPUTS``): the features alone, or also each band's level above
         its noise floor.
     feature_noise: The share of clips that get fresh noise at each pass, added to their features
-        (:func:`add_noise`; 0: none, the shipped model's recipe).
+        (:func:`add_noise`; 0: none).
+    mixed_takes: How many pairs of :data:`RUN_TOGETHER` each espeak-ng voice says with each word at its own rate
+        (:func:`run_together`), besides each pair once as plain text.
     """
 
     answer_takes: int = 16
@@ -99,10 +113,13 @@ class TrainSettings:
     width: int = 1
     inputs: str = "mel"
     feature_noise: float = 0.0
+    mixed_takes: int = 0
 
     def __post_init__(self) -> None:
         if not 0 <= self.feature_noise <= 1:
             raise ConfigError(f"feature_noise must be in [0, 1], got {self.feature_noise}")
+        if self.mixed_takes < 0:
+            raise ConfigError(f"mixed_takes must be 0 or more, got {self.mixed_takes}")
         if not 1 <= self.width <= 8:
             raise ConfigError(f"width must be in [1, 8], got {self.width}")
         if self.inputs not in INPUTS:
@@ -167,6 +184,10 @@ def build_set(
         wanted += [(text, 2) for text in HARD * settings.hard_takes]
         for audio, (_, label) in zip(_spoken([text for text, _ in wanted], v, rng), wanted, strict=True):
             add(audio, label)
+        if ":" not in v:
+            for _ in range(settings.mixed_takes):
+                first, second = RUN_TOGETHER[int(rng.integers(len(RUN_TOGETHER)))]
+                add(run_together(first, second, v, rng), 2)
     for _ in range(noises):
         kind = voice_samples.NOISES[int(rng.integers(len(voice_samples.NOISES)))]
         clip = voice_samples.noise(kind, float(rng.uniform(0.3, 1.5)), rng, float(rng.uniform(-45, -10)))
@@ -175,6 +196,20 @@ def build_set(
             xs.append(features(found[: int(voice.VoiceSettings.max_seconds * voice.RATE)]))
             ys.append(3)
     return np.stack(xs), np.asarray(ys, dtype=np.int64)
+
+
+def run_together(first: str, second: str, v: str, rng: np.random.Generator) -> np.ndarray:
+    """``first`` run into ``second`` by espeak-ng's voice ``v``, each word at its own rate (SSML): half the time
+    the no quick (125 to 250 %) and the yes slow (50 to 100 %), which leaves no pause between them (the hostile
+    review of 2026-12-22), else both at 60 to 200 %."""
+    if rng.random() < 0.5:
+        quick, slow = int(rng.integers(125, 251)), int(rng.integers(50, 101))
+        rates = (slow, quick) if first == voice.YES else (quick, slow)
+    else:
+        rates = (int(rng.integers(60, 201)), int(rng.integers(60, 201)))
+    ssml = (f"<speak><prosody rate='{rates[0]}%'>{first}</prosody> "
+            f"<prosody rate='{rates[1]}%'>{second}</prosody></speak>")  # fmt: skip
+    return voice_samples.espeak(ssml, v, int(rng.integers(120, 231)), int(rng.integers(10, 91)), ssml=True)
 
 
 def _spoken(texts: list[str], v: str, rng: np.random.Generator) -> list[np.ndarray]:
@@ -390,7 +425,8 @@ def train(
         "settings": {"answer_takes": settings.answer_takes, "hard_takes": settings.hard_takes,
                      "noises": settings.noises, "epochs": settings.epochs, "seed": settings.seed,
                      "engines": settings.engines, "engine_takes": settings.engine_takes, "width": settings.width,
-                     "inputs": settings.inputs, "feature_noise": settings.feature_noise},
+                     "inputs": settings.inputs, "feature_noise": settings.feature_noise,
+                     "mixed_takes": settings.mixed_takes},
     }  # fmt: skip
     progress(f"thresholds: yes {yes_threshold:.3f} (held-out recall {yes_recall:.3f}, false accept {yes_fa:.4f}), "
              f"no {no_threshold:.3f} (recall {no_recall:.3f})")  # fmt: skip
