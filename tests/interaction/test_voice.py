@@ -17,6 +17,7 @@ from hredm.interaction.voice import (
     RATE,
     YES,
     Heard,
+    Utterances,
     VoiceListener,
     YesNoRecognizer,
     hear_file,
@@ -273,13 +274,19 @@ def test_a_yes_inside_a_phrase_is_not_a_yes(recognizer):
 def test_a_no_and_a_yes_in_one_breath_is_not_a_yes(recognizer, text, voice, speed, pitch):
     """Found by the hostile review of 2026-12-21: a fast "no yes" has no pause for the pause check to find, comes as
     one utterance, and the classifier took it for a yes; so it did a slow "yes no" (found after it). Each of these
-    was a yes before the classifier judged the utterance's parts; the same voice's yes alone still is."""
+    was a yes before the classifier judged the utterance's parts. Since 2026-12-22 the classifier is trained on
+    such pairs and no longer takes these for yes; the parts check would still catch each of them on its own. The
+    same voice's yes alone still is a yes."""
     from hredm.interaction.voice_samples import espeak
 
     pad = np.zeros(RATE // 2, np.int16)
-    heard = hear_samples(np.concatenate([pad, espeak(text, voice, speed, pitch), pad]), recognizer)
+    said = np.concatenate([pad, espeak(text, voice, speed, pitch), pad])
+    heard = hear_samples(said, recognizer)
     assert [h.answer for h in heard] == [None] and heard[0].kind == "unclear", heard
-    assert "a word before it" in heard[0].reason or "a no in it" in heard[0].reason, heard
+    finder = Utterances()
+    (utterance,) = [*finder.feed(said), *finder.end()]
+    why = recognizer._another_word(utterance)
+    assert "a word before it" in why or "a no in it" in why, why
     alone = hear_samples(np.concatenate([pad, espeak("yes", voice, speed, pitch), pad]), recognizer)
     assert [h.answer for h in alone] == ["yes"], alone
 

@@ -65,8 +65,9 @@ def train(
     """Train the voice channel's word classifier on espeak-ng's tuning voices, and with --engines on other
     synthesisers' voices too (needs torch and espeak-ng; docs/consent.md lists the others).
 
-    Example (the shipped model): hredm voice train --engines --width 2 --epochs 12 --answer-takes 24
-    --out src/hredm/interaction/weights/yesno.onnx
+    Example (the shipped model, whose yes threshold was then set to 0.8 by hredm voice threshold): hredm voice
+    train --engines --width 2 --epochs 12 --answer-takes 24 --feature-noise 0.5 --mixed-takes 8 --cache
+    runs/yesno-set10.npz --out runs/yesno-10.onnx
     """
     from hredm.interaction.voice_train import TrainSettings
     from hredm.interaction.voice_train import train as run
