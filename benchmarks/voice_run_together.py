@@ -9,7 +9,7 @@ heard saying such pairs since it is trained on them (``voice_train.RUN_TOGETHER`
 voices of the test half instead, which it has never heard. To count the rules of another commit, run this file
 with that commit's ``src`` first on ``PYTHONPATH``.
 
-Run: .venv/bin/python benchmarks/voice_run_together.py [--voices N] [--unseen]
+Run: .venv/bin/python benchmarks/voice_run_together.py [--voices N] [--unseen] [--model M.onnx]
 """
 
 from __future__ import annotations
@@ -36,6 +36,7 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--voices", type=int, default=len(VOICES), help="only the first N voices")
     parser.add_argument("--unseen", action="store_true", help="ten voices of the test half instead of the grid's")
+    parser.add_argument("--model", help="another word model (.onnx) than the shipped one")
     args = parser.parse_args()
     if shutil.which("espeak-ng") is None:
         sys.exit("espeak-ng is not installed (apt-get install espeak-ng)")
@@ -43,7 +44,7 @@ def main() -> None:
     chosen = (unseen if args.unseen else VOICES)[: args.voices]
     tuning = {spoken_as(v) for v in voices("tune")}
     print(f"voices: {', '.join(chosen)} ({sum(spoken_as(v) in tuning for v in chosen)} of them tuning voices)")
-    recognizer = YesNoRecognizer()
+    recognizer = YesNoRecognizer(net_path=args.model)
     pad = np.zeros(RATE // 2, np.int16)
     print("phrase      yes taken  (of phrases)")
     for first, second in PAIRS:
