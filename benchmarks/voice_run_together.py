@@ -21,7 +21,7 @@ import sys
 import numpy as np
 
 from hredm.interaction.voice import RATE, YES, YesNoRecognizer, hear_samples
-from hredm.interaction.voice_samples import espeak, spoken_as, voices
+from hredm.interaction.voice_samples import espeak, spoken_as, two_words, voices
 
 PAIRS = (("no", "yes"), ("nah", "yes"), ("nope", "yes"), ("not", "yes"), ("yes", "no"), ("yes", "nope"), ("yes", "nah"))
 VOICES = ("en-us", "en-us+f2", "en-us+m3", "en-gb", "en-gb-x-rp+m1", "en-gb-scotland+f5", "en-029+Andy",
@@ -52,8 +52,7 @@ def main() -> None:
         for fast in FAST:
             for slow in SLOW:
                 rates = (fast, slow) if second == YES else (slow, fast)
-                ssml = (f"<speak><prosody rate='{rates[0]}%'>{first}</prosody> "
-                        f"<prosody rate='{rates[1]}%'>{second}</prosody></speak>")  # fmt: skip
+                ssml = two_words(first, second, rates)
                 for voice in chosen:
                     said = espeak(ssml, voice, ESPEAK_RATE, 50, ssml=True)
                     heard = hear_samples(np.concatenate([pad, said, pad]), recognizer)

@@ -88,6 +88,13 @@ def espeak(text: str, voice: str = "en-us", speed: int = 160, pitch: int = 50, s
     return _at_rate(x, rate)
 
 
+def two_words(first: str, second: str, rates: tuple[int, int]) -> str:
+    """SSML for :func:`espeak` (``ssml=True``): ``first`` and ``second`` in one phrase, each at its own rate (in
+    percent of the voice's speed)."""
+    return (f"<speak><prosody rate='{rates[0]}%'>{first}</prosody> "
+            f"<prosody rate='{rates[1]}%'>{second}</prosody></speak>")  # fmt: skip
+
+
 def _at_rate(x: np.ndarray, rate: int) -> np.ndarray:
     """Samples at ``rate`` Hz as int16 samples at 16 kHz."""
     if rate != RATE:

@@ -207,8 +207,7 @@ def run_together(first: str, second: str, v: str, rng: np.random.Generator) -> n
         rates = (slow, quick) if first == voice.YES else (quick, slow)
     else:
         rates = (int(rng.integers(60, 201)), int(rng.integers(60, 201)))
-    ssml = (f"<speak><prosody rate='{rates[0]}%'>{first}</prosody> "
-            f"<prosody rate='{rates[1]}%'>{second}</prosody></speak>")  # fmt: skip
+    ssml = voice_samples.two_words(first, second, rates)
     return voice_samples.espeak(ssml, v, int(rng.integers(120, 231)), int(rng.integers(10, 91)), ssml=True)
 
 
