@@ -26,7 +26,7 @@ from collections.abc import Iterator
 import numpy as np
 
 from hredm.fleet import HREDM, _up, request, simulated_user, start_session
-from hredm.interaction.pgcluster import TemporaryCluster, free_port
+from hredm.memory.pgcluster import TemporaryCluster, free_port
 
 TOKEN = "fleet-bench-token-0123456789"
 

@@ -1,7 +1,7 @@
 """The voice channel's recall and false accepts, on synthetic voices (espeak-ng) and noise.
 
 Each sample goes through what the console's microphone goes through: the voice activity detector finds its
-utterances, the recogniser decides each one (``interaction/voice.py``). A "yes" sample is recognised when an
+utterances, the recogniser decides each one (``voice/hearing.py``). A "yes" sample is recognised when an
 utterance is heard as yes; any other sample is a false accept when an utterance is heard as yes. Intervals are
 Clopper-Pearson 95 %. espeak-ng's voices are split in two halves (``voice_samples.voices``): the word classifier
 is trained and the settings tuned on ``--half tune`` (``--half held``: the voices its thresholds are chosen on);
@@ -24,9 +24,9 @@ from collections import Counter, defaultdict
 import numpy as np
 from scipy.stats import binomtest
 
-from hredm.interaction.voice import JUDGES, RATE, VoiceSettings, YesNoRecognizer, hear_samples
-from hredm.interaction.voice_net import WEIGHTS, WordNet
-from hredm.interaction.voice_samples import HALVES, voice_set, voices
+from hredm.voice.hearing import JUDGES, RATE, VoiceSettings, YesNoRecognizer, hear_samples
+from hredm.voice.samples import HALVES, voice_set, voices
+from hredm.voice.word_net import WEIGHTS, WordNet
 
 
 def interval(k: int, n: int) -> str:

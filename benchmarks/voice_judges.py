@@ -23,7 +23,7 @@ import argparse
 import csv
 import sys
 
-from hredm.interaction.voice import VoiceSettings, sphinx_allows_yes
+from hredm.voice.hearing import VoiceSettings, sphinx_allows_yes
 
 
 def p_yes(row: dict[str, str]) -> float:

@@ -19,8 +19,9 @@ import argparse
 
 import numpy as np
 
-from hredm.interaction import voice, voice_samples
-from hredm.interaction.voice_net import WEIGHTS, WordNet
+from hredm.voice import hearing as voice
+from hredm.voice import samples as voice_samples
+from hredm.voice.word_net import WEIGHTS, WordNet
 
 
 def part_scores(net: WordNet, x: np.ndarray) -> tuple[float, float]:

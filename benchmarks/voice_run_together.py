@@ -20,8 +20,8 @@ import sys
 
 import numpy as np
 
-from hredm.interaction.voice import RATE, YES, YesNoRecognizer, hear_samples
-from hredm.interaction.voice_samples import espeak, spoken_as, two_words, voices
+from hredm.voice.hearing import RATE, YES, YesNoRecognizer, hear_samples
+from hredm.voice.samples import espeak, spoken_as, two_words, voices
 
 PAIRS = (("no", "yes"), ("nah", "yes"), ("nope", "yes"), ("not", "yes"), ("yes", "no"), ("yes", "nope"), ("yes", "nah"))
 VOICES = ("en-us", "en-us+f2", "en-us+m3", "en-gb", "en-gb-x-rp+m1", "en-gb-scotland+f5", "en-029+Andy",

@@ -63,7 +63,7 @@ def tiny_onnx(tmp_path_factory, tiny_run) -> Path:
 def postgres_cluster():
     """A real PostgreSQL server in a temporary folder on a loopback port, for the whole run (skips, with the
     reason, where it cannot run: no server binaries, or psycopg missing)."""
-    from hredm.interaction.pgcluster import TemporaryCluster, unavailable_reason
+    from hredm.memory.pgcluster import TemporaryCluster, unavailable_reason
 
     reason = unavailable_reason()
     try:

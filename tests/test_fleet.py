@@ -16,7 +16,7 @@ from hredm.catalogs import load_catalog
 from hredm.decision.models import PaperQModel
 from hredm.decision.qlearning import get_preset
 from hredm.emotions import Emotion
-from hredm.interaction.pgcluster import unavailable_reason
+from hredm.memory.pgcluster import unavailable_reason
 
 pytestmark = pytest.mark.skipif(unavailable_reason() is not None, reason=f"no PostgreSQL here: {unavailable_reason()}")
 pytest.importorskip("psycopg")

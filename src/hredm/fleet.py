@@ -27,7 +27,7 @@ from typing import Any
 import numpy as np
 
 from hredm.errors import ConfigError, StorageError
-from hredm.interaction.pgcluster import TemporaryCluster, free_port
+from hredm.memory.pgcluster import TemporaryCluster, free_port
 
 HREDM = [sys.executable, "-c", "from hredm.cli.main import run; run()"]
 

@@ -9,7 +9,7 @@ from hredm.catalogs import load_catalog
 from hredm.decision.benchmark import population_preferences, simulate_user
 from hredm.decision.personal import BayesianLearner, PopulationPrior
 from hredm.emotions import Emotion
-from hredm.interaction.memory import Interaction, Memory
+from hredm.memory.store import Interaction, Memory
 from tests.conftest import snapshot
 
 

@@ -22,7 +22,7 @@ def write_wav(path, samples, rate=16_000):
 
 @pytest.mark.skipif(shutil.which("espeak-ng") is None, reason="espeak-ng is not installed")
 def test_a_folder_of_recordings_is_heard(tmp_path):
-    from hredm.interaction.voice_samples import espeak
+    from hredm.voice.samples import espeak
 
     gap = np.zeros(8000, np.int16)
     write_wav(tmp_path / "a.wav", np.concatenate([gap, espeak("yes", "en-us+f2", 150, 50), gap]))
@@ -56,7 +56,7 @@ def fake_set(path, n=400, seed=0):
 
 def test_an_ensemble_of_models_is_one_model_the_recogniser_loads(tmp_path):
     pytest.importorskip("onnx")
-    from hredm.interaction.voice_net import WEIGHTS, WordNet
+    from hredm.voice.word_net import WEIGHTS, WordNet
 
     fake_set(tmp_path / "set.npz")
     out = tmp_path / "both.onnx"
@@ -72,7 +72,7 @@ def test_an_ensemble_of_models_is_one_model_the_recogniser_loads(tmp_path):
 
 
 def test_an_ensemble_needs_two_models_and_their_set(tmp_path):
-    from hredm.interaction.voice_net import WEIGHTS
+    from hredm.voice.word_net import WEIGHTS
 
     out = tmp_path / "both.onnx"
     result = runner.invoke(
@@ -119,7 +119,7 @@ def test_an_ensemble_needs_two_models_and_their_set(tmp_path):
 
 def test_a_model_is_copied_with_other_thresholds_and_bad_ones_are_refused(tmp_path):
     pytest.importorskip("onnx")
-    from hredm.interaction.voice_net import WEIGHTS, WordNet
+    from hredm.voice.word_net import WEIGHTS, WordNet
 
     out = tmp_path / "low.onnx"
     result = runner.invoke(app, ["voice", "threshold", str(WEIGHTS), "--yes", "0.5", "--why", "replay", "--out",

@@ -21,7 +21,7 @@ from hredm.decision.qlearning import get_preset
 from hredm.decision.qtable import QTable
 from hredm.emotions import EMOTIONS, Emotion
 from hredm.errors import ConfigError, DataFileError
-from hredm.interaction.memory import Interaction, Memory
+from hredm.memory.store import Interaction, Memory
 
 CATALOG = load_catalog("simulation")
 ONLINE = get_preset("online")

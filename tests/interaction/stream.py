@@ -10,8 +10,8 @@ from hredm.execution.house import load_house
 from hredm.execution.speech import LogSpeaker
 from hredm.interaction.channels import SimulatedUser
 from hredm.interaction.engine import InteractionEngine
-from hredm.interaction.memory import Memory
 from hredm.interaction.robots import HouseRobot
+from hredm.memory.store import Memory
 
 
 def main(path: str) -> None:

@@ -7,7 +7,7 @@ import sys
 from pathlib import Path
 
 from hredm.catalogs import load_catalog
-from hredm.interaction.memory import Memory
+from hredm.memory.store import Memory
 
 
 def test_kill_9_during_a_stream_loses_nothing_committed(tmp_path):

@@ -17,8 +17,8 @@ from hredm.execution.speech import LogSpeaker
 from hredm.interaction.channels import ConsoleUser, SimulatedUser
 from hredm.interaction.consent import ConsentSettings
 from hredm.interaction.engine import Consent, InteractionEngine, LoopConfig, Reading
-from hredm.interaction.memory import Memory
 from hredm.interaction.robots import HouseRobot
+from hredm.memory.store import Memory
 
 CATALOG = load_catalog("simulation")
 HOUSE = load_house()

@@ -52,8 +52,8 @@ def voice_session(client, answer_seconds=10):
 
 
 def pcm(text):
-    from hredm.interaction.voice import RATE
-    from hredm.interaction.voice_samples import espeak
+    from hredm.voice.hearing import RATE
+    from hredm.voice.samples import espeak
 
     lead = np.zeros(3 * RATE // 2, np.int16)  # a yes at once when a stream starts is unclear (what came before?)
     audio = np.concatenate([lead, espeak(text, "en-us+f2", 150, 50), np.zeros(3 * RATE // 2, np.int16)])
@@ -198,8 +198,8 @@ def test_a_change_to_one_answering_setting_keeps_the_others(client):
 @needs_espeak
 def test_a_yes_begun_before_the_proposal_answers_nothing_even_sent_in_one_chunk(client):
     """Found by the second review: speech is dated by the stream's own clock, not by when its chunk arrived."""
-    from hredm.interaction.voice import RATE
-    from hredm.interaction.voice_samples import espeak
+    from hredm.voice.hearing import RATE
+    from hredm.voice.samples import espeak
 
     user = make_user(client, channels=["voice"], answer_seconds=10)
     session = start(client, user["id"])
@@ -225,8 +225,8 @@ def test_a_yes_begun_before_the_proposal_answers_nothing_even_sent_in_one_chunk(
 def test_a_yes_held_up_on_the_network_and_sent_after_the_proposal_answers_nothing(client):
     """Found by a hostile review: quarter-second chunks held up by a stalled network and then sent in a burst were
     each dated by their arrival, so a yes said before the proposal appeared seemed said after it."""
-    from hredm.interaction.voice import RATE
-    from hredm.interaction.voice_samples import espeak
+    from hredm.voice.hearing import RATE
+    from hredm.voice.samples import espeak
 
     user = make_user(client, channels=["voice"], answer_seconds=8)
     session = start(client, user["id"])
@@ -259,8 +259,8 @@ def test_a_yes_held_up_on_the_network_and_sent_after_the_proposal_answers_nothin
 def test_a_not_on_one_microphone_and_a_yes_on_the_other_are_no_yes(client):
     """Found by a hostile review: each microphone's stream alone saw a lone yes ("not" said to the console, "yes"
     heard by the robot's microphone a moment after). The robot's stream is fed here as its messages are."""
-    from hredm.interaction.voice import RATE
-    from hredm.interaction.voice_samples import espeak
+    from hredm.voice.hearing import RATE
+    from hredm.voice.samples import espeak
 
     session, live = voice_session(client)
     with client.websocket_connect(ws_url(client, session["id"])) as ws:
@@ -289,8 +289,8 @@ def test_a_not_on_one_microphone_and_a_yes_on_the_other_are_no_yes(client):
 def test_a_not_on_the_robot_and_a_yes_on_a_console_a_second_behind_are_no_yes(client):
     """Found by a hostile review: each stream's dates are bounds off by its own delay; a console whose audio came a
     steady second late had its yes dated a second late, and the robot's "not" 0.3 s before it seemed long done."""
-    from hredm.interaction.voice import RATE
-    from hredm.interaction.voice_samples import espeak
+    from hredm.voice.hearing import RATE
+    from hredm.voice.samples import espeak
 
     session, live = voice_session(client)
     with client.websocket_connect(ws_url(client, session["id"])) as ws:
@@ -320,7 +320,7 @@ def test_a_yes_right_after_sound_heard_while_the_browser_spoke_is_unclear(client
     """Found by a hostile review: the browser sends silence while it speaks, and a "not" said over the robot's
     voice was lost with it; a yes right after then seemed alone. What is marked ``PCM2`` is heard as silence, and
     as lost audio where it held sound."""
-    from hredm.interaction.voice import RATE
+    from hredm.voice.hearing import RATE
 
     user = make_user(client, channels=["voice"], answer_seconds=10)
     session = start(client, user["id"])

@@ -150,7 +150,7 @@ def test_the_fleet_over_tls_with_user_and_password(settings, house, pki):
 
 
 def test_an_automatic_choice_taken_a_moment_ago_by_another_replica_moves_on_to_the_next(settings, house):
-    from hredm.interaction.memory import Memory
+    from hredm.memory.store import Memory
 
     with service_with_two_robots(settings, house) as client:
         ann, bob = users(client, "Ann", "Bob")

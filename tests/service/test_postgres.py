@@ -68,7 +68,7 @@ def test_serve_takes_a_postgresql_url(monkeypatch, pg_settings):
 def test_a_session_whose_lease_is_lost_stops_and_a_dead_replicas_users_are_freed(pg_settings):
     import time
 
-    from hredm.interaction.memory import Memory
+    from hredm.memory.store import Memory
 
     quick = pg_settings.model_copy(update={"session_lease": 0.6})
     with TestClient(create_app(quick)) as one:

@@ -18,7 +18,7 @@ from fastapi.testclient import TestClient
 from PIL import Image
 
 from hredm.errors import BusError, DataFileError, NotFoundError, PlanningError
-from hredm.interaction.memory import Memory
+from hredm.memory.store import Memory
 from hredm.service.app import create_app
 from hredm.service.settings import Settings
 from tests.service.conftest import AUTH, TOKEN, ws_url
@@ -280,7 +280,7 @@ def test_a_watcher_that_never_reads_loses_its_oldest_events_not_the_services_mem
 
 
 def test_stored_frames_are_capped_per_user(tmp_path, monkeypatch):
-    import hredm.interaction.memory as memory_module
+    import hredm.memory.store as memory_module
 
     monkeypatch.setattr(memory_module, "FRAMES_PER_USER", 5)
     memory = Memory(tmp_path / "m.db")

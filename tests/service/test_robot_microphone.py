@@ -45,7 +45,7 @@ class Microphone:
             self.publisher.put(messages.audio_data(chunk + bytes(step - len(chunk))))
 
     def say(self, text, wait=True):
-        from hredm.interaction.voice_samples import espeak
+        from hredm.voice.samples import espeak
 
         with self.lock:
             self.pending += espeak(text, "en-us+f2", 150, 50).astype("<i2").tobytes() + bytes(2 * RATE)
@@ -60,7 +60,7 @@ class Microphone:
 def after_the_robot_spoke(proposal):
     """Wait until the robot has said the proposal: what its microphone hears meanwhile is its own voice (and audio
     held up a second on its way as well), and a yes right after it is unclear (a "not" may have been said under it)."""
-    from hredm.interaction.voice import BEHIND_SECONDS, RUN_ON_SECONDS
+    from hredm.voice.hearing import BEHIND_SECONDS, RUN_ON_SECONDS
 
     time.sleep(speech_seconds(proposal["text"]) + BEHIND_SECONDS + RUN_ON_SECONDS + 0.3)
 

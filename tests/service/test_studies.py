@@ -6,7 +6,7 @@ import time
 
 import pytest
 
-from hredm.interaction.memory import Memory
+from hredm.memory.store import Memory
 from hredm.studies.store import StudyStore
 from tests.service.conftest import AUTH, ws_url
 from tests.service.test_api import until

@@ -6,7 +6,7 @@ import json
 import pytest
 from scipy.stats import PermutationMethod, wilcoxon
 
-from hredm.interaction.memory import Interaction, Memory
+from hredm.memory.store import Interaction, Memory
 from hredm.studies.report import FILES, build_report, episodes_of, write_report
 from hredm.studies.store import StudyStore
 from tests.conftest import snapshot
@@ -161,7 +161,7 @@ def test_simulated_volunteers_take_part_through_the_api(cli, tmp_path):
 def test_the_commands_never_change_a_file_that_is_not_an_up_to_date_memory(cli, tmp_path):
     import sqlite3
 
-    from hredm.interaction.backends import SQLITE_MIGRATIONS
+    from hredm.memory.backends import SQLITE_MIGRATIONS
 
     other = tmp_path / "invoices.db"
     raw = sqlite3.connect(other)

@@ -5,7 +5,7 @@ import threading
 import pytest
 
 from hredm.errors import ConfigError, ConflictError, NotFoundError
-from hredm.interaction.memory import Memory
+from hredm.memory.store import Memory
 from hredm.studies.design import between_group, within_order
 from hredm.studies.store import StudyStore
 

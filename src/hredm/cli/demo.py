@@ -26,7 +26,7 @@ from hredm.errors import ConfigError, OutputExistsError
 from hredm.execution.house import load_house
 from hredm.files import atomic_write_text, staged_output_dir
 from hredm.interaction.demo import faces_by_emotion, run_loop_demo
-from hredm.interaction.memory import Interaction, Memory
+from hredm.memory.store import Interaction, Memory
 
 MARKER = "demo.json"
 

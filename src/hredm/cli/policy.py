@@ -239,8 +239,8 @@ def prior(
     """Fit the population prior of the personalised learner from a service database's interaction log."""
     from hredm.decision.personal import counts_from_log, fit_prior
     from hredm.errors import DataFileError, OutputExistsError
-    from hredm.interaction.backends import is_postgres_url
-    from hredm.interaction.memory import Memory
+    from hredm.memory.backends import is_postgres_url
+    from hredm.memory.store import Memory
 
     if not is_postgres_url(db) and not Path(db).is_file():
         raise DataFileError(db, "database not found")

@@ -17,7 +17,7 @@ from hredm.errors import ConfigError
 from hredm.files import check_output_dir
 
 if TYPE_CHECKING:
-    from hredm.interaction.memory import Memory
+    from hredm.memory.store import Memory
 
 app = typer.Typer(
     help="Studies with volunteers: simulated ones through the API (the paper's Figs. 15-16), reports of any study.",
@@ -28,8 +28,8 @@ app = typer.Typer(
 
 def _memory(db: str) -> Memory:
     """The memory at ``db``, read-only (a file or a URL; never created or migrated by these commands)."""
-    from hredm.interaction.backends import is_postgres_url
-    from hredm.interaction.memory import Memory
+    from hredm.memory.backends import is_postgres_url
+    from hredm.memory.store import Memory
 
     if is_postgres_url(db):
         return Memory(db, migrate=False)
@@ -60,8 +60,8 @@ def study(
     if ctx.invoked_subcommand is not None:
         return
     from hredm.catalogs import load_catalog
-    from hredm.interaction.memory import Memory
     from hredm.interaction.study import population_prior
+    from hredm.memory.store import Memory
     from hredm.service.local import local_service
     from hredm.studies.conditions import check_conditions
     from hredm.studies.questionnaire import load_questionnaire

@@ -20,7 +20,7 @@ def hear(
 
     Example: hredm voice hear recordings/ann-yes.wav
     """
-    from hredm.interaction.voice import YesNoRecognizer, hear_file, wav_files
+    from hredm.voice.hearing import YesNoRecognizer, hear_file, wav_files
 
     files = wav_files(path)
     recognizer = YesNoRecognizer()
@@ -69,8 +69,8 @@ def train(
     train --engines --width 2 --epochs 12 --answer-takes 24 --feature-noise 0.5 --mixed-takes 8 --cache
     runs/yesno-set10.npz --out runs/yesno-10.onnx
     """
-    from hredm.interaction.voice_train import TrainSettings
-    from hredm.interaction.voice_train import train as run
+    from hredm.voice.train import TrainSettings
+    from hredm.voice.train import train as run
 
     settings = TrainSettings(
         answer_takes=answer_takes,
@@ -102,9 +102,9 @@ def ensemble(
     held-out clips (needs onnx, in the train extra).
 
     Example: hredm voice ensemble runs/yesno-7.onnx runs/yesno-8.onnx --cache
-    runs/yesno-set7.npz --out src/hredm/interaction/weights/yesno.onnx
+    runs/yesno-set7.npz --out src/hredm/voice/weights/yesno.onnx
     """
-    from hredm.interaction.voice_train import ensemble as run
+    from hredm.voice.train import ensemble as run
 
     run([str(m) for m in members], out, cache, progress=lambda line: typer.echo(line), engine_takes=engine_takes)
     typer.echo(f"Wrote {out}")
@@ -123,9 +123,9 @@ def threshold(
     tuning voices (benchmarks/voice_judges.py --yes-threshold on a --half held run), never on the test voices
     (needs onnx, in the train extra).
 
-    Example: hredm voice threshold src/hredm/interaction/weights/yesno.onnx --yes 0.5 --out runs/low.onnx
+    Example: hredm voice threshold src/hredm/voice/weights/yesno.onnx --yes 0.5 --out runs/low.onnx
     """
-    from hredm.interaction.voice_train import with_thresholds
+    from hredm.voice.train import with_thresholds
 
     info = with_thresholds(model, out, yes=yes, no=no, why=why)
     typer.echo(f"Wrote {out}: yes threshold {info['yes_threshold']:g}, no threshold {info['no_threshold']:g}")

@@ -4,7 +4,7 @@ HREDM's users differ in what they can do: one cannot nod reliably, another canno
 press one switch. A user's :class:`ConsentSettings` (kept with the user in the memory) says which channels count:
 
 - ``nod``: a head nod is yes, a shake no (the camera, ``perception/gestures.py``);
-- ``voice``: a spoken "yes" or "no" (``interaction/voice.py``, offline; anything unclear asks again);
+- ``voice``: a spoken "yes" or "no" (``voice/hearing.py``, offline; anything unclear asks again);
 - ``switch``: a single switch (a key or a button; Space or Enter by default, as switch interfaces emulate) is yes
   within the answer window; a second switch, if configured, is no; no press is no;
 - ``buttons``: the console's on-screen Yes and No (and the Y and N keys).

@@ -24,8 +24,8 @@ from hredm.execution.render import EpisodeRecorder
 from hredm.execution.speech import LogSpeaker
 from hredm.interaction.channels import FaceShowingUser, SimulatedUser
 from hredm.interaction.engine import InteractionEngine, LoopConfig, UserChannel
-from hredm.interaction.memory import Interaction, Memory
 from hredm.interaction.robots import HouseRobot
+from hredm.memory.store import Interaction, Memory
 
 
 @dataclass

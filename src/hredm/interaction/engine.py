@@ -31,7 +31,7 @@ from hredm.emotions import GOAL, Emotion
 from hredm.errors import ConflictError, HredmError
 from hredm.execution.skills import ExecutionOutcome
 from hredm.execution.speech import Speaker
-from hredm.interaction.memory import Interaction, Memory
+from hredm.memory.store import Interaction, Memory
 
 Event = dict[str, Any]
 STOPPED = "stopped"

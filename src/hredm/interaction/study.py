@@ -38,8 +38,8 @@ from hredm.execution.house import load_house
 from hredm.execution.speech import LogSpeaker
 from hredm.interaction.channels import SimulatedUser
 from hredm.interaction.engine import InteractionEngine, LoopConfig
-from hredm.interaction.memory import Memory
 from hredm.interaction.robots import HouseRobot
+from hredm.memory.store import Memory
 
 SATISFACTION_BANDS = ((1.5, 5), (2.5, 4), (4.0, 3), (6.0, 2))
 """(mean proposals per episode up to which, rating): at most 1.5 → 5 "very satisfied", ... more than 6 → 1."""

@@ -35,7 +35,7 @@ from hredm.errors import HredmError
 from hredm.execution.bus import BusConfig, BusNavigator, open_session
 from hredm.execution.house import load_house
 from hredm.interaction.engine import LoopConfig
-from hredm.interaction.memory import SCHEMA_VERSION, Memory
+from hredm.memory.store import SCHEMA_VERSION, Memory
 from hredm.perception.faces import AlignedFraming, parse_zooms
 from hredm.perception.pipeline import PerceptionConfig
 from hredm.recognition.recognizer import EmotionRecognizer

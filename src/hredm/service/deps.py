@@ -11,7 +11,7 @@ from hredm.catalogs import Catalog, available_catalogs, load_catalog
 from hredm.decision.personal import PopulationPrior
 from hredm.errors import NotFoundError
 from hredm.execution.house import House
-from hredm.interaction.memory import Memory
+from hredm.memory.store import Memory
 from hredm.service.security import FailedAuth, Tickets
 from hredm.service.sessions import SessionManager
 from hredm.service.settings import Settings, token_matches

@@ -21,7 +21,7 @@ def local_service(
     import uvicorn
     from pydantic import SecretStr
 
-    from hredm.interaction.pgcluster import free_port
+    from hredm.memory.pgcluster import free_port
     from hredm.service.app import create_app
     from hredm.service.settings import Settings
 

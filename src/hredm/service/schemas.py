@@ -354,7 +354,7 @@ class UserOut(BaseModel):
 
     @classmethod
     def of(cls, user: Any) -> UserOut:
-        """A memory's :class:`~hredm.interaction.memory.User` as the API shows it."""
+        """A memory's :class:`~hredm.memory.store.User` as the API shows it."""
         check = user.gesture_check.to_dict() if user.gesture_check is not None else None
         return cls(**{**vars(user), "answering": AnsweringOut(**user.answering.to_dict()), "gesture_check": check})
 

@@ -27,8 +27,14 @@ from hredm.interaction.channels import ConsoleUser
 from hredm.interaction.consent import ConsentSettings
 from hredm.interaction.engine import InteractionEngine, LoopConfig, Reading
 from hredm.interaction.gesture_check import INSTRUCTIONS, PHASES, GestureCheckRun, phase_seconds
-from hredm.interaction.memory import Memory, now
-from hredm.interaction.voice import (
+from hredm.memory.store import Memory, now
+from hredm.perception.gestures import Gesture, GestureEvent
+from hredm.perception.pipeline import PerceptionConfig, PerceptionPipeline
+from hredm.perception.sources import Frame, decode_image
+from hredm.recognition.recognizer import EmotionRecognizer
+from hredm.service.events import EventHub
+from hredm.studies.store import StudyStore
+from hredm.voice.hearing import (
     BEHIND_SECONDS,
     MAX_CHUNK_BYTES,
     NO,
@@ -39,12 +45,6 @@ from hredm.interaction.voice import (
     VoiceListener,
     pcm_samples,
 )
-from hredm.perception.gestures import Gesture, GestureEvent
-from hredm.perception.pipeline import PerceptionConfig, PerceptionPipeline
-from hredm.perception.sources import Frame, decode_image
-from hredm.recognition.recognizer import EmotionRecognizer
-from hredm.service.events import EventHub
-from hredm.studies.store import StudyStore
 
 log = logging.getLogger(__name__)
 MAX_ROBOT_MESSAGE = 10 * MAX_CHUNK_BYTES

@@ -31,8 +31,8 @@ from hredm.execution.bus import BusNavigator, BusSpeaker
 from hredm.execution.house import House
 from hredm.execution.speech import LogSpeaker, Speaker
 from hredm.interaction.engine import LoopConfig
-from hredm.interaction.memory import Memory, RobotBusyError
 from hredm.interaction.robots import BusRobot, HouseRobot
+from hredm.memory.store import Memory, RobotBusyError
 from hredm.perception.pipeline import PerceptionConfig
 from hredm.recognition.recognizer import EmotionRecognizer
 from hredm.service.events import QUEUE_SIZE, EventHub

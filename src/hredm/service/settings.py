@@ -14,7 +14,7 @@ from pydantic import BeforeValidator, Field, SecretStr, field_validator
 from pydantic_settings import BaseSettings, SettingsConfigDict
 
 from hredm.errors import ConfigError
-from hredm.interaction.backends import is_postgres_url
+from hredm.memory.backends import is_postgres_url
 
 MIN_TOKEN_LENGTH = 16
 

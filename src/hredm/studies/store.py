@@ -1,5 +1,5 @@
 """Studies with volunteers in the memory: a study, its participants, the condition each session ran and the
-questionnaire answers (the tables of schema version 6, ``interaction/backends.py``).
+questionnaire answers (the tables of schema version 6, ``memory/backends.py``).
 
 A participant is a user of the memory (``u-`` and 10 hex digits, no name: the display name is their study and
 number, ``P03``), enrolled with a recorded consent; their sessions run the conditions of their order one at a
@@ -21,7 +21,7 @@ from dataclasses import dataclass
 from typing import Any
 
 from hredm.errors import CapacityError, ConfigError, ConflictError, NotFoundError
-from hredm.interaction.memory import Memory, now
+from hredm.memory.store import Memory, now
 from hredm.studies.conditions import check_conditions
 from hredm.studies.design import between_group, blind_labels, within_order
 from hredm.studies.questionnaire import Questionnaire, default_questionnaire, parse_questionnaire

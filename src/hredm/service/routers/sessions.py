@@ -9,7 +9,7 @@ silence sent as silence) and commands (JSON text, the same strict models as REST
 it receives every event of the session. Frames are perceived latest-first: a frame that arrives while the
 previous one is still being perceived replaces any frame waiting, and the one replaced is dropped (counted in the
 ``faces`` events' ``dropped``), so a fast camera never builds a backlog. Audio is decoded on the session's voice
-thread (``interaction/voice.py``), never on the socket's.
+thread (``voice/hearing.py``), never on the socket's.
 """
 
 from __future__ import annotations

@@ -40,7 +40,7 @@ from typing import TYPE_CHECKING
 import numpy as np
 
 from hredm.errors import ConfigError, DataFileError, SourceError
-from hredm.interaction.voice_net import WEIGHTS, WordNet, WordScores
+from hredm.voice.word_net import WEIGHTS, WordNet, WordScores
 
 if TYPE_CHECKING:
     from pocketsphinx import Endpointer

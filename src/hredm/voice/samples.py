@@ -25,7 +25,7 @@ import numpy as np
 from scipy.signal import resample_poly
 
 from hredm.errors import ConfigError
-from hredm.interaction.voice import RATE
+from hredm.voice.hearing import RATE
 
 ACCENTS = ("en-us", "en-gb", "en-gb-scotland", "en-029", "en-gb-x-rp", "en-gb-x-gbclan", "en-gb-x-gbcwmd")
 VARIANTS = (

@@ -12,8 +12,8 @@ import pytest
 from hredm.catalogs import load_catalog
 from hredm.decision.qtable import QTable
 from hredm.errors import ConflictError, DataFileError, StorageError
-from hredm.interaction.backends import SCHEMA_VERSION, is_postgres_url
-from hredm.interaction.memory import Interaction, Memory
+from hredm.memory.backends import SCHEMA_VERSION, is_postgres_url
+from hredm.memory.store import Interaction, Memory
 
 psycopg = pytest.importorskip("psycopg")
 CATALOG = load_catalog("simulation")
@@ -123,7 +123,7 @@ def test_a_dropped_connection_is_one_clear_error_then_the_memory_goes_on(url):
 
 
 def test_a_server_that_is_not_there_is_a_clear_error_without_the_password(postgres_cluster):
-    from hredm.interaction.pgcluster import free_port
+    from hredm.memory.pgcluster import free_port
 
     with pytest.raises(StorageError, match="cannot open the database postgresql://127.0.0.1:") as error:
         Memory(f"postgresql://hredm:secret-pw@127.0.0.1:{free_port()}/hredm", busy_timeout=1)
@@ -200,7 +200,7 @@ def test_no_password_reaches_a_message_whatever_the_url_looks_like():
 
 
 def test_a_connection_the_server_dropped_while_idle_costs_no_request(url, monkeypatch):
-    from hredm.interaction.backends import PostgresBackend
+    from hredm.memory.backends import PostgresBackend
 
     monkeypatch.setattr(PostgresBackend, "IDLE_CHECK", 0.2)
     with psycopg.connect(url, autocommit=True) as admin:

@@ -4,10 +4,10 @@ pocketsphinx's acoustic model (trained on read speech) separates "yes" from its 
 we can measure here: it decodes a plain "yes" as "yeah" or "yet" for most of espeak-ng's voices, and "guess" or
 "not yes" as "yes" for some. This network is the second judge, trained for exactly this one decision: four
 classes over the log-mel spectrogram of one utterance. It was trained on synthetic speech only
-(``hredm voice train``; ``interaction/voice_train.py`` says how), on the tuning half of espeak-ng's voices; its
+(``hredm voice train``; ``voice/train.py`` says how), on the tuning half of espeak-ng's voices; its
 numbers are measured on the other half and on other synthesisers' voices (``benchmarks/voice_consent.py``).
 
-Inference needs numpy and onnxruntime only; the weights ship in ``interaction/weights/yesno.onnx`` (under a
+Inference needs numpy and onnxruntime only; the weights ship in ``voice/weights/yesno.onnx`` (under a
 megabyte), with the yes threshold chosen on held-out tuning voices in the model's metadata.
 """
 

@@ -50,10 +50,10 @@ from hredm.catalogs import Catalog
 from hredm.decision.models import DecisionModel, encode_model, learner_kind, stored_table
 from hredm.decision.qtable import QTable
 from hredm.errors import CapacityError, ConfigError, ConflictError, NotFoundError
-from hredm.interaction.backends import SCHEMA_VERSION as SCHEMA_VERSION
-from hredm.interaction.backends import Backend, Transaction, open_backend
 from hredm.interaction.consent import ConsentSettings
 from hredm.interaction.gesture_check import GestureCheck
+from hredm.memory.backends import SCHEMA_VERSION as SCHEMA_VERSION
+from hredm.memory.backends import Backend, Transaction, open_backend
 
 log = logging.getLogger(__name__)
 FRAMES_PER_USER = 500  # stored frames kept per user (the oldest go first)

@@ -28,8 +28,9 @@ import numpy as np
 
 from hredm.errors import ConfigError, DataFileError
 from hredm.files import atomic_write_bytes
-from hredm.interaction import voice, voice_samples
-from hredm.interaction.voice_net import (
+from hredm.voice import hearing as voice
+from hredm.voice import samples as voice_samples
+from hredm.voice.word_net import (
     CLASSES,
     FLOOR_DB,
     FRAMES,
@@ -522,7 +523,7 @@ def ensemble(
     import onnx
     from onnx import TensorProto, compose, helper
 
-    from hredm.interaction.voice_net import WordNet
+    from hredm.voice.word_net import WordNet
 
     if len(members) < 2:
         raise ConfigError(f"an ensemble needs at least two models, got {len(members)}")
@@ -608,7 +609,7 @@ def with_thresholds(
     """
     import onnx
 
-    from hredm.interaction.voice_net import WordNet
+    from hredm.voice.word_net import WordNet
 
     if yes is None and no is None:
         raise ConfigError("give a yes threshold, a no threshold, or both")

@@ -7,7 +7,7 @@ from hredm.catalogs import load_catalog
 from hredm.decision.qtable import QTable
 from hredm.errors import ConfigError, ConflictError, DataFileError
 from hredm.interaction.consent import ConsentSettings
-from hredm.interaction.memory import SCHEMA_VERSION, Interaction, Memory, NotFoundError
+from hredm.memory.store import SCHEMA_VERSION, Interaction, Memory, NotFoundError
 
 
 @pytest.fixture
@@ -119,7 +119,7 @@ def test_bad_names_and_tables(memory):
 
 
 def test_a_version_1_file_is_migrated_and_keeps_its_data(tmp_path):
-    from hredm.interaction.backends import SQLITE_MIGRATIONS as MIGRATIONS
+    from hredm.memory.backends import SQLITE_MIGRATIONS as MIGRATIONS
 
     path = tmp_path / "old.db"
     raw = sqlite3.connect(path)
@@ -138,7 +138,7 @@ def test_a_version_1_file_is_migrated_and_keeps_its_data(tmp_path):
 
 
 def test_a_version_2_file_gets_never_reused_session_ids_and_one_open_session_per_user(tmp_path):
-    from hredm.interaction.backends import SQLITE_MIGRATIONS as MIGRATIONS
+    from hredm.memory.backends import SQLITE_MIGRATIONS as MIGRATIONS
 
     path = tmp_path / "v2.db"
     raw = sqlite3.connect(path)

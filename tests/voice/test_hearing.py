@@ -11,7 +11,7 @@ import numpy as np
 import pytest
 
 from hredm.errors import DataFileError, SourceError
-from hredm.interaction.voice import (
+from hredm.voice.hearing import (
     LEAD,
     MAX_CHUNK_BYTES,
     RATE,
@@ -38,7 +38,7 @@ def recognizer():
 
 
 def spoken(text):
-    from hredm.interaction.voice_samples import espeak
+    from hredm.voice.samples import espeak
 
     pad = np.zeros(RATE // 2, np.int16)
     return np.concatenate([pad, espeak(text, *VOICE), pad])
@@ -61,7 +61,7 @@ def test_yes_and_no_are_heard_from_a_file(tmp_path, recognizer):
 
 @needs_espeak
 def test_other_words_and_noise_are_never_a_yes(recognizer):
-    from hredm.interaction.voice_samples import noise
+    from hredm.voice.samples import noise
 
     rng = np.random.default_rng(0)
     for text in ("hello", "maybe", "stop", "where is my phone", "thank you", "I don't know"):
@@ -131,7 +131,7 @@ def test_the_listener_decodes_on_its_own_thread_from_chunks(recognizer):
 @needs_espeak
 def test_a_yes_right_after_other_words_is_unclear_and_one_after_a_real_pause_counts(tmp_path, recognizer):
     """Found by a hostile review: "not [a quarter-second pause] yes" came as two utterances, the second a yes."""
-    from hredm.interaction.voice_samples import espeak
+    from hredm.voice.samples import espeak
 
     def said(*parts):
         return np.concatenate([np.zeros(RATE // 2, np.int16), *parts, np.zeros(RATE // 2, np.int16)])
@@ -201,8 +201,8 @@ def test_a_yes_right_after_other_words_is_unclear_and_one_after_a_real_pause_cou
 def test_an_utterance_is_dated_where_it_began(recognizer):
     """Found by the second review: the voice detector gives speech back a window late, and every utterance was
     dated 0.26 s after it began, so speech begun just before a proposal could answer it."""
-    from hredm.interaction.voice import Utterances
-    from hredm.interaction.voice_samples import espeak
+    from hredm.voice.hearing import Utterances
+    from hredm.voice.samples import espeak
 
     yes = espeak("yes", *VOICE)
     loud = np.flatnonzero(np.abs(yes) > 500)
@@ -226,8 +226,8 @@ def test_an_utterance_is_dated_where_it_began(recognizer):
 def test_a_long_chunk_gives_the_utterances_that_small_chunks_give():
     """A chunk is given to the detector without copying the rest of it per frame (a long file was quadratic), and
     a caller that stops reading after one utterance loses no audio."""
-    from hredm.interaction.voice import Utterances
-    from hredm.interaction.voice_samples import espeak
+    from hredm.voice.hearing import Utterances
+    from hredm.voice.samples import espeak
 
     gap = np.zeros(RATE, np.int16)
     audio = np.concatenate([gap, *(np.concatenate([espeak(w, *VOICE), gap]) for w in ("yes", "no", "hello"))])
@@ -250,7 +250,7 @@ def test_a_long_chunk_gives_the_utterances_that_small_chunks_give():
 def test_a_yes_inside_a_phrase_is_not_a_yes(recognizer):
     """Found by the hostile review: "not yes" reduced to yes when the rest was taken for noise."""
     from hredm.interaction.channels import ASK_AGAIN
-    from hredm.interaction.voice_samples import espeak
+    from hredm.voice.samples import espeak
 
     # Known and documented (docs/consent.md): short phrases with a yes in them ("not yes", "yes or no", "say yes"),
     # spoken fast, can still be heard as a yes. The robot's own prompt never is.
@@ -277,7 +277,7 @@ def test_a_no_and_a_yes_in_one_breath_is_not_a_yes(recognizer, text, voice, spee
     was a yes before the classifier judged the utterance's parts. Since 2026-12-22 the classifier is trained on
     such pairs and no longer takes these for yes; the parts check would still catch each of them on its own. The
     same voice's yes alone still is a yes."""
-    from hredm.interaction.voice_samples import espeak
+    from hredm.voice.samples import espeak
 
     pad = np.zeros(RATE // 2, np.int16)
     said = np.concatenate([pad, espeak(text, voice, speed, pitch), pad])
@@ -295,7 +295,7 @@ def test_a_no_and_a_yes_in_one_breath_is_not_a_yes(recognizer, text, voice, spee
 def test_a_click_after_a_no_and_a_yes_in_one_breath_does_not_let_the_yes_through(recognizer):
     """Found by the hostile review of 2026-12-22: a 30 ms burst of noise 130 ms after a "no yes" moved the cut into
     the yes (too short to count as a word of its own, it still ended the speech later)."""
-    from hredm.interaction.voice_samples import espeak
+    from hredm.voice.samples import espeak
 
     said = espeak("no yes", "en-gb-x-rp+m3", 210, 50)
     loud = np.flatnonzero(np.abs(said.astype(np.int32)) > 300)
@@ -361,8 +361,8 @@ def test_chunks_of_the_wrong_type_and_a_closed_listener_get_clear_errors(recogni
 def test_speech_cut_as_too_long_then_flushed_keeps_its_place_on_the_clock(recognizer):
     """Found by the third review: the rest of an utterance cut at 3 s, flushed right after the cut, was dated where
     the cut-off part began, so a yes half a second after it stood."""
-    from hredm.interaction.voice import RunOn, Utterances
-    from hredm.interaction.voice_samples import espeak
+    from hredm.voice.hearing import RunOn, Utterances
+    from hredm.voice.samples import espeak
 
     counting = espeak("one two three four five six seven eight nine ten eleven twelve", *VOICE)
     audio = np.concatenate([np.zeros(RATE // 2, np.int16), counting, counting])
@@ -388,8 +388,8 @@ def test_speech_cut_as_too_long_then_flushed_keeps_its_place_on_the_clock(recogn
 def test_a_burst_of_held_up_audio_is_dated_when_it_was_said():
     """Found by a hostile review: chunks held up on the way and then sent in a burst were each dated by their
     arrival, so a yes said before a proposal was shown seemed said after it."""
-    from hredm.interaction.voice import Utterances
-    from hredm.interaction.voice_samples import espeak
+    from hredm.voice.hearing import Utterances
+    from hredm.voice.samples import espeak
 
     yes = espeak("yes", *VOICE)
     loud = np.flatnonzero(np.abs(yes) > 500)
@@ -405,7 +405,7 @@ def test_a_burst_of_held_up_audio_is_dated_when_it_was_said():
 
 
 def test_a_yes_right_after_lost_audio_is_unclear():
-    from hredm.interaction.voice import YES, RunOn
+    from hredm.voice.hearing import YES, RunOn
 
     yes = Heard(answer=YES, kind="answer", reason="yes")
     run_on = RunOn()
@@ -421,7 +421,7 @@ def test_a_yes_right_after_lost_audio_is_unclear():
 def test_an_utterance_that_lost_audio_to_a_full_queue_is_never_a_yes():
     """Found by a hostile review: a flood of audio dropped the words before a yes (the oldest are dropped when the
     decoder falls behind), and what was left was heard as a lone yes."""
-    from hredm.interaction.voice import YES
+    from hredm.voice.hearing import YES
 
     started, release = threading.Event(), threading.Event()
 
@@ -482,7 +482,7 @@ def _quarters(audio):
 def test_a_yes_in_a_burst_held_up_from_the_streams_first_chunk_is_dated_back_and_unclear(recognizer):
     """Found by a hostile review: a stream whose audio stalled after its first chunk (and for longer than the
     dating's window) had the yes in the burst dated by its arrival, as if said after a proposal shown meanwhile."""
-    from hredm.interaction.voice import Utterances
+    from hredm.voice.hearing import Utterances
 
     audio = np.zeros(40 * RATE, np.int16)
     yes = spoken("yes")

@@ -7,8 +7,8 @@ import numpy as np
 import pytest
 
 from hredm.errors import ConfigError, DataFileError, SourceError
-from hredm.interaction.voice import RATE, Utterances, VoiceSettings, YesNoRecognizer
-from hredm.interaction.voice_net import CLASSES, FRAMES, N_MELS, WEIGHTS, WordNet, above_floor, features
+from hredm.voice.hearing import RATE, Utterances, VoiceSettings, YesNoRecognizer
+from hredm.voice.word_net import CLASSES, FRAMES, N_MELS, WEIGHTS, WordNet, above_floor, features
 
 needs_espeak = pytest.mark.skipif(shutil.which("espeak-ng") is None, reason="espeak-ng is not installed")
 
@@ -99,7 +99,7 @@ def test_a_short_word_between_digital_silences_is_found():
     """Found adding MBROLA's voices: between exact zeros (synthetic speech; a browser's noise suppression), the
     detector missed short words (these, 0.2 s long) that it found with any hiss; it is now fed a dither of one
     step."""
-    from hredm.interaction.voice_samples import espeak
+    from hredm.voice.samples import espeak
 
     silence = np.zeros(RATE // 2, np.int16)
     for word, voice, speed in (("yes", "en-us", 300), ("yet", "en-gb", 240), ("it", "en-gb", 160)):
@@ -123,7 +123,7 @@ def test_the_voice_detector_refuses_anything_but_one_channel_of_int16(bad):
 
 @needs_espeak
 def test_the_judges_differ_and_both_decide_by_default():
-    from hredm.interaction.voice_samples import espeak
+    from hredm.voice.samples import espeak
 
     both, net, sphinx = (YesNoRecognizer(VoiceSettings(judges=j)) for j in ("net+sphinx", "net", "sphinx"))
     yes = espeak("yes", "en-us+f2", 150, 50)
@@ -142,7 +142,7 @@ def test_the_judges_differ_and_both_decide_by_default():
 def test_pocketsphinx_must_agree_unless_the_classifier_is_sure():
     """The rule itself, on a real yes and the real classifier, with pocketsphinx's best path forced to another word
     (*the*, as it decodes many real voices' yes): a yes only where the classifier is surer than ``sure_yes``."""
-    from hredm.interaction.voice_samples import espeak
+    from hredm.voice.samples import espeak
 
     yes = espeak("yes", "en-us+f2", 150, 50)
     p_yes = YesNoRecognizer(VoiceSettings(judges="net")).hear(yes).scores.yes
@@ -166,7 +166,7 @@ def test_pocketsphinx_must_agree_unless_the_classifier_is_sure():
 
 @needs_espeak
 def test_the_trainer_hears_a_yes_and_a_no_run_together_as_one_utterance_of_other():
-    from hredm.interaction.voice_train import RUN_TOGETHER, TRAIN_OTHER, run_together, utterance
+    from hredm.voice.train import RUN_TOGETHER, TRAIN_OTHER, run_together, utterance
 
     rng = np.random.default_rng(3)
     pad = np.zeros(RATE // 2, np.int16)
@@ -179,7 +179,7 @@ def test_the_trainer_hears_a_yes_and_a_no_run_together_as_one_utterance_of_other
 @needs_espeak
 def test_the_trainer_writes_a_model_the_recogniser_loads(tmp_path):
     pytest.importorskip("torch")
-    from hredm.interaction.voice_train import TrainSettings, train
+    from hredm.voice.train import TrainSettings, train
 
     lines: list[str] = []
     tiny = TrainSettings(
@@ -215,8 +215,8 @@ def test_the_trainer_writes_a_model_the_recogniser_loads(tmp_path):
 
 @needs_espeak
 def test_noise_added_to_a_words_features_fills_in_around_it_as_it_would_in_the_samples():
-    from hredm.interaction.voice_samples import espeak, mix
-    from hredm.interaction.voice_train import NOISE_MARGIN, add_noise, noise_bank, utterance
+    from hredm.voice.samples import espeak, mix
+    from hredm.voice.train import NOISE_MARGIN, add_noise, noise_bank, utterance
 
     rng = np.random.default_rng(3)
     bank = noise_bank(rng, per_kind=4, kinds=("white",))
@@ -237,13 +237,13 @@ def test_noise_added_to_a_words_features_fills_in_around_it_as_it_would_in_the_s
 
 
 def test_other_synthesisers_speak_or_say_why_not():
-    from hredm.interaction.voice_samples import engines_available, synthesise, voices
+    from hredm.voice.samples import engines_available, synthesise, voices
 
     with pytest.raises(ConfigError, match="unknown speech engine"):
         synthesise("yes", "sapi:anna")
     with pytest.raises(ConfigError, match="half must be one of"):
         voices("all")
-    from hredm.interaction.voice_samples import ENGINES_HELD_OUT, ENGINES_THRESHOLD, ENGINES_TRAIN, OTHER_ENGINES
+    from hredm.voice.samples import ENGINES_HELD_OUT, ENGINES_THRESHOLD, ENGINES_TRAIN, OTHER_ENGINES
 
     with pytest.raises(ConfigError, match="which must be"):
         engines_available("everything")
@@ -263,7 +263,7 @@ def test_other_synthesisers_speak_or_say_why_not():
 
 
 def test_festival_speaks_many_in_one_process_as_it_speaks_one():
-    from hredm.interaction.voice_samples import engines_available, synthesise, synthesise_many
+    from hredm.voice.samples import engines_available, synthesise, synthesise_many
 
     festival = [v for v in engines_available() if v.startswith("festival:")]
     if not festival:
@@ -274,7 +274,7 @@ def test_festival_speaks_many_in_one_process_as_it_speaks_one():
 
 
 def test_a_missing_mbrola_voice_says_how_to_install_it():
-    from hredm.interaction.voice_samples import synthesise
+    from hredm.voice.samples import synthesise
 
     with pytest.raises(ConfigError, match="MBROLA voice 'zz9-en' is not installed"):
         synthesise("yes", "mbrola:zz9-en")
@@ -286,7 +286,7 @@ def test_the_test_half_shares_no_voice_with_the_tuning_half():
     of the test half were voices of the tuning half under other names. Each voice's audio is compared."""
     import hashlib
 
-    from hredm.interaction.voice_samples import espeak, voices
+    from hredm.voice.samples import espeak, voices
 
     def heard(voice):
         return hashlib.sha256(espeak("yes", voice, 160, 50).tobytes()).hexdigest()

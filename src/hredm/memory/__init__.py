@@ -1,0 +1,1 @@
+"""Per-user memory: users, their models, sessions and interactions, in SQLite or on a PostgreSQL server."""
