@@ -1,4 +1,5 @@
 import sqlite3
+from dataclasses import replace
 
 import numpy as np
 import pytest
@@ -128,7 +129,7 @@ def test_a_version_1_file_is_migrated_and_keeps_its_data(tmp_path):
     raw.commit()
     raw.close()
     memory = Memory(path)
-    assert memory.schema_version == SCHEMA_VERSION == 8
+    assert memory.schema_version == SCHEMA_VERSION == 9
     user = memory.user("u-0000000001")
     assert user.display_name == "Ann" and user.learner == "paper_q"
     assert user.answering == ConsentSettings()  # a user from before answering settings existed: the defaults
@@ -255,3 +256,26 @@ def test_the_robot_may_not_act_once_consent_or_the_session_is_gone(memory_target
     finally:
         one.close()
         two.close()
+
+
+def test_a_voice_check_is_kept_with_the_user_its_recordings_only_if_asked_and_both_go_with_them(memory):
+    from hredm.voice.check import VoiceCheck
+
+    counts = {"yes": 5, "no": 0, "unclear": 0, "ignored": 0}
+    check = VoiceCheck({"yes": 5, "no": 5, "other": 0}, {"yes": counts}, 0.62, None, "2026-12-23T10:00:00+00:00")
+    ann = memory.create_user("Ann")
+    assert ann.voice_check is None
+    assert memory.save_voice_check(ann.id, check).voice_check == check
+    assert memory.voice_takes(ann.id) == []  # not asked: no recording kept
+    kept = replace(check, kept_recordings=True)
+    memory.save_voice_check(ann.id, kept, [("yes", b"RIFF1"), ("no", b"RIFF2")])
+    assert memory.user(ann.id).voice_check == kept and memory.user(ann.id).voice_check.yes_threshold == 0.62
+    assert memory.voice_takes(ann.id) == [("yes", b"RIFF1"), ("no", b"RIFF2")]
+    memory.save_voice_check(ann.id, check)  # a new check without keeping: the old recordings go
+    assert memory.voice_takes(ann.id) == []
+    memory.save_voice_check(ann.id, kept, [("yes", b"RIFF3")])
+    memory.delete_user(ann.id)
+    assert memory.count("voice_takes") == 0
+    with pytest.raises(NotFoundError, match="no user"):
+        memory.save_voice_check(ann.id, check, [("yes", b"RIFF4")])
+    assert memory.count("voice_takes") == 0

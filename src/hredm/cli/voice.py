@@ -3,10 +3,14 @@
 from __future__ import annotations
 
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import typer
 
 from hredm.cli._errors import reports_errors
+
+if TYPE_CHECKING:
+    from hredm.voice.check import VoiceCheck
 
 app = typer.Typer(help="The voice consent channel (offline yes/no).", no_args_is_help=True)
 
@@ -129,3 +133,75 @@ def threshold(
 
     info = with_thresholds(model, out, yes=yes, no=no, why=why)
     typer.echo(f"Wrote {out}: yes threshold {info['yes_threshold']:g}, no threshold {info['no_threshold']:g}")
+
+
+@app.command("check")
+@reports_errors
+def check(
+    folder: Path = typer.Argument(..., help="A caregiver's recordings: yes/, no/ and other/ folders of WAV files."),
+    user: str | None = typer.Option(None, "--user", help="Keep the verdict and adaptation with this user (--db)."),
+    db: str | None = typer.Option(None, "--db", help="The service database (hredm serve --db) the user is in."),
+    keep: bool = typer.Option(False, "--keep", help="Also keep the recordings with the user (by default: not)."),
+) -> None:
+    """Check how the voice channel hears one user: their yes and no (5 or more takes each) and other words, at
+    the population's setting and, where it misses their yeses, at a threshold adapted to them (leave-one-out);
+    and whether voice can be their only channel. Answers no proposal.
+
+    Example: hredm voice check recordings/ann/ --user u-1a2b3c --db hredm.db
+    """
+    from hredm.errors import ConfigError, DataFileError
+    from hredm.memory.backends import is_postgres_url
+    from hredm.voice.check import check_voice, hearer, read_takes
+    from hredm.voice.hearing import YesNoRecognizer
+
+    if (user is None) != (db is None):
+        raise ConfigError("--user and --db go together: the user to keep the check with, and their database")
+    if keep and user is None:
+        raise ConfigError("--keep keeps the recordings with a user: give --user and --db")
+    if db is not None and not is_postgres_url(db) and not Path(db).is_file():
+        raise DataFileError(db, "database not found")
+    files = read_takes(folder)
+    recognizer = YesNoRecognizer()
+    takes = {label: [samples for _, samples in clips] for label, clips in files.items()}
+    result = check_voice(takes, hearer(recognizer), recognizer.population_yes_threshold, _now(), keep=keep)
+    _report(result)
+    if user is not None and db is not None:
+        _keep(result, user, db, [(label, path.read_bytes()) for label, clips in files.items() for path, _ in clips])
+
+
+def _now() -> str:
+    from datetime import UTC, datetime
+
+    return datetime.now(UTC).isoformat(timespec="seconds")
+
+
+def _report(result: VoiceCheck) -> None:
+    for label, counts in result.heard.items():
+        if result.takes[label]:
+            heard = ", ".join(f"{n} {kind}" for kind, n in counts.items() if n)
+            typer.echo(f"{label}: {result.takes[label]} takes, heard as {heard}")
+    if result.yes_threshold is None:
+        typer.echo("adaptation: none (the population's setting)")
+    else:
+        assert result.adapted is not None
+        typer.echo(f"adaptation: yes threshold {result.yes_threshold:.2f}; leave-one-out at it:")
+        for label, counts in result.adapted.items():
+            if result.takes[label]:
+                heard = ", ".join(f"{n} {kind}" for kind, n in counts.items() if n)
+                typer.echo(f"  {label}: heard as {heard}")
+    if result.only_channel:
+        typer.echo("verdict: voice can be this user's only channel (every yes heard, no false yes)")
+    else:
+        typer.echo("verdict: voice should not be this user's only channel: " + "; ".join(result.reasons))
+
+
+def _keep(result: VoiceCheck, user: str, db: str, recordings: list[tuple[str, bytes]]) -> None:
+    from hredm.memory.store import Memory
+
+    memory = Memory(db)
+    try:
+        memory.save_voice_check(user, result, recordings if result.kept_recordings else [])
+    finally:
+        memory.close()
+    kept = f", and its {len(recordings)} recordings" if result.kept_recordings else " (not the recordings)"
+    typer.echo(f"kept with user {user}: the verdict and adaptation{kept}")

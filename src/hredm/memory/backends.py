@@ -21,7 +21,7 @@ from typing import Any, Protocol
 
 from hredm.errors import ConflictError, DataFileError, StorageError
 
-SCHEMA_VERSION = 8
+SCHEMA_VERSION = 9
 # A session is held by one service process (``owner``) until ``lease_until`` (ISO time), which that process
 # renews while the session lives: a session whose lease ran out was left by a process that is gone.
 LEASE_COLUMNS = """
@@ -60,6 +60,15 @@ CONSENT_COLUMN = """
 # JSON; NULL for a user who has had none.
 GESTURE_CHECK_COLUMN = """
     ALTER TABLE users ADD COLUMN gesture_check TEXT;
+    """
+# How hredm heard each user's voice in their last voice check, and their adaptation (``voice/check.py``), as JSON;
+# NULL for a user who has had none. The check's recordings, only where the caregiver asked to keep them.
+VOICE_CHECK_TABLES = """
+    ALTER TABLE users ADD COLUMN voice_check TEXT;
+    CREATE TABLE voice_takes (
+        id {auto}, user_id TEXT NOT NULL REFERENCES users(id) ON DELETE CASCADE,
+        label TEXT NOT NULL, wav {blob} NOT NULL, created TEXT NOT NULL);
+    CREATE INDEX voice_takes_by_user ON voice_takes (user_id);
     """
 SQLITE_MIGRATIONS: dict[int, str] = {
     1: """
@@ -106,6 +115,7 @@ SQLITE_MIGRATIONS: dict[int, str] = {
     6: STUDY_TABLES.format(auto="INTEGER PRIMARY KEY AUTOINCREMENT"),
     7: CONSENT_COLUMN,
     8: GESTURE_CHECK_COLUMN,
+    9: VOICE_CHECK_TABLES.format(auto="INTEGER PRIMARY KEY AUTOINCREMENT", blob="BLOB"),
 }
 NO_FOREIGN_KEYS = {3}  # SQLite migrations that rebuild a table another one refers to
 
@@ -145,6 +155,7 @@ POSTGRES_MIGRATIONS: dict[int, str] = {
     6: STUDY_TABLES.format(auto="BIGINT GENERATED ALWAYS AS IDENTITY PRIMARY KEY"),
     7: CONSENT_COLUMN,
     8: GESTURE_CHECK_COLUMN,
+    9: VOICE_CHECK_TABLES.format(auto="BIGINT GENERATED ALWAYS AS IDENTITY PRIMARY KEY", blob="BYTEA"),
 }
 MIGRATION_LOCK = 0x68_72_65_64_6D  # "hredm": the advisory lock replicas that start together migrate under
 

@@ -9,6 +9,9 @@ migrations bring an older database up to date)::
                                                                          (``consent.py``; since version 7)
                                                                        gesture_check: their last nod check, JSON
                                                                          or NULL (``gesture_check.py``; version 8)
+                                                                       voice_check: their last voice check and
+                                                                         its adaptation, JSON or NULL
+                                                                         (``voice/check.py``; version 9)
     models(id, user_id, version, kind, catalog, qtable, created)        one row per version of a user's model; the
                                                                          document is a Q-table JSON (paper_q) or a
                                                                          learner state (bayes)
@@ -18,6 +21,8 @@ migrations bring an older database up to date)::
     interactions(id, user_id, session_id, time, emotion_before, confidence_before, behavior, accepted,
                  consent_via, executed, outcome, emotion_after, reward, model_version)
     frames(id, user_id, time, jpeg)                                      only for users who asked to keep frames
+    voice_takes(id, user_id, label, wav, created)                        a voice check's recordings, only where
+                                                                         the caregiver asked to keep them (v. 9)
     studies, participants, answers                                       since version 6 (``hredm.studies.store``)
 
 Each interaction and the model version it produced are committed in one transaction (SQLite: WAL journal, full
@@ -40,7 +45,7 @@ from __future__ import annotations
 import contextlib
 import logging
 import secrets
-from collections.abc import Mapping
+from collections.abc import Mapping, Sequence
 from dataclasses import asdict, dataclass, field
 from datetime import UTC, datetime, timedelta
 from pathlib import Path
@@ -54,6 +59,7 @@ from hredm.interaction.consent import ConsentSettings
 from hredm.interaction.gesture_check import GestureCheck
 from hredm.memory.backends import SCHEMA_VERSION as SCHEMA_VERSION
 from hredm.memory.backends import Backend, Transaction, open_backend
+from hredm.voice.check import VoiceCheck
 
 log = logging.getLogger(__name__)
 FRAMES_PER_USER = 500  # stored frames kept per user (the oldest go first)
@@ -71,6 +77,8 @@ class User:
     """How the user says yes or no (their consent channels and answer time)."""
     gesture_check: GestureCheck | None = None
     """How hredm read their nods, shakes and stillness in their last nod check (``None``: never checked)."""
+    voice_check: VoiceCheck | None = None
+    """How hredm heard their voice in their last voice check, with its adaptation (``None``: never checked)."""
 
 
 @dataclass(frozen=True)
@@ -255,6 +263,31 @@ class Memory:
             if changed.rowcount == 0:
                 raise NotFoundError(f"no user {user_id}")
         return self.user(user_id)
+
+    def save_voice_check(self, user_id: str, check: VoiceCheck, recordings: Sequence[tuple[str, bytes]] = ()) -> User:
+        """Keep the result of the user's voice check (it replaces their last one, and any recordings kept with it),
+        and ``recordings`` (label, WAV bytes) where the caregiver asked to keep them, in one transaction.
+
+        Raises:
+            NotFoundError: If there is no such user (nothing is kept).
+        """
+        with self._transaction() as tx:
+            changed = tx.execute("UPDATE users SET voice_check = ? WHERE id = ?", (check.to_json(), user_id))
+            if changed.rowcount == 0:
+                raise NotFoundError(f"no user {user_id}")
+            tx.execute("DELETE FROM voice_takes WHERE user_id = ?", (user_id,))
+            created = now()
+            for label, wav in recordings:
+                tx.execute(
+                    "INSERT INTO voice_takes (user_id, label, wav, created) VALUES (?, ?, ?, ?)",
+                    (user_id, label, wav, created),
+                )
+        return self.user(user_id)
+
+    def voice_takes(self, user_id: str) -> list[tuple[str, bytes]]:
+        """The recordings kept from the user's last voice check (label, WAV bytes); empty unless asked to keep."""
+        rows = self._rows("SELECT label, wav FROM voice_takes WHERE user_id = ? ORDER BY id", (user_id,))
+        return [(r["label"], bytes(r["wav"])) for r in rows]
 
     def delete_user(self, user_id: str) -> None:
         """Delete the user and everything about them."""
@@ -484,7 +517,7 @@ class Memory:
         return True
 
     def count(self, table: str, user_id: str | None = None) -> int:
-        if table not in ("users", "models", "sessions", "interactions", "frames"):
+        if table not in ("users", "models", "sessions", "interactions", "frames", "voice_takes"):
             raise ConfigError(f"unknown table {table!r}")
         if user_id is None:
             return int(self._rows(f"SELECT COUNT(*) AS n FROM {table}")[0]["n"])
@@ -506,6 +539,7 @@ def _user(row: Mapping[str, Any]) -> User:
         row["learner"],
         ConsentSettings.from_json(row["answering"]),
         GestureCheck.from_json(row["gesture_check"]),
+        VoiceCheck.from_json(row["voice_check"]),
     )
 
 

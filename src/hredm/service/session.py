@@ -43,6 +43,7 @@ from hredm.voice.hearing import (
     YES,
     Heard,
     VoiceListener,
+    VoiceSettings,
     pcm_samples,
 )
 
@@ -185,6 +186,15 @@ class Session:
         except HredmError:
             return self.channel.settings if hasattr(self, "channel") else ConsentSettings()
 
+    def _voice_settings(self) -> VoiceSettings:
+        """The voice channel's settings for this user: their yes threshold from their voice check, if it adapted
+        one (``voice/check.py``); the population's otherwise, and while the memory cannot be read."""
+        try:
+            check = self.memory.user(self.user_id).voice_check
+        except HredmError:
+            check = None
+        return VoiceSettings(yes_threshold=None if check is None else check.yes_threshold)
+
     def lease_refusal(self) -> str | None:
         if time.monotonic() < self.held_until:
             return None
@@ -287,7 +297,7 @@ class Session:
             voice = self.voices.get(source)
         if voice is None:  # built outside the lock (it loads the models): another source's audio does not wait
             key = next(self._listener_numbers)
-            fresh = VoiceListener(lambda heard: self._heard(heard, key))
+            fresh = VoiceListener(lambda heard: self._heard(heard, key), self._voice_settings())
             with self._voice_lock:
                 voice = None if self.ended else self.voices.setdefault(source, fresh)
                 if voice is fresh:

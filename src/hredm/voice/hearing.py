@@ -25,6 +25,7 @@ from __future__ import annotations
 
 import collections
 import contextlib
+import copy
 import itertools
 import logging
 import math
@@ -105,6 +106,8 @@ class VoiceSettings:
     max_seconds: Longer speech is unclear (a sentence, not a one-word answer).
     min_dbfs: Quieter speech is ignored (RMS level in dB below full scale).
     max_clipped: Fraction of samples at full scale above which the audio is distorted: unclear.
+    yes_threshold: This user's p(yes) threshold, from their voice check (``voice/check.py``); ``None``: the
+        population's (the network's own).
     """
 
     judges: str = "net+sphinx"
@@ -115,6 +118,7 @@ class VoiceSettings:
     max_seconds: float = 1.6
     min_dbfs: float = -50.0
     max_clipped: float = 0.005
+    yes_threshold: float | None = None
 
 
 @dataclass(frozen=True)
@@ -224,6 +228,17 @@ class YesNoRecognizer:
             )
         self._net = None if self.settings.judges == "sphinx" else WordNet(net_path or WEIGHTS)
 
+    @property
+    def population_yes_threshold(self) -> float:
+        """The p(yes) a yes needs for everyone (1 with pocketsphinx alone: no p(yes) decides)."""
+        return 1.0 if self._net is None else self._net.yes_threshold
+
+    def at_threshold(self, yes_threshold: float | None) -> YesNoRecognizer:
+        """This recogniser (its decoder and networks shared: use one at a time) with a user's yes threshold."""
+        other = copy.copy(self)
+        other.settings = replace(self.settings, yes_threshold=yes_threshold)
+        return other
+
     def hear(self, samples: np.ndarray) -> Heard:
         """What ``samples`` (one utterance, int16) say."""
         settings = self.settings
@@ -262,7 +277,8 @@ class YesNoRecognizer:
         spoken = [w for w in words.split() if w not in FILLERS]
         agrees_no = not spoken or spoken == [NO] or (len(spoken) == 1 and spoken[0] in NO_LIKE)
         both = settings.judges == "net+sphinx"
-        if scores.yes >= self._net.yes_threshold:
+        yes_threshold = self._net.yes_threshold if settings.yes_threshold is None else settings.yes_threshold
+        if scores.yes >= yes_threshold:
             if (parts := spoken_parts(x)) > 1:
                 return Heard(None, "unclear", f"yes-like, but {parts} words with pauses between them", words[:60],
                              seconds, scores=scores)  # fmt: skip
