@@ -52,7 +52,8 @@ def percentiles(values: list[float]) -> str:
 
 
 def measure(goals: int, transport: str) -> dict[str, list[float]]:
-    from hredm.execution.bus import BusConfig, BusNavigator, open_session
+    from hredm.execution.bus.navigator import BusNavigator
+    from hredm.execution.bus.session import BusConfig, open_session
     from hredm.execution.house import load_house
 
     house = load_house()

@@ -82,7 +82,10 @@ def throughput(urls: list[str], users: int, interactions: int) -> tuple[float, i
 
 
 def bus_latency(goals: int) -> dict[str, list[float]]:
-    from hredm.execution.bus import BusConfig, BusNavigator, RobotServer, open_session, robot_prefix
+    from hredm.execution.bus.action_server import RobotServer
+    from hredm.execution.bus.keys import robot_prefix
+    from hredm.execution.bus.navigator import BusNavigator
+    from hredm.execution.bus.session import BusConfig, open_session
     from hredm.execution.house import load_house
     from hredm.execution.speech import LogSpeaker
 

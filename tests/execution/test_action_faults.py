@@ -12,16 +12,9 @@ import time
 import pytest
 
 from hredm.execution import messages
-from hredm.execution.bus import (
-    CANCEL_GOAL,
-    FEEDBACK,
-    GET_RESULT,
-    SEND_GOAL,
-    STATUS,
-    BusConfig,
-    BusNavigator,
-    open_session,
-)
+from hredm.execution.bus.keys import CANCEL_GOAL, FEEDBACK, GET_RESULT, SEND_GOAL, STATUS
+from hredm.execution.bus.navigator import BusNavigator
+from hredm.execution.bus.session import BusConfig, open_session
 from hredm.execution.house import Pose
 from hredm.execution.messages import CancelCode, GoalStatus, NavFeedback, Result
 from hredm.execution.tasks import TaskResult

@@ -5,9 +5,12 @@ import time
 import numpy as np
 import pytest
 
-from hredm.errors import ConfigError
+from hredm.errors import BusError, ConfigError
 from hredm.execution import messages
-from hredm.execution.bus import BusConfig, BusError, BusNavigator, BusSpeaker, RobotServer, open_session
+from hredm.execution.bus.action_server import RobotServer
+from hredm.execution.bus.navigator import BusNavigator
+from hredm.execution.bus.session import BusConfig, open_session
+from hredm.execution.bus.speaker import BusSpeaker
 from hredm.execution.house import Pose, load_house
 from hredm.execution.messages import ZERO
 from hredm.execution.skills import Executor, check_catalog

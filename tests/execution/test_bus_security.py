@@ -5,8 +5,8 @@ import time
 
 import pytest
 
-from hredm.errors import ConfigError, DataFileError
-from hredm.execution.bus import BusConfig, BusError, open_session
+from hredm.errors import BusError, ConfigError, DataFileError
+from hredm.execution.bus.session import BusConfig, open_session
 from tests.execution.helpers import free_port
 
 

@@ -28,7 +28,7 @@ from zenoh_ros2_sdk.utils import compute_service_type_hash, get_type_hash  # noq
 
 from hredm.errors import ConfigError  # noqa: E402
 from hredm.execution import messages, rmw_zenoh  # noqa: E402
-from hredm.execution.bus import BusConfig, open_session  # noqa: E402
+from hredm.execution.bus.session import BusConfig, open_session  # noqa: E402
 from hredm.execution.house import Pose  # noqa: E402
 from hredm.execution.rmw_zenoh import Attachment, RmwZenohTransport  # noqa: E402
 from tests.execution.helpers import free_port  # noqa: E402

@@ -12,18 +12,11 @@ import pytest
 
 from hredm.errors import ConfigError
 from hredm.execution import messages
-from hredm.execution.bus import (
-    KEPT_GOALS,
-    KNOWN_FACES,
-    SEND_GOAL,
-    STATUS,
-    BusConfig,
-    BusNavigator,
-    RobotDirectory,
-    RobotServer,
-    open_session,
-    robot_prefix,
-)
+from hredm.execution.bus.action_server import KEPT_GOALS, KNOWN_FACES, RobotServer
+from hredm.execution.bus.directory import RobotDirectory
+from hredm.execution.bus.keys import SEND_GOAL, STATUS, robot_prefix
+from hredm.execution.bus.navigator import BusNavigator
+from hredm.execution.bus.session import BusConfig, open_session
 from hredm.execution.house import load_house
 from hredm.execution.speech import LogSpeaker
 from hredm.execution.tasks import TaskResult
@@ -272,7 +265,7 @@ def test_a_robot_found_again_cancels_what_it_still_runs_and_late_reports_change_
 
 
 def test_a_robots_name_is_its_own_and_prefixes_hold_no_wildcards(house):
-    from hredm.execution.bus import BusError
+    from hredm.errors import BusError
 
     with router() as endpoint, named_robot(house, endpoint, "r1"):
         config = BusConfig(connect=(endpoint,), mode="client", prefix=robot_prefix("r1"))

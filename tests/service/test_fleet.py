@@ -116,7 +116,10 @@ def test_serve_takes_one_robot_or_a_fleet_not_both(monkeypatch, tmp_path):
 def test_the_fleet_over_tls_with_user_and_password(settings, house, pki):
     from pydantic import SecretStr
 
-    from hredm.execution.bus import BusConfig, BusError, RobotServer, open_session, robot_prefix
+    from hredm.errors import BusError
+    from hredm.execution.bus.action_server import RobotServer
+    from hredm.execution.bus.keys import robot_prefix
+    from hredm.execution.bus.session import BusConfig, open_session
     from hredm.execution.speech import LogSpeaker
     from tests.execution.helpers import free_port
 

@@ -12,7 +12,9 @@ import pytest
 from fastapi.testclient import TestClient
 
 from hredm.execution import messages
-from hredm.execution.bus import AUDIO, BusConfig, speech_seconds
+from hredm.execution.bus.keys import AUDIO
+from hredm.execution.bus.session import BusConfig
+from hredm.execution.bus.speaker import speech_seconds
 from hredm.execution.house import load_house
 from hredm.service.app import create_app
 from tests.execution.test_router import client, router, served_robot, wait_for

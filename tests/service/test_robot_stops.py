@@ -13,7 +13,9 @@ import pytest
 from fastapi.testclient import TestClient
 
 from hredm.execution import messages
-from hredm.execution.bus import ODOM, STATUS, BusConfig, open_session, read_odometry
+from hredm.execution.bus.action_server import read_odometry
+from hredm.execution.bus.keys import ODOM, STATUS
+from hredm.execution.bus.session import BusConfig, open_session
 from hredm.service.app import create_app
 from tests.execution.helpers import free_port
 from tests.execution.test_router import wait_for

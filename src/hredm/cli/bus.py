@@ -8,7 +8,8 @@ import threading
 import typer
 
 from hredm.cli._errors import reports_errors
-from hredm.execution.bus import DEFAULT_ENDPOINT, BusConfig, RobotDirectory, open_session
+from hredm.execution.bus.directory import RobotDirectory
+from hredm.execution.bus.session import DEFAULT_ENDPOINT, BusConfig, open_session
 
 app = typer.Typer(help="The robots' Zenoh network.", no_args_is_help=True)
 

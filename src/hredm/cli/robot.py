@@ -11,16 +11,11 @@ from pathlib import Path
 import typer
 
 from hredm.cli._errors import reports_errors
-from hredm.errors import ConfigError
-from hredm.execution.bus import (
-    DEFAULT_ENDPOINT,
-    BusConfig,
-    BusError,
-    BusNavigator,
-    RobotServer,
-    open_session,
-    robot_prefix,
-)
+from hredm.errors import BusError, ConfigError
+from hredm.execution.bus.action_server import RobotServer
+from hredm.execution.bus.keys import robot_prefix
+from hredm.execution.bus.navigator import BusNavigator
+from hredm.execution.bus.session import DEFAULT_ENDPOINT, BusConfig, open_session
 from hredm.execution.house import Pose, load_house
 from hredm.execution.speech import default_speaker
 from hredm.execution.tasks import TaskResult
@@ -171,7 +166,7 @@ def announce(
     zenoh-bridge-ros2dds, whose namespace is NAME; when the robot (and so this) stops, services see it offline at
     once.
     """
-    from hredm.execution.bus import alive_key
+    from hredm.execution.bus.keys import alive_key
 
     key = alive_key(name)
     config = BusConfig(

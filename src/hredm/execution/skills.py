@@ -33,7 +33,7 @@ from hredm.execution.speech import Speaker
 from hredm.execution.tasks import Navigator, TaskResult
 
 if TYPE_CHECKING:
-    from hredm.execution.bus import BusNavigator
+    from hredm.execution.bus.navigator import BusNavigator
 
 HANDOVER_DISTANCE = 0.7  # metres from a place when something is handed to the person there
 PICK_SECONDS = 3.0

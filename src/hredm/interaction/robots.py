@@ -8,7 +8,7 @@ from collections.abc import Callable
 from typing import Any
 
 from hredm.catalogs import Behavior, Catalog
-from hredm.execution.bus import BusNavigator
+from hredm.execution.bus.navigator import BusNavigator
 from hredm.execution.house import House
 from hredm.execution.robot import SimulatedRobot
 from hredm.execution.skills import ExecutionOutcome, Executor, Skill, check_catalog
@@ -81,7 +81,7 @@ class BusRobot:
         navigator: The bus client.
         house: The map and places the robot uses.
         catalog: The behaviors (checked against the house now).
-        speaker: Who speaks (a :class:`~hredm.execution.bus.BusSpeaker` makes the robot say it).
+        speaker: Who speaks (a :class:`~hredm.execution.bus.speaker.BusSpeaker` makes the robot say it).
         on_feedback: Called with the robot's reported pose while it works.
     """
 

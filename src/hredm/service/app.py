@@ -32,7 +32,8 @@ from starlette.routing import compile_path
 from hredm import __version__
 from hredm.decision.personal import PopulationPrior
 from hredm.errors import HredmError
-from hredm.execution.bus import BusConfig, BusNavigator, open_session
+from hredm.execution.bus.navigator import BusNavigator
+from hredm.execution.bus.session import BusConfig, open_session
 from hredm.execution.house import load_house
 from hredm.interaction.engine import LoopConfig
 from hredm.memory.store import SCHEMA_VERSION, Memory

@@ -4,7 +4,10 @@ from __future__ import annotations
 
 from typing import Any
 
-from hredm.execution.bus import BusConfig, BusNavigator, RobotDirectory, robot_prefix
+from hredm.execution.bus.directory import RobotDirectory
+from hredm.execution.bus.keys import robot_prefix
+from hredm.execution.bus.navigator import BusNavigator
+from hredm.execution.bus.session import BusConfig
 
 
 class RobotFleet:

@@ -21,7 +21,8 @@ from hredm.decision.models import DecisionModel
 from hredm.decision.personal import PopulationPrior
 from hredm.emotions import GOAL, Emotion
 from hredm.errors import ConflictError, HredmError, SourceError
-from hredm.execution.bus import BusNavigator, face_id
+from hredm.execution.bus.keys import face_id
+from hredm.execution.bus.navigator import BusNavigator
 from hredm.execution.speech import Speaker
 from hredm.interaction.channels import ConsoleUser
 from hredm.interaction.consent import ConsentSettings

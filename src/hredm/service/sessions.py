@@ -27,7 +27,8 @@ from hredm.catalogs import Catalog, load_catalog
 from hredm.decision.personal import PopulationPrior
 from hredm.decision.qlearning import get_preset
 from hredm.errors import CapacityError, ConflictError, HredmError, NotFoundError
-from hredm.execution.bus import BusNavigator, BusSpeaker
+from hredm.execution.bus.navigator import BusNavigator
+from hredm.execution.bus.speaker import BusSpeaker
 from hredm.execution.house import House
 from hredm.execution.speech import LogSpeaker, Speaker
 from hredm.interaction.engine import LoopConfig
