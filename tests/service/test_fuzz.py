@@ -17,6 +17,14 @@ import pytest
 
 schemathesis = pytest.importorskip("schemathesis")
 from hypothesis import HealthCheck, given, settings  # noqa: E402
+from schemathesis.specs.openapi.checks import positive_data_acceptance  # noqa: E402
+
+# A voice check's take is a WAV file (audio/wav): sent as the bytes Schemathesis makes for any binary body. No
+# schema can say what a WAV file is, so the bytes it makes are "schema-valid" and answered 422 (not a WAV file):
+# its check that schema-valid data is accepted does not apply to such a body. Every other check does (real takes
+# are in test_voice_check_api.py).
+schemathesis.serializer.alias("audio/wav", "application/octet-stream")
+FILE_BODIES = ("audio/wav",)
 
 TOKEN = "fuzz-token-0123456789abcdef"
 EXAMPLES = int(os.environ.get("HREDM_FUZZ_EXAMPLES", "8"))
@@ -121,7 +129,8 @@ def fuzz_operation(operation, label, real, reached, figures, failures, headers, 
             if case.query and "catalog" in case.query:
                 case.query["catalog"] = "simulation"
         try:
-            response = case.call_and_validate(headers=headers)
+            excluded = [positive_data_acceptance] if case.media_type in FILE_BODIES else []
+            response = case.call_and_validate(headers=headers, excluded_checks=excluded)
         except Exception as exc:  # a failed check: keep going, report all
             failures.append(f"{case.method} {case.formatted_path}: {str(exc).splitlines()[0][:200]}")
             return

@@ -47,6 +47,7 @@ from hredm.service.schemas import Health
 from hredm.service.security import BodyLimit, FailedAuth, SecurityHeaders, Tickets
 from hredm.service.sessions import RobotFleet, SessionManager
 from hredm.service.settings import Settings, resolve_token
+from hredm.service.voice_checks import PendingTakes
 from hredm.studies.questionnaire import load_questionnaires
 
 STATIC = resources.files("hredm.service") / "static"
@@ -123,8 +124,10 @@ def create_app(settings: Settings | None = None) -> FastAPI:
                 robot_microphone=settings.robot_microphone,
             )
             stack.callback(sessions.stop_all)  # first out: every last interaction is written before the file closes
+            voice_takes = PendingTakes(memory)  # voice checks' takes: in this process's memory, never stored
+            stack.callback(voice_takes.close)
             app.state.services = Services(
-                settings, memory, house, sessions, Tickets(settings.ticket_ttl), prior, questionnaires
+                settings, memory, house, sessions, Tickets(settings.ticket_ttl), prior, voice_takes, questionnaires
             )
             try:
                 yield

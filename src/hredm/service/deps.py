@@ -15,6 +15,7 @@ from hredm.memory.store import Memory
 from hredm.service.security import FailedAuth, Tickets
 from hredm.service.sessions import SessionManager
 from hredm.service.settings import Settings, token_matches
+from hredm.service.voice_checks import PendingTakes
 from hredm.studies.questionnaire import DEFAULT_QUESTIONNAIRE, Questionnaire
 
 
@@ -28,6 +29,8 @@ class Services:
     sessions: SessionManager
     tickets: Tickets
     prior: PopulationPrior | None
+    voice_takes: PendingTakes
+    """The takes of voice checks under way (in this process's memory only, never in the database)."""
     questionnaires: dict[str, Questionnaire] = field(default_factory=dict)
     """By name: the shipped one and those of ``settings.questionnaires``."""
 

@@ -295,6 +295,41 @@ class GestureCheckCommand(Strict):
     shake_seconds: JsonNumber = Field(SECONDS["shake"], ge=2, le=120)
 
 
+class VoiceCheckCommand(Strict):
+    """Run the user's voice check on their pending takes; ``keep_recordings``: also keep the takes' WAV files with
+    the user (by default only the verdict and the adaptation are kept)."""
+
+    keep_recordings: StrictBool = False
+
+
+class VoiceTakesOut(BaseModel):
+    """A user's pending voice-check takes (held in the service's memory until the check runs)."""
+
+    user_id: str
+    takes: dict[str, int] = Field(description="Takes per label: yes, no, other.")
+    total: int
+    max_takes: int = Field(description="The most takes one check holds.")
+    min_takes: int = Field(description="The fewest yes takes, and no takes, a check needs.")
+    ready: bool = Field(description="Enough yes and no takes to run the check.")
+
+
+class VoiceCheckOut(BaseModel):
+    """What a voice check heard (``voice/check.py``), as kept with the user."""
+
+    takes: dict[str, int] = Field(description="Takes per label.")
+    heard: dict[str, dict[str, int]] = Field(
+        description="Per label, at the population's setting: takes heard as yes, no, unclear and ignored."
+    )
+    yes_threshold: float | None = Field(description="The user's adapted yes threshold (null: the population's).")
+    adapted: dict[str, dict[str, int]] | None = Field(
+        description="Per label, leave-one-out at the adapted threshold (null without an adaptation)."
+    )
+    reasons: list[str] = Field(description="Why voice should not be the user's only channel (empty: it can be).")
+    only_channel: bool = Field(description="Every yes heard and no false yes, leave-one-out included.")
+    kept_recordings: bool
+    checked: str
+
+
 class GestureCheckOut(BaseModel):
     phases: list[dict[str, Any]] = Field(description="The check's phases in order: phase, seconds, instruction.")
 
@@ -351,12 +386,18 @@ class UserOut(BaseModel):
     gesture_check: dict[str, Any] | None = Field(
         None, description="How hredm read their nods, shakes and stillness in their last nod check (none yet: null)."
     )
+    voice_check: dict[str, Any] | None = Field(
+        None,
+        description="How hredm heard their voice in their last voice check, with its adaptation (none yet: null).",
+    )
 
     @classmethod
     def of(cls, user: Any) -> UserOut:
         """A memory's :class:`~hredm.memory.store.User` as the API shows it."""
-        check = user.gesture_check.to_dict() if user.gesture_check is not None else None
-        return cls(**{**vars(user), "answering": AnsweringOut(**user.answering.to_dict()), "gesture_check": check})
+        nods = user.gesture_check.to_dict() if user.gesture_check is not None else None
+        voice = user.voice_check.to_dict() if user.voice_check is not None else None
+        answering = AnsweringOut(**user.answering.to_dict())
+        return cls(**{**vars(user), "answering": answering, "gesture_check": nods, "voice_check": voice})
 
 
 class AnsweringOut(BaseModel):
@@ -498,6 +539,7 @@ def error_responses(*codes: int) -> dict[int | str, dict[str, Any]]:
         404: "No such user, session, catalog or model",
         409: "Conflicts with the current state",
         413: "Request body too large",
+        415: "A body of another media type than the one documented",
         422: "Invalid request",
         429: "Too many failed authentications",
         503: "Storage or robot unavailable, or the service is at capacity",

@@ -95,7 +95,10 @@ def get_study(study_id: UserId, services: ServicesDep) -> StudyOut:
 @router.delete("/studies/{study_id}", status_code=204, response_class=Response)
 def delete_study(study_id: UserId, services: ServicesDep) -> Response:
     """The study, its participants and all their data."""
+    participants = [p.user_id for p in services.sessions.studies.participants(study_id)]
     services.sessions.delete_study(study_id)
+    for user_id in participants:  # and the takes of their voice checks under way
+        services.voice_takes.discard(user_id)
     return Response(status_code=204)
 
 
@@ -117,6 +120,7 @@ def delete_participant(study_id: UserId, user_id: UserId, services: ServicesDep)
     """The participant and all their data (sessions, interactions, answers); their live session stops first."""
     _own(services, study_id, user_id)
     services.sessions.delete_user(user_id)
+    services.voice_takes.discard(user_id)
     return Response(status_code=204)
 
 

@@ -50,4 +50,5 @@ def change_user(user_id: UserId, body: UserChange, services: ServicesDep) -> Use
 @router.delete("/users/{user_id}", status_code=204, response_class=Response, responses=error_responses(404))
 def delete_user(user_id: UserId, services: ServicesDep) -> Response:
     services.sessions.delete_user(user_id)  # their session ends, its last interaction written, then their data goes
+    services.voice_takes.discard(user_id)  # and the takes of a voice check under way
     return Response(status_code=204)

@@ -24,12 +24,13 @@ function el(tag, props = {}, ...children) {
   return node;
 }
 
-async function api(method, path, body, timeout = 30000) {
+async function api(method, path, body, timeout = 30000, contentType = "application/json") {
   let response;
+  const raw = contentType !== "application/json";  // a file (a voice take) goes as it is
   try {
     response = await fetch(path, {
-      method, headers: { "Authorization": `Bearer ${state.token}`, "Content-Type": "application/json" },
-      body: body === undefined ? undefined : JSON.stringify(body), signal: AbortSignal.timeout(timeout),
+      method, headers: { "Authorization": `Bearer ${state.token}`, "Content-Type": contentType },
+      body: body === undefined || raw ? body : JSON.stringify(body), signal: AbortSignal.timeout(timeout),
     });
   } catch (error) {
     throw new Error(error.name === "TimeoutError" ? `no answer from the service in ${timeout / 1000} s` : error.message);
@@ -90,7 +91,11 @@ async function loadUsers(selectId) {
 }
 
 async function selectUser(userId) {
+  if (voice.userId !== null && voice.userId !== userId) {
+    closeVoiceCheck("Another user was chosen: the voice check was canceled, nothing was kept.");
+  }
   state.user = userId;
+  Answering.setOff($("voice-check"), voice.userId !== null);
   const [user, model, log] = await Promise.all([api("GET", `/api/users/${userId}`),
                                                 api("GET", `/api/users/${userId}/model`),
                                                 api("GET", `/api/interactions?user_id=${userId}`)]);
@@ -104,10 +109,11 @@ async function selectUser(userId) {
 
 const CHANNEL_NAMES = { nod: "a nod", voice: "their voice", switch: "a switch", buttons: "the Yes and No buttons" };
 
-/** The user's channels, and beside them how their last nod check read them. */
+/** The user's channels, and beside them how their last nod check read them and their last voice check heard them. */
 function drawUserChannels(user) {
   const ways = user.answering.channels.map((c) => CHANNEL_NAMES[c] ?? c).join(", ");
-  $("user-channels").textContent = `${user.display_name} answers by ${ways}. ${nodCheckText(user.gesture_check)}`;
+  $("user-channels").textContent = `${user.display_name} answers by ${ways}. ${nodCheckText(user.gesture_check)} `
+    + voiceCheckText(user.voice_check);
 }
 
 function nodCheckText(check) {
@@ -143,6 +149,253 @@ function followNodCheck(event) {
     say.textContent = `Tell the user: "${event.instruction}" (${event.seconds} s)`;
     Answering.announceStatus(`Tell the user: ${event.instruction}`);
   }
+}
+
+// -- the voice check: yes 5 times, no 5 times, another word 3 times, 2 s each from the microphone; each take goes
+// to the service as a WAV file as soon as it is recorded, and waits there (in its memory only) for the check.
+
+const VOICE_PLAN = [...Array(5).fill("yes"), ...Array(5).fill("no"), ...Array(3).fill("other")];
+const VOICE_SAY = { yes: "Say “yes”", no: "Say “no”", other: "Say another word (not yes or no)" };
+const TAKE_SECONDS = 2.0;
+// round: which opening of the recorder a take belongs to (a take still under way when it closes is dropped)
+const voice = { userId: null, takes: [], stream: null, context: null, node: null, recording: null, busy: false,
+                round: 0, synced: true };
+
+/** Counts of one check's verdict: at the user's adapted threshold (leave-one-out) where there is one. */
+function voiceCounts(check) {
+  const at = check.adapted ?? check.heard;
+  return `yes heard ${at.yes.yes} of ${check.takes.yes}, no heard ${at.no.no} of ${check.takes.no}, `
+    + `${at.no.yes + at.other.yes} false yes`;
+}
+
+function voiceCheckText(check) {
+  if (!check) return "Voice check: not done yet.";
+  const when = check.checked.slice(0, 10);
+  const threshold = check.yes_threshold == null ? "usual yes threshold"
+    : `yes threshold adapted to ${check.yes_threshold.toFixed(2)}`;
+  return check.only_channel
+    ? `Voice check (${when}): voice can be this user's only channel (${voiceCounts(check)}; ${threshold}).`
+    : `Voice check (${when}): voice should not be this user's only channel: ${check.reasons.join("; ")} `
+      + `(${voiceCounts(check)}; ${threshold}).`;
+}
+
+/** The verdict in plain words, for the recorder's result. */
+function voiceCheckDetail(check) {
+  const usual = `At the usual setting: ${voiceCounts({ ...check, adapted: null })}.`;
+  const adapted = check.yes_threshold == null
+    ? "No adaptation was needed: the usual yes threshold hears this user."
+    : `Adapted to this user: yes threshold ${check.yes_threshold.toFixed(2)}; with each take judged by a `
+      + `threshold fitted without it: ${voiceCounts(check)}. Sessions started from now on use it.`;
+  const verdict = check.only_channel
+    ? "Voice can be this user's only channel: every yes was heard and no false yes came."
+    : `Voice should not be this user's only channel: ${check.reasons.join("; ")}. Keep another channel beside it.`;
+  const kept = check.kept_recordings ? "The recordings were kept with the user." : "The recordings were not kept.";
+  return [verdict, usual, adapted, kept].join("\n");  // one line each (white-space: pre-line)
+}
+
+function voiceSay(text, announce = true) {
+  $("voice-check-say").textContent = text;
+  if (announce) Answering.announceStatus(text);
+}
+
+/** The recorder's controls and progress as the takes stand. */
+function drawRecorder() {
+  const n = voice.takes.length, total = VOICE_PLAN.length, done = n >= total;
+  $("voice-check-progress").max = total;
+  $("voice-check-progress").value = n;
+  $("voice-check-count").textContent = `${n} of ${total}`;
+  const record = $("voice-record");
+  record.textContent = done ? "Record" : `Record take ${n + 1} of ${total}: ${VOICE_SAY[VOICE_PLAN[n]]}`;
+  Answering.setOff(record, voice.busy || done);
+  Answering.setOff($("voice-redo"), voice.busy || n === 0);
+  Answering.setOff($("voice-run"), voice.busy || !done);
+  Answering.setOff($("voice-cancel"), false);
+}
+
+async function openVoiceCheck() {
+  const button = $("voice-check");
+  if (Answering.isOff(button) || !state.user || voice.userId !== null) return;
+  voice.userId = state.user;
+  voice.takes = [];
+  voice.round += 1;
+  voice.synced = true;
+  Answering.setOff(button, true);
+  try {
+    await api("DELETE", `/api/users/${voice.userId}/voice-check/takes`);  // a fresh start
+    await startVoiceMic();
+  } catch (error) {
+    closeVoiceCheck(`Voice check not started: ${error.message}`);
+    return;
+  }
+  $("voice-recorder").hidden = false;
+  button.setAttribute("aria-expanded", "true");
+  $("voice-check-result").textContent = "";
+  drawRecorder();
+  voiceSay(`Voice check: ${VOICE_PLAN.length} takes of 2 s. Press Record, then ask the user: `
+           + `${VOICE_SAY[VOICE_PLAN[0]]}.`);
+  $("voice-record").focus();
+}
+
+async function startVoiceMic() {
+  voice.stream = await navigator.mediaDevices.getUserMedia({
+    audio: { channelCount: 1, echoCancellation: true, noiseSuppression: true } });  // as the voice channel hears
+  const context = new AudioContext({ sampleRate: 16000 });
+  const source = context.createMediaStreamSource(voice.stream);
+  const node = context.createScriptProcessor(2048, 1, 1);
+  node.onaudioprocess = (e) => {
+    const take = voice.recording;
+    if (!take) return;
+    const input = e.inputBuffer.getChannelData(0);
+    const n = Math.min(input.length, take.samples.length - take.filled);
+    take.samples.set(input.subarray(0, n), take.filled);
+    take.filled += n;
+    if (take.filled >= take.samples.length) { voice.recording = null; take.done(); }
+  };
+  source.connect(node); node.connect(context.destination);
+  voice.context = context; voice.node = node;
+}
+
+function stopVoiceMic() {
+  if (voice.recording) voice.recording.fail(new Error("the recorder was closed"));
+  if (voice.node) voice.node.disconnect();
+  if (voice.context) voice.context.close();
+  if (voice.stream) for (const track of voice.stream.getTracks()) track.stop();
+  voice.stream = voice.context = voice.node = voice.recording = null;
+}
+
+/** ``seconds`` of the microphone (16 kHz), as float samples. */
+function recordSamples(seconds) {
+  return new Promise((resolve, reject) => {
+    const take = { samples: new Float32Array(Math.round(seconds * 16000)), filled: 0 };
+    const timer = setTimeout(() => { voice.recording = null; reject(new Error("the microphone sent no audio")); },
+                             seconds * 1000 + 3000);
+    take.done = () => { clearTimeout(timer); resolve(take.samples); };
+    take.fail = (error) => { clearTimeout(timer); reject(error); };
+    voice.recording = take;
+  });
+}
+
+/** A WAV file (16 kHz mono 16-bit PCM) of float samples. */
+function wavOf(samples, rate = 16000) {
+  const view = new DataView(new ArrayBuffer(44 + 2 * samples.length));
+  const text = (at, word) => [...word].forEach((c, i) => view.setUint8(at + i, c.charCodeAt(0)));
+  text(0, "RIFF"); view.setUint32(4, 36 + 2 * samples.length, true); text(8, "WAVE");
+  text(12, "fmt "); view.setUint32(16, 16, true); view.setUint16(20, 1, true); view.setUint16(22, 1, true);
+  view.setUint32(24, rate, true); view.setUint32(28, 2 * rate, true); view.setUint16(32, 2, true);
+  view.setUint16(34, 16, true); text(36, "data"); view.setUint32(40, 2 * samples.length, true);
+  for (let i = 0; i < samples.length; i++) {
+    view.setInt16(44 + 2 * i, Math.max(-32768, Math.min(32767, Math.round(samples[i] * 32767))), true);
+  }
+  return new Blob([view.buffer], { type: "audio/wav" });
+}
+
+/** One take (a WAV file) to the service, for the user's check; the takes it holds now, per label. */
+async function uploadTake(userId, label, wav) {
+  return api("POST", `/api/users/${userId}/voice-check/takes?label=${label}`, wav, 30000, "audio/wav");
+}
+
+/** The service holds exactly the takes recorded here (after a redo, or when it discarded them after 30 minutes). */
+async function syncTakes() {
+  voice.synced = false;
+  await api("DELETE", `/api/users/${voice.userId}/voice-check/takes`);
+  for (const take of voice.takes) await uploadTake(voice.userId, take.label, take.wav);
+  voice.synced = true;
+}
+
+async function recordTake() {
+  const n = voice.takes.length;
+  if (Answering.isOff($("voice-record")) || voice.busy || n >= VOICE_PLAN.length) return;
+  const label = VOICE_PLAN[n], round = voice.round;
+  voice.busy = true;
+  drawRecorder();
+  voiceSay(`Recording take ${n + 1}: ${VOICE_SAY[label]} now.`);
+  try {
+    const wav = wavOf(await recordSamples(TAKE_SECONDS));
+    await uploadTake(voice.userId, label, wav);
+    if (round !== voice.round) return;  // canceled meanwhile: closing the recorder discards the service's takes
+    voice.takes.push({ label, wav });
+    const next = voice.takes.length;
+    voiceSay(next < VOICE_PLAN.length
+      ? `Take ${next} of ${VOICE_PLAN.length} recorded. Next: ${VOICE_SAY[VOICE_PLAN[next]]}.`
+      : "All takes recorded. Run the check, or redo the last take.");
+  } catch (error) {
+    if (round === voice.round) voiceSay(`Take ${n + 1} not recorded (${error.message}): record it again.`);
+  } finally {
+    if (round === voice.round) { voice.busy = false; drawRecorder(); }
+  }
+}
+
+async function redoTake() {
+  if (Answering.isOff($("voice-redo")) || voice.busy || !voice.takes.length) return;
+  voice.busy = true;
+  const last = voice.takes.pop(), round = voice.round;
+  drawRecorder();
+  try {
+    await syncTakes();
+    if (round !== voice.round) return;
+    voiceSay(`The last take is discarded: record it again (${VOICE_SAY[last.label]}).`);
+  } catch (error) {
+    if (round !== voice.round) return;
+    voice.takes.push(last);
+    voiceSay(`The last take could not be discarded (${error.message}): try again.`);
+  } finally {
+    if (round === voice.round) { voice.busy = false; drawRecorder(); }
+  }
+}
+
+async function runVoiceCheck() {
+  if (Answering.isOff($("voice-run")) || voice.busy) return;
+  voice.busy = true;
+  const round = voice.round;
+  drawRecorder();
+  voiceSay("Checking how the robot hears these takes (a few seconds)…");
+  const path = `/api/users/${voice.userId}/voice-check`, body = { keep_recordings: $("voice-keep").checked };
+  try {
+    let check;
+    if (!voice.synced) await syncTakes();  // a redo that failed half-way: the service holds other takes
+    try {
+      check = await api("POST", path, body, 120000);
+    } catch (error) {
+      if (!error.message.startsWith("409")) throw error;
+      await syncTakes();  // the service no longer holds them all (discarded after 30 minutes): send them again
+      check = await api("POST", path, body, 120000);
+    }
+    if (round !== voice.round) return;  // canceled meanwhile (what the service kept stays: the user's page says it)
+    const userId = voice.userId;
+    closeVoiceCheck(check.only_channel ? "Voice check done: voice can be this user's only channel."
+                                       : "Voice check done: voice should not be this user's only channel.");
+    $("voice-check-result").textContent = voiceCheckDetail(check);
+    if (state.user === userId) api("GET", `/api/users/${userId}`).then(drawUserChannels).catch(() => {});
+  } catch (error) {
+    if (round !== voice.round) return;
+    voiceSay(`The check did not run (${error.message}).`);
+    voice.busy = false;
+    drawRecorder();
+  }
+}
+
+/** Close the recorder (the microphone off), saying ``why``; the service's pending takes are discarded. */
+function closeVoiceCheck(why) {
+  const userId = voice.userId;
+  stopVoiceMic();
+  voice.userId = null;
+  voice.takes = [];
+  voice.busy = false;
+  voice.round += 1;
+  const button = $("voice-check"), recorder = $("voice-recorder");
+  button.setAttribute("aria-expanded", "false");
+  Answering.setOff(button, !state.user);
+  if (recorder.contains(document.activeElement)) button.focus();  // the focus never falls to the page
+  recorder.hidden = true;
+  $("voice-check-say").textContent = "";
+  $("voice-check-result").textContent = why;
+  Answering.announceStatus(why);
+  if (userId) api("DELETE", `/api/users/${userId}/voice-check/takes`).catch(() => {});
+}
+
+function cancelVoiceCheck() {
+  if (Answering.isOff($("voice-cancel")) || voice.userId === null) return;
+  closeVoiceCheck("Voice check canceled: nothing was kept.");
 }
 
 async function createUser() {
@@ -530,6 +783,11 @@ window.addEventListener("DOMContentLoaded", () => {
   $("more-time").onclick = () => Answering.moreTime();
   $("mic").onclick = toggleMic;
   $("nod-check").onclick = startNodCheck;
+  $("voice-check").onclick = openVoiceCheck;
+  $("voice-record").onclick = recordTake;
+  $("voice-redo").onclick = redoTake;
+  $("voice-run").onclick = runVoiceCheck;
+  $("voice-cancel").onclick = cancelVoiceCheck;
   document.addEventListener("keydown", Answering.onKey);
   $("pause").onclick = () => control("pause");
   $("resume").onclick = () => control("resume");
