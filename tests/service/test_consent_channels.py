@@ -119,7 +119,7 @@ def test_other_words_ask_again_and_never_accept(client):
             speak_into(ws, text)
             if text == "maybe":
                 again, _ = until(ws, "ask_again")
-                assert "maybe" in again["heard"]
+                assert "not a clear yes or no" in again["heard"]  # why, as the console shows it
         record, seen = until(ws, "interaction")
     assert record["accepted"] is False and record["consent_via"] == "unclear"
     assert not any(e["type"] == "outcome" for e in seen)

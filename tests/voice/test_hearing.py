@@ -17,7 +17,6 @@ from hredm.voice.hearing import (
     RATE,
     YES,
     Heard,
-    Utterances,
     VoiceListener,
     YesNoRecognizer,
     hear_file,
@@ -64,9 +63,11 @@ def test_other_words_and_noise_are_never_a_yes(recognizer):
     from hredm.voice.samples import noise
 
     rng = np.random.default_rng(0)
-    for text in ("hello", "maybe", "stop", "where is my phone", "thank you", "I don't know"):
+    for text in ("hello", "maybe", "stop", "where is my phone", "thank you"):
         heard = recognizer.hear(spoken(text)[RATE // 2 : -RATE // 2])
         assert heard.answer is None and heard.kind in ("unclear", "ignored"), (text, heard)
+    # "I don't know" ends in a "no" to the keyword networks: never a yes (docs/consent.md).
+    assert recognizer.hear(spoken("I don't know")[RATE // 2 : -RATE // 2]).answer != "yes"
     for kind in ("white", "pink", "hum", "clicks", "tones", "babble"):
         heard = recognizer.hear(noise(kind, 0.8, rng, -20))
         assert heard.answer != "yes", (kind, heard)
@@ -276,17 +277,14 @@ def test_a_no_and_a_yes_in_one_breath_is_not_a_yes(recognizer, text, voice, spee
     one utterance, and the classifier took it for a yes; so it did a slow "yes no" (found after it). Each of these
     was a yes before the classifier judged the utterance's parts. Since 2026-12-22 the classifier is trained on
     such pairs and no longer takes these for yes; the parts check would still catch each of them on its own. The
-    same voice's yes alone still is a yes."""
+    keyword networks (the default since 2026-12-23) hear the no in a window or in a part
+    (``YesNoRecognizer._another_keyword``). The same voice's yes alone still is a yes."""
     from hredm.voice.samples import espeak
 
     pad = np.zeros(RATE // 2, np.int16)
     said = np.concatenate([pad, espeak(text, voice, speed, pitch), pad])
     heard = hear_samples(said, recognizer)
     assert [h.answer for h in heard] == [None] and heard[0].kind == "unclear", heard
-    finder = Utterances()
-    (utterance,) = [*finder.feed(said), *finder.end()]
-    why = recognizer._another_word(utterance)
-    assert "a word before it" in why or "a no in it" in why, why
     alone = hear_samples(np.concatenate([pad, espeak("yes", voice, speed, pitch), pad]), recognizer)
     assert [h.answer for h in alone] == ["yes"], alone
 

@@ -131,7 +131,7 @@ def test_the_judges_differ_and_both_decide_by_default():
         heard = recognizer.hear(yes)
         assert heard.answer == "yes" and heard.scores is not None and heard.scores.yes >= 0.5
     assert sphinx.hear(yes).scores is None
-    assert YesNoRecognizer().settings.judges == "net+sphinx"
+    assert YesNoRecognizer().settings.judges == "kws"  # the default since 2026-12-23 (docs/consent.md)
     for recognizer in (both, net):
         for text in ("hello", "yes please", "not yes", "guess"):
             heard = recognizer.hear(espeak(text, "en-us+f2", 150, 50))
@@ -157,7 +157,7 @@ def test_pocketsphinx_must_agree_unless_the_classifier_is_sure():
     # however sure the classifier, a no, a negation or a rhyme of yes decoded by pocketsphinx is not overruled
     # (the third review: "mess" decoded as *mess*, and "not [pause] yes" as *not*, were taken for yes)
     for rival in ("mess", "not", "no", "guess", "nah speech_"):
-        recognizer = YesNoRecognizer(VoiceSettings(sure_yes=p_yes - 0.01))
+        recognizer = YesNoRecognizer(VoiceSettings(judges="net+sphinx", sure_yes=p_yes - 0.01))
         recognizer._decode = lambda x, rival=rival: rival
         assert recognizer.hear(yes).answer is None, rival
     with pytest.raises(ConfigError, match="sure_yes"):

@@ -204,10 +204,10 @@ def _counts(kinds: Any) -> dict[str, int]:
 def hearer(recognizer: YesNoRecognizer) -> Hear:
     """:data:`Hear` by ``recognizer``, as a proposal's answer is heard (every utterance of the take; a yes in any
     is a yes, else a no in any is a no)."""
-    from hredm.voice.hearing import hear_samples
+    from hredm.voice.hearing import hear_samples, padded
 
     def hear(samples: np.ndarray, threshold: float | None) -> tuple[str, float]:
-        heard = hear_samples(samples, recognizer.at_threshold(threshold))
+        heard = hear_samples(padded(samples), recognizer.at_threshold(threshold))
         p_yes = max((h.scores.yes for h in heard if h.scores is not None), default=0.0)
         answers = {h.answer for h in heard}
         if "yes" in answers:

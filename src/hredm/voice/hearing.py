@@ -41,6 +41,7 @@ from typing import TYPE_CHECKING
 import numpy as np
 
 from hredm.errors import ConfigError, DataFileError, SourceError
+from hredm.voice.keywords import YES_THRESHOLD, KeywordJudge
 from hredm.voice.word_net import WEIGHTS, WordNet, WordScores
 
 if TYPE_CHECKING:
@@ -80,7 +81,7 @@ a negation, a word that rhymes
 with yes (the third review: a sure classifier took "mess" decoded as *mess*, and "not [0.2 s] yes" decoded as
 *not*, for yes). Function words (*the, a, is, this*) are what pocketsphinx hears many voices' yes as: those it
 may overrule."""
-JUDGES = ("net+sphinx", "net", "sphinx")
+JUDGES = ("kws", "net+sphinx", "net", "sphinx")
 SURE_YES = 0.88
 """With the default judges, a yes this sure needs no word of pocketsphinx's. Chosen for the shipped weights on the
 voices their thresholds were chosen on (``benchmarks/voice_consent.py --half held --save``, replayed under each
@@ -94,11 +95,14 @@ FILLERS = {"noise_": "+NSN+", "speech_": "+SPN+"}
 @dataclass(frozen=True)
 class VoiceSettings:
     """Attributes:
-    judges: Who decides: ``net+sphinx`` (the default: the word classifier says yes, and unless it is surer than
+    judges: Who decides: ``kws`` (the default: two keyword networks trained on real speech, who must agree,
+        window by window: :mod:`hredm.voice.keywords`; pocketsphinx is not run), ``net+sphinx`` (the word
+        classifier trained on synthetic voices says yes, and unless it is surer than
         :attr:`sure_yes`, pocketsphinx's best path is "yes" or a word like it, not another word), ``net`` (the
         classifier alone: more yeses, and more false ones on voices it never heard, docs/consent.md) or ``sphinx``
-        (pocketsphinx's grammar alone: its best path is the lone word). pocketsphinx decodes each utterance for
-        the record in every case.
+        (pocketsphinx's grammar alone: its best path is the lone word). With the last three, pocketsphinx decodes
+        each utterance for the record. On real speech they hear a yes far less often than ``kws``
+        (docs/consent.md): they stay for comparison, and for voices like those they were tuned on.
     sure_yes: With ``net+sphinx``, the classifier's probability of yes above which it decides alone (1: never).
     filler_weight: The noise models' weight against one answer word's (higher: more is rejected as noise).
     word_weight: The other words' weight against one answer word's.
@@ -110,12 +114,12 @@ class VoiceSettings:
         population's (the network's own).
     """
 
-    judges: str = "net+sphinx"
+    judges: str = "kws"
     sure_yes: float = SURE_YES
     filler_weight: float = 1.0
     word_weight: float = 1.0
     min_seconds: float = 0.15
-    max_seconds: float = 1.6
+    max_seconds: float = 2.5
     min_dbfs: float = -50.0
     max_clipped: float = 0.005
     yes_threshold: float | None = None
@@ -204,6 +208,20 @@ class YesNoRecognizer:
 
     def __init__(self, settings: VoiceSettings | None = None, net_path: str | Path | None = None) -> None:
         self.settings = settings or VoiceSettings()
+        if self.settings.judges not in JUDGES:
+            raise ConfigError(f"judges must be one of {', '.join(JUDGES)}, got {self.settings.judges!r}")
+        if not 0 < self.settings.sure_yes <= 1:
+            raise ConfigError(
+                f"sure_yes must be in (0, 1] (1: pocketsphinx must always agree), got {self.settings.sure_yes}"
+            )
+        if self.settings.yes_threshold is not None and not 0 < self.settings.yes_threshold <= 1:
+            raise ConfigError(f"yes_threshold must be in (0, 1], got {self.settings.yes_threshold}")
+        self._net: WordNet | None = None
+        self._keywords: KeywordJudge | None = None
+        if self.settings.judges == "kws":
+            self._keywords = KeywordJudge()
+            self._net = WordNet(net_path or WEIGHTS)  # its parts check vetoes (docs/consent.md: what stayed)
+            return
         try:
             from pocketsphinx import Decoder
         except ImportError as exc:  # pragma: no cover - a dependency of the package
@@ -220,17 +238,14 @@ class YesNoRecognizer:
             self._decoder.add_word(word, pronunciation, i == len(added) - 1)  # the last one commits them all
         self._decoder.add_jsgf_string("answer", grammar(self.settings).encode())
         self._decoder.activate_search("answer")
-        if self.settings.judges not in JUDGES:
-            raise ConfigError(f"judges must be one of {', '.join(JUDGES)}, got {self.settings.judges!r}")
-        if not 0 < self.settings.sure_yes <= 1:
-            raise ConfigError(
-                f"sure_yes must be in (0, 1] (1: pocketsphinx must always agree), got {self.settings.sure_yes}"
-            )
         self._net = None if self.settings.judges == "sphinx" else WordNet(net_path or WEIGHTS)
 
     @property
     def population_yes_threshold(self) -> float:
-        """The p(yes) a yes needs for everyone (1 with pocketsphinx alone: no p(yes) decides)."""
+        """The p(yes) a yes needs for everyone (the keyword networks' agreement; the synthetic classifier's; 1
+        with pocketsphinx alone: no p(yes) decides)."""
+        if self._keywords is not None:
+            return YES_THRESHOLD
         return 1.0 if self._net is None else self._net.yes_threshold
 
     def at_threshold(self, yes_threshold: float | None) -> YesNoRecognizer:
@@ -260,6 +275,8 @@ class YesNoRecognizer:
             return Heard(None, "unclear", f"distorted ({clipped:.1%} of samples clipped)", seconds=seconds)
         if seconds > settings.max_seconds:
             return Heard(None, "unclear", f"too long for one word ({seconds:.1f} s)", seconds=seconds)
+        if self._keywords is not None:
+            return self._hear_keywords(x, seconds)
         words = self._decode(x)
         said = " ".join("…" if w in FILLERS else w for w in words.split())
         if settings.judges == "sphinx":
@@ -293,6 +310,34 @@ class YesNoRecognizer:
             return Heard(None, "ignored", "no word, only noise", words[:60], seconds, scores=scores)
         return Heard(None, "unclear", f"not a clear yes or no (decoded {said[:40]!r})", words[:60], seconds,
                      scores=scores)  # fmt: skip
+
+    def _hear_keywords(self, x: np.ndarray, seconds: float) -> Heard:
+        assert self._keywords is not None
+        threshold = YES_THRESHOLD if self.settings.yes_threshold is None else self.settings.yes_threshold
+        verdict = self._keywords.judge(x, threshold)
+        other = max(0.0, 1.0 - verdict.p_yes - verdict.p_no - verdict.p_silence)
+        scores = WordScores(verdict.p_yes, verdict.p_no, other, verdict.p_silence)
+        if verdict.answer == YES and (why := self._another_keyword(x) or self._another_word(x)):
+            return Heard(None, "unclear", f"yes-like ({verdict.p_yes:.2f}), but {why}", seconds=seconds, scores=scores)
+        return Heard(verdict.answer, verdict.kind, verdict.reason, seconds=seconds, scores=scores)
+
+    def _another_keyword(self, x: np.ndarray) -> str:
+        """Why the keyword networks' yes for ``x`` holds another word said in the same breath, if it does: its parts
+        (:func:`split`, at each of :data:`CUTS`) heard alone. A part that is a no ("no yes", "yes no"); or, cut at
+        :data:`LEAD`, an end that is a yes alone after a beginning that is a word ("not yes", "nah yes"). On real
+        yeses the first never fired, the second did for 3 of 39 said in background noise at 20 and 10 dB
+        (docs/consent.md)."""
+        assert self._keywords is not None
+        span = speech_span(x)
+        for at in sorted({*CUTS, *END_CUTS}):
+            parts = _cut(x, span, at)
+            head, tail = (self._keywords.part(part) for part in parts)
+            loud = len(parts[0]) > 0 and _dbfs(parts[0]) >= _dbfs(parts[1]) - HEAD_DB
+            if at in END_CUTS and tail.p_yes >= END_SURE_YES and loud and head.top not in ("silence", YES):
+                return f"its end alone is a yes ({tail.p_yes:.2f}) after another word ({head.top})"
+            if at in CUTS and any(part.top == NO and part.p_no >= PART_NO for part in (head, tail)):
+                return f"a no in it ({max(head.p_no, tail.p_no):.2f})"
+        return ""
 
     def _another_word(self, x: np.ndarray) -> str:
         """Why the classifier's yes for ``x`` holds another word said in the same breath, if it does: judged on
@@ -375,6 +420,14 @@ end of a yes alone is its "es": just above the surest of 716 lone yeses of the t
 noise (0.857, in clicks at 5 dB; the next 0.83); the end of a "no yes" said in one breath is the whole "yes"
 (0.94–0.99 on those voices)."""
 PART_NO = 0.5
+END_CUTS = (0.3, LEAD)
+"""Where the keyword networks' end-alone check cuts (shares of the speech)."""
+HEAD_DB = 3.0
+"""With the keyword networks, a beginning counts as a word said before a yes only if it is about as loud as the
+end (at most this many dB quieter): in background noise a yes's own beginning is mostly noise, which the
+networks may call a word (measured on speech_dev's yeses and noes, clean and at 20 and 10 dB: without it, 3 of
+39 real yeses were unclear; with it, none; 96 of 99 synthetic "no yes", "nah yes", "yes no", "not yes", "nope
+yes" the networks took for yes are still caught, at both cuts of :data:`END_CUTS`)."""
 """A yes whose beginning or end alone, at any of :data:`CUTS`, the classifier takes for a no this surely holds a
 no ("no yes", "yes no" in one breath; a lone yes's parts on those voices: at most 0.41)."""
 
@@ -920,8 +973,15 @@ class VoiceListener:
 
 
 def hear_file(path: str | Path, recognizer: YesNoRecognizer | None = None) -> list[Heard]:
-    """Every utterance of a WAV file, decided."""
-    return hear_samples(read_wav(path), recognizer)
+    """Every utterance of a WAV file, decided (with half a second of silence around it, as in a stream: the voice
+    activity detector misses a word that starts at the file's first sample)."""
+    return hear_samples(padded(read_wav(path)), recognizer)
+
+
+def padded(samples: np.ndarray, seconds: float = 0.5) -> np.ndarray:
+    """``samples`` with ``seconds`` of silence before and after."""
+    pad = np.zeros(round(seconds * RATE), np.int16)
+    return np.concatenate([pad, samples, pad])
 
 
 def hear_samples(samples: np.ndarray, recognizer: YesNoRecognizer | None = None) -> list[Heard]:
