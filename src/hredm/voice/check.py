@@ -42,8 +42,10 @@ MAX_TAKES = 60
 MAX_TAKE_SECONDS = 4.0
 """The longest take (one word with the silence around it)."""
 FLOOR = 0.5
-"""The lowest per-user yes threshold: on real non-yes speech of many speakers it accepts no more than the
-population's setting (``benchmarks/voice_floor.py`` measures it; docs/consent.md)."""
+"""The lowest per-user yes threshold: the lowest at which real non-yes speech of many speakers is accepted no more
+often than at the population's setting (``benchmarks/voice_floor.py --data ../shared/data/speech_dev``, 2026-12-23:
+every lower threshold accepted more, so it equals the keyword networks' own 0.5 and no threshold is lowered for
+them; docs/consent.md)."""
 MARGIN = 0.05
 """How far an adapted threshold stays above the surest of the user's own non-yes takes, and below their least
 sure yes."""

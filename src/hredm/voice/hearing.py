@@ -119,7 +119,7 @@ class VoiceSettings:
     filler_weight: float = 1.0
     word_weight: float = 1.0
     min_seconds: float = 0.15
-    max_seconds: float = 2.5
+    max_seconds: float = 1.6
     min_dbfs: float = -50.0
     max_clipped: float = 0.005
     yes_threshold: float | None = None
@@ -329,12 +329,16 @@ class YesNoRecognizer:
         (docs/consent.md)."""
         assert self._keywords is not None
         span = speech_span(x)
-        for at in sorted({*CUTS, *END_CUTS}):
+        for at in sorted({*CUTS, *END_CUTS, *START_CUTS}):
             parts = _cut(x, span, at)
             head, tail = (self._keywords.part(part) for part in parts)
             loud = len(parts[0]) > 0 and _dbfs(parts[0]) >= _dbfs(parts[1]) - HEAD_DB
             if at in END_CUTS and tail.p_yes >= END_SURE_YES and loud and head.top not in ("silence", YES):
                 return f"its end alone is a yes ({tail.p_yes:.2f}) after another word ({head.top})"
+            after = len(parts[1]) > 0 and _dbfs(parts[1]) >= _dbfs(parts[0]) - HEAD_DB
+            word_after = tail.top not in ("silence", YES) and tail.p_top >= WORD_AFTER
+            if at in START_CUTS and head.p_yes >= END_SURE_YES and after and word_after:
+                return f"its beginning alone is a yes ({head.p_yes:.2f}) before another word ({tail.top})"
             if at in CUTS and any(part.top == NO and part.p_no >= PART_NO for part in (head, tail)):
                 return f"a no in it ({max(head.p_no, tail.p_no):.2f})"
         return ""
@@ -420,7 +424,12 @@ end of a yes alone is its "es": just above the surest of 716 lone yeses of the t
 noise (0.857, in clicks at 5 dB; the next 0.83); the end of a "no yes" said in one breath is the whole "yes"
 (0.94–0.99 on those voices)."""
 PART_NO = 0.5
-END_CUTS = (0.3, LEAD)
+START_CUTS = (0.4, 0.5, 0.65, 0.8)
+"""Where the keyword networks' beginning-alone check cuts: a yes, then a word about as loud ("yes left")."""
+WORD_AFTER = 0.5
+"""How surely the end after a yes must be a word for the beginning-alone check: a lone real yes's end (its "s", a
+breath) is "unknown" at 0.29–0.49 (speech_dev's 16 yeses), a word said after it more."""
+END_CUTS = (0.2, 0.3, LEAD, 0.5)
 """Where the keyword networks' end-alone check cuts (shares of the speech)."""
 HEAD_DB = 3.0
 """With the keyword networks, a beginning counts as a word said before a yes only if it is about as loud as the
