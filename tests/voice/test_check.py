@@ -19,12 +19,20 @@ runner = CliRunner()
 
 def takes_scored(yes, no, other=()):
     """Takes whose first sample is their p(yes) in thousandths, and a ``hear`` that says yes at a threshold."""
-    clip = lambda p: np.full(1600, int(p * 1000), np.int16)  # noqa: E731
+    n = iter(range(1, 1000))
+
+    def clip(p):  # each take a recording of its own: the second sample numbers it
+        take = np.full(1600, int(p * 1000), np.int16)
+        take[1] = next(n)
+        return take
+
     takes = {"yes": [clip(p) for p in yes], "no": [clip(p) for p in no], "other": [clip(p) for p in other]}
 
     def hear(samples, threshold):
         p = samples[0] / 1000
-        return ("yes" if p >= (0.8 if threshold is None else threshold) else "unclear"), p
+        if p >= (0.8 if threshold is None else threshold):
+            return "yes", p
+        return ("no" if p <= 0.15 else "unclear"), p
 
     return takes, hear
 
@@ -50,7 +58,7 @@ def test_a_non_yes_as_sure_as_the_yeses_wins_and_leave_one_out_finds_what_a_thre
     takes, hear = takes_scored([0.6, 0.9, 0.9, 0.9, 0.9], [0.62, 0.1, 0.1, 0.1, 0.1])
     check = check_voice(takes, hear, 0.8, "now")
     # Above the no of 0.62 the quiet yes is not heard either: no threshold, and the missed yes is said.
-    assert check.yes_threshold is None and check.reasons == ("1 of 5 yes takes not heard as yes",)
+    assert check.yes_threshold is None and "1 of 5 yes takes not heard as yes" in check.reasons
     takes, hear = takes_scored([0.6, 0.9, 0.9, 0.9, 0.9], [0.55, 0.1, 0.1, 0.1, 0.1])
     check = check_voice(takes, hear, 0.8, "now")
     assert check.yes_threshold == pytest.approx(0.6)  # above the no by the margin, at the quiet yes
@@ -74,6 +82,12 @@ def test_a_check_needs_five_yes_and_five_no_takes_of_sixteen_bit_audio():
     takes["no"][0] = takes["no"][0].astype(np.float32)
     with pytest.raises(ConfigError, match="no take 1 must be one channel of 16-bit samples"):
         check_voice(takes, hear, 0.8, "now")
+    takes, hear = takes_scored([0.9] * 5, [0.1] * 5)
+    takes["yes"][4] = takes["yes"][0].copy()  # one recording given twice is one take
+    with pytest.raises(ConfigError, match="yes take 5 is the same recording as yes take 1"):
+        check_voice(takes, hear, 0.8, "now")
+    takes, hear = takes_scored([0.9] * 5, [0.5] * 5)  # noes nobody heard (silence, hiss) prove nothing
+    assert "5 of 5 no takes not heard as no" in check_voice(takes, hear, 0.8, "now").reasons
 
 
 def test_a_check_survives_its_json():

@@ -45,11 +45,11 @@ def test_no_silence_and_a_user_threshold():
     assert decide(said, said, CLASSES, YES_THRESHOLD).answer == "no"
     quiet = windows({"silence": 0.99}, {"silence": 0.9})
     assert decide(quiet, quiet, CLASSES, YES_THRESHOLD).kind == "ignored"
-    low = windows({"yes": 0.4, "unknown": 0.45})  # a user's own yes the population does not take
+    low = windows({"yes": 0.45, "unknown": 0.4})  # a user's own yes the population does not take
     assert decide(low, low, CLASSES, YES_THRESHOLD).answer is None
-    assert decide(low, low, CLASSES, 0.35).answer == "yes"  # their threshold does (yes still above no)
-    noish = windows({"yes": 0.4, "no": 0.45})
-    assert decide(noish, noish, CLASSES, 0.35).answer is None  # never where no is likelier
+    assert decide(low, low, CLASSES, 0.4).answer == "yes"  # their threshold does: yes still first
+    unknown = windows({"yes": 0.4, "unknown": 0.45})
+    assert decide(unknown, unknown, CLASSES, 0.35).answer is None  # never where another class comes first
 
 
 def test_clips_without_signal_or_badly_cut_are_never_a_yes():

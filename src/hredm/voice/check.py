@@ -11,8 +11,9 @@ voice activity detector, then the judges), and reports:
   ``benchmarks/voice_floor.py``);
 - **leave-one-out** at the adapted setting: each take judged by a threshold fitted without it, so the check does
   not grade the threshold on the takes it was fitted to;
-- the verdict: voice can be this user's **only channel** when every yes was heard and no false yes came, at the
-  setting the user will have, leave-one-out included, from at least :data:`MIN_TAKES` yes and no takes each.
+- the verdict: voice can be this user's **only channel** when every yes and every no was heard as said and no
+  false yes came, at the setting the user will have, leave-one-out included, from at least :data:`MIN_TAKES` yes
+  and no takes each (each a recording of its own).
 
 A check never answers a proposal. What is kept with the user is the verdict and the adaptation
 (``users.voice_check``, since schema version 9); their recordings only if the caregiver asks.
@@ -109,10 +110,15 @@ def validate_takes(takes: Mapping[str, Sequence[np.ndarray]]) -> None:
     total = sum(len(v) for v in takes.values())
     if total > MAX_TAKES:
         raise ConfigError(f"a voice check holds at most {MAX_TAKES} takes, got {total}")
+    seen: dict[bytes, str] = {}
     for label, clips in takes.items():
         for i, clip in enumerate(clips):
             if clip.dtype != np.int16 or clip.ndim != 1 or not len(clip):
                 raise ConfigError(f"{label} take {i + 1} must be one channel of 16-bit samples")
+            key = clip.tobytes()
+            if key in seen:  # one recording given twice is one take, not two (the hostile review)
+                raise ConfigError(f"{label} take {i + 1} is the same recording as {seen[key]}: record each take anew")
+            seen[key] = f"{label} take {i + 1}"
             if len(clip) > MAX_TAKE_SECONDS * RATE:
                 raise ConfigError(
                     f"{label} take {i + 1} is {len(clip) / RATE:.1f} s; a take is at most {MAX_TAKE_SECONDS:g} s"
@@ -178,6 +184,9 @@ def check_voice(
     false_yes = final["no"]["yes"] + final["other"]["yes"]
     if false_yes:
         reasons.append(f"{false_yes} no or other take(s) heard as yes (a yes nobody gave)")
+    no_missed = len(scores["no"]) - final["no"]["no"]
+    if no_missed:  # a check with noes nobody heard proves nothing about them (silence is never a false yes)
+        reasons.append(f"{no_missed} of {len(scores['no'])} no takes not heard as no")
     return VoiceCheck(
         {label: len(scores[label]) for label in LABELS},
         population_heard,

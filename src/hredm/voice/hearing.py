@@ -317,6 +317,11 @@ class YesNoRecognizer:
         verdict = self._keywords.judge(x, threshold)
         other = max(0.0, 1.0 - verdict.p_yes - verdict.p_no - verdict.p_silence)
         scores = WordScores(verdict.p_yes, verdict.p_no, other, verdict.p_silence)
+        span = speech_span(x)
+        if verdict.answer == YES and span is not None and (span[1] - span[0]) / 100 > YES_SPEECH_SECONDS:
+            said = (span[1] - span[0]) / 100
+            return Heard(None, "unclear", f"yes-like ({verdict.p_yes:.2f}), but {said:.2f} s of speech: more than one "
+                         "word", seconds=seconds, scores=scores)  # fmt: skip
         if verdict.answer == YES and (why := self._another_keyword(x) or self._another_word(x)):
             return Heard(None, "unclear", f"yes-like ({verdict.p_yes:.2f}), but {why}", seconds=seconds, scores=scores)
         return Heard(verdict.answer, verdict.kind, verdict.reason, seconds=seconds, scores=scores)
@@ -333,7 +338,8 @@ class YesNoRecognizer:
             parts = _cut(x, span, at)
             head, tail = (self._keywords.part(part) for part in parts)
             loud = len(parts[0]) > 0 and _dbfs(parts[0]) >= _dbfs(parts[1]) - HEAD_DB
-            if at in END_CUTS and tail.p_yes >= END_SURE_YES and loud and head.top not in ("silence", YES):
+            word_before = head.top not in ("silence", YES) and (loud or head.p_top >= WORD_AFTER)
+            if at in END_CUTS and tail.p_yes >= END_SURE_YES and word_before:
                 return f"its end alone is a yes ({tail.p_yes:.2f}) after another word ({head.top})"
             after = len(parts[1]) > 0 and _dbfs(parts[1]) >= _dbfs(parts[0]) - HEAD_DB
             word_after = tail.top not in ("silence", YES) and tail.p_top >= WORD_AFTER
@@ -426,6 +432,10 @@ noise (0.857, in clicks at 5 dB; the next 0.83); the end of a "no yes" said in o
 PART_NO = 0.5
 START_CUTS = (0.4, 0.5, 0.65, 0.8)
 """Where the keyword networks' beginning-alone check cuts: a yes, then a word about as loud ("yes left")."""
+YES_SPEECH_SECONDS = 1.0
+"""The longest a yes's speech (:func:`speech_span`) may last with the keyword networks: speech_dev's real yeses
+last 0.27–0.77 s; a phrase with a yes in it ("you said yes, not me") lasts longer (the hostile review). A user who
+says yes more slowly is found by their voice check."""
 WORD_AFTER = 0.5
 """How surely the end after a yes must be a word for the beginning-alone check: a lone real yes's end (its "s", a
 breath) is "unknown" at 0.29–0.49 (speech_dev's 16 yeses), a word said after it more."""

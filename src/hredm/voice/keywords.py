@@ -84,7 +84,7 @@ def decide(first: np.ndarray, second: np.ndarray, classes: tuple[str, ...], yes_
     p_yes, p_no = float(agreement.max()), float(mean[:, no].max())
     p_silence = float(mean[:, silence].min())
     scores = {"p_yes": p_yes, "p_no": p_no, "p_silence": p_silence}
-    yes_windows = (agreement >= yes_threshold) & ((top == yes) | (yes_threshold < YES_THRESHOLD))
+    yes_windows = (agreement >= yes_threshold) & (top == yes)
     no_windows = (top == no) & (mean[:, no] >= NO_VETO)
     others = (top != yes) & (top != silence) & (top != no) & (mean.max(axis=1) >= WORD_VETO)
     beside = classes[int(top[others][0])] if len(mean) > 1 and others.any() else ""
@@ -120,7 +120,9 @@ class KeywordJudge:
     def windows(self, samples: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Both networks' probabilities for each window of ``samples``: two ``(windows, classes)`` arrays in the
         order of :attr:`classes`. A window without signal is silence for both."""
-        return self._scores(windows(samples)[0])
+        x = np.asarray(samples, np.float64)
+        centred = np.clip(np.round(x - x.mean()), -32768, 32767).astype(np.int16) if len(x) else np.asarray(samples)
+        return self._scores(windows(centred)[0])  # a DC offset is not speech (MLPerf divides by the signed maximum)
 
     def _scores(self, clips: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         first, _, judged = self.mlperf._judge(clips)
