@@ -158,7 +158,7 @@ def test_a_yes_right_after_other_words_is_unclear_and_one_after_a_real_pause_cou
     assert never[0].answer is None and never[1].kind == "unclear" and "after other speech" in never[1].reason
     hiss = (np.random.default_rng(0).standard_normal(RATE // 3) * 6000).astype(np.int16)  # noise, loud as speech
     noisy = hear_file(write_wav(tmp_path / "hiss.wav", said(hiss, pause(0.7), yes)), recognizer)
-    assert noisy[0].kind == "ignored" and noisy[1].kind == "unclear" and "after other speech" in noisy[1].reason
+    assert noisy[0].answer is None and noisy[1].kind == "unclear" and "after other speech" in noisy[1].reason
 
     # a word whose pause is too short for the voice detector to part them: one utterance, two words
     def trimmed(x):

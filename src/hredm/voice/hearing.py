@@ -338,7 +338,10 @@ class YesNoRecognizer:
             parts = _cut(x, span, at)
             head, tail = (self._keywords.part(part) for part in parts)
             loud = len(parts[0]) > 0 and _dbfs(parts[0]) >= _dbfs(parts[1]) - HEAD_DB
-            word_before = head.top not in ("silence", YES) and (loud or head.p_top >= WORD_AFTER)
+            # quieter than the yes, only a word the networks name counts ("stop yes"): a slow yes's own beginning
+            # alone is "unknown" to them, surely
+            named = head.top != "unknown" and head.p_top >= WORD_AFTER
+            word_before = head.top not in ("silence", YES) and (loud or named)
             if at in END_CUTS and tail.p_yes >= END_SURE_YES and word_before:
                 return f"its end alone is a yes ({tail.p_yes:.2f}) after another word ({head.top})"
             after = len(parts[1]) > 0 and _dbfs(parts[1]) >= _dbfs(parts[0]) - HEAD_DB
