@@ -317,9 +317,8 @@ class YesNoRecognizer:
         verdict = self._keywords.judge(x, threshold)
         other = max(0.0, 1.0 - verdict.p_yes - verdict.p_no - verdict.p_silence)
         scores = WordScores(verdict.p_yes, verdict.p_no, other, verdict.p_silence)
-        span = speech_span(x)
-        if verdict.answer == YES and span is not None and (span[1] - span[0]) / 100 > YES_SPEECH_SECONDS:
-            said = (span[1] - span[0]) / 100
+        said = word_seconds(x)
+        if verdict.answer == YES and said > YES_SPEECH_SECONDS:
             return Heard(None, "unclear", f"yes-like ({verdict.p_yes:.2f}), but {said:.2f} s of speech: more than one "
                          "word", seconds=seconds, scores=scores)  # fmt: skip
         if verdict.answer == YES and (why := self._another_keyword(x) or self._another_word(x)):
@@ -404,6 +403,16 @@ def spoken_parts(x: np.ndarray) -> int:
     return parts
 
 
+def word_seconds(x: np.ndarray, db: float | None = None) -> float:
+    """How long the loud part of ``x`` lasts: from its first to its last 10 ms frame within ``db`` of its loudest
+    (as :func:`speech_span` does with 30 dB; closer, so that steady background noise under a word is not counted)."""
+    energy = _frame_energy(x)
+    if not len(energy):
+        return 0.0
+    loud = np.flatnonzero(energy > np.percentile(energy, 95) - (WORD_DB if db is None else db))
+    return float(loud[-1] - loud[0] + 1) / 100 if len(loud) else 0.0
+
+
 def _frame_energy(x: np.ndarray) -> np.ndarray:
     """The energy of each 10 ms frame of ``x`` in dB, the median of five frames: a click or a lip smack in a pause
     does not end it (the third review)."""
@@ -435,10 +444,13 @@ noise (0.857, in clicks at 5 dB; the next 0.83); the end of a "no yes" said in o
 PART_NO = 0.5
 START_CUTS = (0.4, 0.5, 0.65, 0.8)
 """Where the keyword networks' beginning-alone check cuts: a yes, then a word about as loud ("yes left")."""
-YES_SPEECH_SECONDS = 1.0
-"""The longest a yes's speech (:func:`speech_span`) may last with the keyword networks: speech_dev's real yeses
-last 0.27–0.77 s; a phrase with a yes in it ("you said yes, not me") lasts longer (the hostile review). A user who
-says yes more slowly is found by their voice check."""
+WORD_DB = 15.0
+"""How close to its loudest a frame of a yes must be to count in its length (:func:`word_seconds`)."""
+YES_SPEECH_SECONDS = 0.85
+"""The longest a yes may last with the keyword networks (:func:`word_seconds`): speech_dev's 16 real yeses last
+0.15–0.72 s; a phrase with a yes in it ("you said yes, not me") lasts longer (the hostile review: 53 of 528
+synthetic phrases were a yes without this rule, 15 with it). A user who says yes more slowly is found by their
+voice check."""
 WORD_AFTER = 0.5
 """How surely the end after a yes must be a word for the beginning-alone check: a lone real yes's end (its "s", a
 breath) is "unknown" at 0.29–0.49 (speech_dev's 16 yeses), a word said after it more."""
