@@ -22,8 +22,12 @@ lint: $(STAMP)
 install: $(STAMP)
 
 # A fleet on this machine (PostgreSQL in a temporary folder, a Zenoh router, two replicas, three robots) until Ctrl-C.
-fleet: $(STAMP)
-	$(BIN)/hredm fleet
+# Each robot's camera plays the tests' synthetic face video (a head keeping still, then nodding), written once.
+FLEET_CAMERA := $(VENV)/fleet-camera.avi
+$(FLEET_CAMERA): $(STAMP) tests/perception/videos.py
+	$(BIN)/python -m tests.perception.videos $@
+fleet: $(STAMP) $(FLEET_CAMERA)
+	$(BIN)/hredm fleet --camera $(FLEET_CAMERA)
 
 # A longer API fuzzing run (Schemathesis, every check, 30 examples per operation, seed 1) than the tests' bounded one.
 fuzz: $(STAMP)

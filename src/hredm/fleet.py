@@ -86,9 +86,16 @@ def _up(url: str) -> bool:
 
 @contextlib.contextmanager
 def run_fleet(
-    replicas: int = 2, robots: int = 3, port: int | None = None, speedup: float = 20.0, quiet: bool = True
+    replicas: int = 2,
+    robots: int = 3,
+    port: int | None = None,
+    speedup: float = 20.0,
+    quiet: bool = True,
+    camera: str | None = None,
 ) -> Iterator[Fleet]:
-    """Start a fleet; stop every process and delete the cluster when the block ends.
+    """Start a fleet; stop every process and delete the cluster when the block ends. With ``camera`` (a video
+    file, an image or a folder of images) every robot publishes it as its own camera (``hredm robot serve
+    --camera``) and the replicas take robots' cameras (``--robot-camera``): a console's "camera on the robot".
 
     Raises:
         ConfigError: If PostgreSQL cannot run here, or the counts are out of range.
@@ -110,12 +117,13 @@ def run_fleet(
             for i in range(replicas):
                 service_port = first + i if port else (first if i == 0 else free_port())
                 command = [*HREDM, "serve", "--port", str(service_port), "--db", fleet.database]
-                command += ["--robot-router", fleet.router]
+                command += ["--robot-router", fleet.router, *(["--robot-camera"] if camera else [])]
                 fleet.processes.append(subprocess.Popen(command, env=env, stdout=out, stderr=out))
                 fleet.services.append(f"http://127.0.0.1:{service_port}")
             for i in range(robots):
                 name = f"robot{i + 1}"
                 command = [*HREDM, "robot", "serve", "--connect", fleet.router, "--name", name]
+                command += ["--camera", camera] if camera else []
                 process = subprocess.Popen([*command, "--speedup", str(speedup)], stdout=out, stderr=out)
                 fleet.robots[name] = process
                 fleet.processes.append(process)

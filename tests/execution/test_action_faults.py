@@ -334,31 +334,34 @@ def simulated_robot_connecting_to(endpoint):
     return served_robot(load_house(), BusConfig(connect=(endpoint,)), speedup=1.0)
 
 
-def test_a_cancel_of_every_goal_still_on_its_way_does_not_cancel_the_next_goal():
+def test_a_cancel_of_an_earlier_sessions_goal_still_on_its_way_does_not_cancel_the_next_goal():
     endpoint = f"tcp/127.0.0.1:{free_port()}"
     with open_session(BusConfig(listen=(endpoint,))) as bus:
         navigator = BusNavigator(bus, BusConfig(), answer_timeout=5.0)
-        navigator.cancel_any()  # a session's start, before the robot is up
+        left = messages.new_goal_id()
+        navigator.cancel_goals([left])  # a session's start, before the robot is up: only the goal hredm left
         time.sleep(1.0)
         with simulated_robot_connecting_to(endpoint) as server:
-            assert navigator.submit(Pose(1.3, 3.2))  # waits for the robot to acknowledge the cancel first
+            assert navigator.submit(Pose(1.3, 3.2))
             time.sleep(0.5)
             assert not navigator.is_complete() and server.active is not None  # not cancelled by its own start
+            wait_for(lambda: navigator.unstopped() == [])  # the old goal: "unknown" to this robot, and done with
             navigator.cancel()
             wait_for(lambda: server.active is None)
         navigator.close(wait=0.5)
 
 
-def test_a_closed_navigators_cancel_of_every_goal_does_not_reach_the_next_sessions_goal():
+def test_a_closed_navigators_cancels_do_not_reach_the_next_sessions_goal():
     endpoint = f"tcp/127.0.0.1:{free_port()}"
     with open_session(BusConfig(listen=(endpoint,))) as bus:
         earlier = BusNavigator(bus, BusConfig(), answer_timeout=1.0)
-        earlier.cancel_any()
-        earlier.close(wait=0.2)  # ended while the robot was away
+        earlier.cancel_goals([messages.new_goal_id()])
+        earlier.close(wait=0.2)  # ended while the robot was away: its cancel is retried after
         with simulated_robot_connecting_to(endpoint) as server:
             later = BusNavigator(bus, BusConfig(), answer_timeout=5.0)
             assert later.submit(Pose(1.3, 3.2))
-            time.sleep(0.8)
+            wait_for(lambda: earlier.unstopped() == [])
+            time.sleep(0.5)
             assert server.active is not None and not later.is_complete()
             later.close(wait=2.0)
             wait_for(lambda: server.active is None)

@@ -199,9 +199,9 @@ def test_a_robot_that_never_answers_times_out():
             "the robot did not answer the goal: nothing on the bus answered 'navigate_to_pose/_action/send_goal' "
             "within 0.5 s"
         )
-        # Nothing on the bus may also be a link that dropped after the goal arrived: it is cancelled all the same,
-        # and retried while nothing answers.
-        assert nav.lost and len(nav.unstopped()) == 1
+        # Nothing on the bus ever served send_goal while it was sent: the goal cannot be anywhere, nothing to cancel
+        # (a link that dropped after the goal arrived is another case: test_action_faults.py).
+        assert nav.lost and nav.unstopped() == []
 
 
 def test_transports_and_domains_keep_robots_apart(house):

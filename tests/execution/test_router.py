@@ -129,10 +129,12 @@ def test_a_robot_process_killed_mid_task_is_offline_at_once_and_nothing_more_is_
             os.kill(robot_process.pid, signal.SIGKILL)
             wait_for(navigator.is_complete, timeout=5)
             assert time.monotonic() - killed < 3  # the router sees the link drop; no 5-s answer timeout
-            assert navigator.result() is TaskResult.FAILED and "offline" in navigator.last_error
-            assert changes[-1] == ("r1", False) and not directory.is_online("r1")
+            # Gone by whichever token went first: hredm's for the robot, or the (simulated) bridge's for its action
+            assert navigator.result() is TaskResult.FAILED
+            assert "offline" in navigator.last_error or "action server left the bus" in navigator.last_error
+            wait_for(lambda: changes[-1] == ("r1", False) and not directory.is_online("r1"))
             assert not navigator.submit(house.place("kitchen").pose)  # refused at once while it is offline
-            assert "offline" in navigator.last_error
+            assert "offline" in navigator.last_error or "action server left the bus" in navigator.last_error
             directory.close()
     finally:
         for process in (robot_process, router_process):
@@ -257,8 +259,8 @@ def test_a_robot_found_again_cancels_what_it_still_runs_and_late_reports_change_
         wait_for(lambda: server.active is None)
         assert server.robot.speed == 0
         assert navigator.is_complete() and navigator.result() is TaskResult.FAILED
-        navigator.online()  # back: everything it may run is cancelled again
-        wait_for(lambda: navigator.unstopped() == [] and navigator._cancel_every_goal is None)
+        navigator.online()  # back: whatever is left to cancel goes at once (here nothing: it answered already)
+        wait_for(lambda: navigator.unstopped() == [])
         navigator.guard = lambda: "the lease ran out"
         assert not navigator.submit(house.place("kitchen").pose) and navigator.last_error == "the lease ran out"
         navigator.close()

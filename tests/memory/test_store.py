@@ -279,3 +279,20 @@ def test_a_voice_check_is_kept_with_the_user_its_recordings_only_if_asked_and_bo
     with pytest.raises(NotFoundError, match="no user"):
         memory.save_voice_check(ann.id, check, [("yes", b"RIFF4")])
     assert memory.count("voice_takes") == 0
+
+
+def test_goals_sent_to_a_robot_are_kept_until_they_end_and_only_the_newest(memory):
+    from hredm.memory.store import ROBOT_GOALS_KEPT
+
+    memory.add_robot_goal("robot1", "aa" * 16)
+    memory.add_robot_goal("", "bb" * 16)  # the robot without a namespace is a robot of its own
+    assert memory.robot_goals("robot1") == ["aa" * 16] and memory.robot_goals("") == ["bb" * 16]
+    memory.forget_robot_goals(["aa" * 16, "cc" * 16])  # a goal not there is no error
+    memory.forget_robot_goals([])
+    assert memory.robot_goals("robot1") == [] and memory.robot_goals("") == ["bb" * 16]
+    for number in range(ROBOT_GOALS_KEPT + 4):
+        memory.add_robot_goal("robot1", f"{number:032x}")
+    kept = memory.robot_goals("robot1")
+    assert len(kept) == ROBOT_GOALS_KEPT and f"{ROBOT_GOALS_KEPT + 3:032x}" in kept and f"{0:032x}" not in kept
+    with pytest.raises(ConflictError):
+        memory.add_robot_goal("robot1", kept[0])  # a goal id names one goal

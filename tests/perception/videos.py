@@ -190,3 +190,20 @@ GESTURE_CLIPS: dict[str, tuple[Callable[[], Sequence[np.ndarray]], str | None]] 
 }
 """Clips with the gesture each shows (``None``: none), each long enough for the detector to know the head's noise
 first: the gestures after 4 s of stillness; the motions of a head that is not gesturing for 7 s, or after 4.5 s."""
+
+
+def write_video(path: str, frames: Sequence[np.ndarray], fps: float = FPS) -> str:
+    """RGB frames as a 640×480 MJPG AVI (what OpenCV writes and reads everywhere)."""
+    import cv2
+
+    writer = cv2.VideoWriter(str(path), cv2.VideoWriter_fourcc(*"MJPG"), fps, (640, 480))
+    for frame in frames:
+        writer.write(cv2.cvtColor(frame, cv2.COLOR_RGB2BGR))
+    writer.release()
+    return str(path)
+
+
+if __name__ == "__main__":  # `make fleet`'s robot camera: still for 4 s, a nod, still again (10 s, looped)
+    import sys
+
+    write_video(sys.argv[1], [*head_frames("nod", lead=4.0), *head_frames("still", seconds=4.0)])

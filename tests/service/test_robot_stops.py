@@ -108,6 +108,14 @@ def driving(settings, endpoint, watch, **changes):
             yield client, user, session["id"], ws
 
 
+def until_state(ws, *states):
+    """The first of these session states the socket says (an engine's own "stopped" comes first)."""
+    while True:
+        event, _ = until(ws, "state")
+        if event["state"] in states:
+            return event["state"]
+
+
 def test_a_stop_from_the_console_stops_the_robot(settings, tmp_path):
     with robot_process(tmp_path) as (endpoint, _, watch), driving(settings, endpoint, watch) as (client, _, sid, ws):
         # The console hears the distance and time the robot says remain (Nav2's feedback).
@@ -176,3 +184,58 @@ def test_one_robot_is_driven_by_one_session_at_a_time(settings, tmp_path):
         client.post(f"/api/sessions/{sid}/control", json={"action": "stop"}, headers=AUTH)
         wait_for(watch.still, timeout=5)
         assert client.post("/api/sessions", json={"user_id": bob}, headers=AUTH).status_code == 201
+
+
+@pytest.mark.skipif(not hasattr(signal, "SIGSTOP"), reason="needs SIGSTOP")
+def test_the_consoles_stop_answers_at_once_with_the_robot_frozen_and_reaches_it_after_30_s(settings, tmp_path):
+    with (
+        robot_process(tmp_path) as (endpoint, process, watch),
+        driving(settings, endpoint, watch) as (client, _, sid, ws),
+    ):
+        os.kill(process.pid, signal.SIGSTOP)  # unreachable mid-goal: no answer, no report
+        frozen = time.monotonic()
+        stopped = client.post(f"/api/sessions/{sid}/control", json={"action": "stop"}, headers=AUTH)
+        assert time.monotonic() - frozen < 1.5  # it waited on the robot for 10 s
+        assert stopped.status_code == 200 and stopped.json()["state"] == "stopping"
+        assert until_state(ws, "stopping", "ended") == "stopping"  # the session has ended; the robot not yet
+        event, _ = until(ws, "robot_stop")
+        assert event["acknowledged"] is False  # said once: the cancel goes on
+        time.sleep(max(0.0, 30.0 - (time.monotonic() - frozen)))
+        os.kill(process.pid, signal.SIGCONT)  # it wakes, and would drive on: the cancel, retried, reaches it
+        wait_for(lambda: watch.canceled() and watch.still(), timeout=15)
+        event, _ = until(ws, "robot_stop")
+        assert event["acknowledged"] is True
+        assert until_state(ws, "ended") == "ended"
+
+
+def test_a_sessions_start_cancels_what_hredm_left_on_the_robot_and_not_another_clients_goal(settings, tmp_path):
+    from hredm.execution.bus.navigator import BusNavigator
+    from hredm.service.robot_fleet import RobotGoals
+
+    update = {"robot_connect": "", "robot_timeout": 2.0}
+    with robot_process(tmp_path) as (endpoint, _, watch), open_session(BusConfig(connect=(endpoint,))) as bus:
+        update["robot_connect"] = endpoint
+        with TestClient(create_app(settings.model_copy(update=update))) as client:
+            services = client.app.state.services
+            study = services.house.place("study").pose
+            other = BusNavigator(bus, BusConfig(), answer_timeout=3.0)  # another client of the robot, not hredm
+            assert other.submit(study)
+            wait_for(watch.moving, timeout=15)
+            user = client.post("/api/users", json={"display_name": "Ann"}, headers=AUTH).json()["id"]
+            first = client.post("/api/sessions", json={"user_id": user}, headers=AUTH).json()
+            time.sleep(1.0)
+            assert watch.moving() and not watch.canceled() and not other.is_complete()  # not hredm's: left alone
+            client.post(f"/api/sessions/{first['id']}/control", json={"action": "stop"}, headers=AUTH)
+            other.cancel()
+            wait_for(other.is_complete)
+            other.close(wait=2.0)
+            # A goal an earlier hredm session left: written down before it was sent, never seen to end.
+            earlier = BusNavigator(bus, BusConfig(), answer_timeout=3.0)
+            earlier.journal = RobotGoals(services.memory, "")
+            assert earlier.submit(study)
+            (left,) = services.memory.robot_goals("")
+            wait_for(lambda: watch.statuses.get(bytes.fromhex(left)) is messages.GoalStatus.EXECUTING, timeout=10)
+            assert client.post("/api/sessions", json={"user_id": user}, headers=AUTH).status_code == 201
+            wait_for(lambda: watch.statuses.get(bytes.fromhex(left)) is messages.GoalStatus.CANCELED, timeout=10)
+            wait_for(lambda: services.memory.robot_goals("") == [])
+            earlier.close(wait=2.0)

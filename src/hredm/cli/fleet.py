@@ -17,6 +17,12 @@ def fleet(
     port: int = typer.Option(8765, "--port", help="Port of the first replica (the next ones follow)."),
     speedup: float = typer.Option(4.0, "--speedup", help="Simulated seconds per real second for the robots."),
     check: bool = typer.Option(False, "--check", help="Start everything, print where it is, and stop again."),
+    camera: str | None = typer.Option(
+        None,
+        "--camera",
+        help="Every robot publishes this video, image or folder as its own camera; sessions may take it "
+        "(the console's 'camera on the robot').",
+    ),
 ) -> None:
     """Run a fleet until Ctrl-C: a temporary PostgreSQL cluster, one Zenoh router, service replicas on
     127.0.0.1:PORT, PORT+1, … and robots robot1, robot2, …; prints the consoles' URLs and the shared token.
@@ -29,8 +35,14 @@ def fleet(
     for sig in (signal.SIGINT, signal.SIGTERM, signal.SIGHUP):  # a closed terminal stops it cleanly too
         signal.signal(sig, lambda *_: stop.set())
     typer.echo("starting PostgreSQL, the router, the replicas and the robots…", err=True)
-    with run_fleet(replicas, robots, port, speedup) as running:
+    if camera is not None:
+        from hredm.perception.sources import open_source
+
+        open_source(camera).close()  # a missing or unreadable source is an error now, not in every robot
+    with run_fleet(replicas, robots, port, speedup, camera=camera) as running:
         typer.echo(f"memory: {running.database} (temporary)")
+        if camera is not None:
+            typer.echo(f"robots' camera: {camera} on camera/image_raw/compressed")
         typer.echo(f"router: {running.router}; robots: {', '.join(running.robots)}")
         for url in running.services:
             typer.echo(f"console: {url}/#token={running.token}")

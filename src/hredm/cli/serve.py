@@ -45,6 +45,18 @@ def serve(
         help="Hear the robot's own microphone (its audio topic) for users who answer by voice (default: off, or "
         "HREDM_ROBOT_MICROPHONE); only on a bus where nobody else may publish it.",
     ),
+    robot_camera: bool = typer.Option(
+        False,
+        "--robot-camera",
+        help="Let camera sessions on a robot take their frames from its own camera (camera: robot; default: off, "
+        "or HREDM_ROBOT_CAMERA); only on a bus where nobody else may publish it.",
+    ),
+    robot_camera_topic: list[str] | None = typer.Option(
+        None,
+        "--robot-camera-topic",
+        help="The robot's camera topic in its namespace: TOPIC for every robot, NAME=TOPIC for one (repeat for more; "
+        "default: camera/image_raw/compressed).",
+    ),
     ssl_certfile: Path | None = typer.Option(None, "--ssl-certfile", help="TLS certificate: serve HTTPS and WSS."),
     ssl_keyfile: Path | None = typer.Option(None, "--ssl-keyfile", help="TLS private key (with --ssl-certfile)."),
     allow_insecure_remote: bool = typer.Option(
@@ -97,6 +109,8 @@ def serve(
         "robot_domain_id": domain_id,
         "robot_router": robot_router,
         "robot_microphone": robot_microphone or None,
+        "robot_camera": robot_camera or None,
+        "robot_camera_topic": robot_camera_topic or None,
         "ssl_certfile": ssl_certfile,
         "ssl_keyfile": ssl_keyfile,
         "allow_insecure_remote": allow_insecure_remote or None,

@@ -15,7 +15,9 @@ The result has two layouts: Humble's is empty (``std_msgs/Empty result``), Jazzy
 ``error_code`` and ``error_msg``. :func:`read_get_result_response` reads either; a server writes the layout it was
 built with. Two ROS4HRI types are registered from their ``.msg`` text: ``hri_msgs/msg/Expression`` and
 ``hri_msgs/msg/IdsList``; and audio_common's ``audio_common_msgs/msg/AudioData`` (``uint8[] data``), a robot's
-microphone.
+microphone. A robot's camera, ``sensor_msgs/msg/CompressedImage`` and ``sensor_msgs/msg/Image`` (with
+``std_msgs/msg/Header`` and ``builtin_interfaces/msg/Time``), is registered from its shipped files too and read by
+:mod:`hredm.execution.images`.
 """
 
 from __future__ import annotations
@@ -47,6 +49,7 @@ FEEDBACK_MESSAGE = f"{ACTION}_FeedbackMessage"
 CANCEL_REQUEST, CANCEL_RESPONSE = "action_msgs/srv/CancelGoal_Request", "action_msgs/srv/CancelGoal_Response"
 STATUS_ARRAY = "action_msgs/msg/GoalStatusArray"
 AUDIO_DATA = "audio_common_msgs/msg/AudioData"
+COMPRESSED_IMAGE, IMAGE = "sensor_msgs/msg/CompressedImage", "sensor_msgs/msg/Image"  # a robot's camera (images.py)
 
 _ROS4HRI = {
     EXPRESSION: "std_msgs/Header header\nstring expression\nfloat32 valence\nfloat32 arousal\nfloat32 confidence\n",
@@ -117,7 +120,14 @@ def typestore(layout: str = "jazzy") -> Any:
         raise ValueError(f"unknown NavigateToPose layout {layout!r}; expected one of {', '.join(LAYOUTS)}")
     store = get_typestore(Stores.ROS2_HUMBLE)
     types: dict[str, Any] = {}
-    for folder in ("unique_identifier_msgs/msg", "action_msgs/msg"):
+    # The camera's types (and what they hold) from their shipped files too: the same as rosbags' own definitions.
+    for folder in (
+        "builtin_interfaces/msg",
+        "std_msgs/msg",
+        "sensor_msgs/msg",
+        "unique_identifier_msgs/msg",
+        "action_msgs/msg",
+    ):
         for file in sorted((INTERFACES / folder).glob("*.msg")):
             types |= get_types_from_msg(file.read_text(encoding="utf-8"), f"{folder}/{file.stem}")
     cancel_parts = _parts(INTERFACES / "action_msgs/srv/CancelGoal.srv")

@@ -37,6 +37,10 @@ if TYPE_CHECKING:
 
 HANDOVER_DISTANCE = 0.7  # metres from a place when something is handed to the person there
 PICK_SECONDS = 3.0
+STOP_GRACE = 0.3
+"""Seconds a stopped goal on the bus waits for the robot to report its end: a robot that answers does so within
+milliseconds; one that does not is cancelled on in the background, while the session ends (and its console's stop
+is answered) without waiting for it."""
 
 
 @dataclass(frozen=True)
@@ -186,6 +190,9 @@ class Executor:
         self.played: list[str] = []
         self.stop: threading.Event | None = None
         """Set: the behavior ends now (no further skill, no goal sent, waits cut short), ``CANCELED``."""
+        self.stop_grace: float | None = None
+        """Seconds a stopped goal waits for the robot to report its end before the behavior ends without it (the
+        navigator goes on cancelling it); ``None``: until the robot reports it (or falls silent)."""
 
     @property
     def stopped(self) -> bool:
@@ -209,7 +216,7 @@ class Executor:
         def where() -> Pose:
             return navigator.pose or house.places.get("home", next(iter(house.places.values()))).pose
 
-        return cls(
+        executor = cls(
             navigator,
             speaker,
             house,
@@ -218,6 +225,8 @@ class Executor:
             where,
             lambda: navigator.odometer,
         )
+        executor.stop_grace = STOP_GRACE  # a stop never waits on a robot that does not answer
+        return executor
 
     def execute(self, behavior: Behavior, skills: list[Skill]) -> ExecutionOutcome:
         """Run ``skills`` in order; stop at the first that fails. The outcome names the failing skill and why."""
@@ -295,10 +304,17 @@ class Executor:
         if self.stopped:
             return TaskResult.CANCELED, "stopped"
         if not self.navigator.submit(goal):
+            if self.stopped:  # the stop came while the goal was sent (it is cancelled, if it got there)
+                return TaskResult.CANCELED, "stopped"
             lost = getattr(self.navigator, "lost", False)
             return (TaskResult.UNKNOWN if lost else TaskResult.FAILED), self.navigator.last_error or "goal rejected"
+        stopped_at = None
         while not self.navigator.is_complete():
             self.tick()
+            if self.stopped and self.stop_grace is not None:
+                stopped_at = stopped_at or time.monotonic()
+                if time.monotonic() - stopped_at >= self.stop_grace:
+                    return TaskResult.CANCELED, "stopped; the robot has not confirmed it yet (still cancelling)"
         result = self.navigator.result()
         if result is TaskResult.FAILED and getattr(self.navigator, "lost", False):
             return TaskResult.UNKNOWN, self.navigator.last_error

@@ -112,7 +112,8 @@ class BusRobot:
         return executor.execute(behavior, self.skills[behavior.id])
 
     def state(self, behavior: str | None = None) -> dict[str, Any]:
-        """Where the robot is, and (while it drives) the distance and time it says remain (Nav2's feedback)."""
+        """Where the robot is, and (while it drives) the distance and time it says remain (Nav2's feedback); whether
+        its action server is on the bus (``present``: the bridge's token, else its answers; ``None``: not known)."""
         pose = self.navigator.pose or self.house.places.get("home", next(iter(self.house.places.values()))).pose
         feedback = self.navigator.feedback() if behavior is not None else None
         remaining = feedback.time_remaining if feedback is not None else None
@@ -124,4 +125,5 @@ class BusRobot:
             "plan": [],
             "distance_remaining": round(feedback.distance_remaining, 2) if feedback is not None else None,
             "time_remaining": round(remaining, 1) if remaining is not None else None,
+            "present": self.navigator.present(),
         }

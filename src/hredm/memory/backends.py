@@ -70,6 +70,13 @@ VOICE_CHECK_TABLES = """
         label TEXT NOT NULL, wav {blob} NOT NULL, created TEXT NOT NULL);
     CREATE INDEX voice_takes_by_user ON voice_takes (user_id);
     """
+# The goals hredm sent a robot and has not seen end (``robot``: its namespace, the name of a fleet's robot): each is
+# written before it is sent, so that a session taking the robot over cancels what hredm itself left running, and
+# not other clients' goals. No user's data: a goal outlives the session, and the user, that sent it.
+ROBOT_GOAL_TABLE = """
+    CREATE TABLE robot_goals (id {auto}, goal_id TEXT NOT NULL UNIQUE, robot TEXT NOT NULL, sent TEXT NOT NULL);
+    CREATE INDEX robot_goals_by_robot ON robot_goals (robot);
+    """
 SQLITE_MIGRATIONS: dict[int, str] = {
     1: """
     CREATE TABLE users (
@@ -115,7 +122,8 @@ SQLITE_MIGRATIONS: dict[int, str] = {
     6: STUDY_TABLES.format(auto="INTEGER PRIMARY KEY AUTOINCREMENT"),
     7: CONSENT_COLUMN,
     8: GESTURE_CHECK_COLUMN,
-    9: VOICE_CHECK_TABLES.format(auto="INTEGER PRIMARY KEY AUTOINCREMENT", blob="BLOB"),
+    9: VOICE_CHECK_TABLES.format(auto="INTEGER PRIMARY KEY AUTOINCREMENT", blob="BLOB")
+    + ROBOT_GOAL_TABLE.format(auto="INTEGER PRIMARY KEY AUTOINCREMENT"),
 }
 NO_FOREIGN_KEYS = {3}  # SQLite migrations that rebuild a table another one refers to
 
@@ -155,7 +163,8 @@ POSTGRES_MIGRATIONS: dict[int, str] = {
     6: STUDY_TABLES.format(auto="BIGINT GENERATED ALWAYS AS IDENTITY PRIMARY KEY"),
     7: CONSENT_COLUMN,
     8: GESTURE_CHECK_COLUMN,
-    9: VOICE_CHECK_TABLES.format(auto="BIGINT GENERATED ALWAYS AS IDENTITY PRIMARY KEY", blob="BYTEA"),
+    9: VOICE_CHECK_TABLES.format(auto="BIGINT GENERATED ALWAYS AS IDENTITY PRIMARY KEY", blob="BYTEA")
+    + ROBOT_GOAL_TABLE.format(auto="BIGINT GENERATED ALWAYS AS IDENTITY PRIMARY KEY"),
 }
 MIGRATION_LOCK = 0x68_72_65_64_6D  # "hredm": the advisory lock replicas that start together migrate under
 

@@ -23,6 +23,9 @@ migrations bring an older database up to date)::
     frames(id, user_id, time, jpeg)                                      only for users who asked to keep frames
     voice_takes(id, user_id, label, wav, created)                        a voice check's recordings, only where
                                                                          the caregiver asked to keep them (v. 9)
+    robot_goals(id, goal_id, robot, sent)                                goals sent to a robot (its namespace)
+                                                                         not seen to end, written before each is
+                                                                         sent (version 9)
     studies, participants, answers                                       since version 6 (``hredm.studies.store``)
 
 Each interaction and the model version it produced are committed in one transaction (SQLite: WAL journal, full
@@ -63,6 +66,7 @@ from hredm.voice.check import VoiceCheck
 
 log = logging.getLogger(__name__)
 FRAMES_PER_USER = 500  # stored frames kept per user (the oldest go first)
+ROBOT_GOALS_KEPT = 16  # goals kept per robot that hredm has not seen end (the oldest go first)
 
 
 @dataclass(frozen=True)
@@ -393,6 +397,32 @@ class Memory:
         """Named robots driven by an open session: robot → session id (fleet-wide)."""
         rows = self._rows("SELECT robot, id FROM sessions WHERE ended IS NULL AND robot IS NOT NULL")
         return {r["robot"]: int(r["id"]) for r in rows}
+
+    # -- goals sent to robots -------------------------------------------------------------------------------
+
+    def add_robot_goal(self, robot: str, goal_id: str) -> None:
+        """Note a goal (hex id) about to be sent to ``robot`` (its namespace), until :meth:`forget_robot_goals`.
+        Only the newest :data:`ROBOT_GOALS_KEPT` of a robot are kept: Nav2 runs one goal at a time (a new one
+        pre-empts the one before), so an older one cannot be running."""
+        with self._transaction() as tx:
+            tx.execute("INSERT INTO robot_goals (goal_id, robot, sent) VALUES (?, ?, ?)", (goal_id, robot, now()))
+            tx.execute(
+                "DELETE FROM robot_goals WHERE robot = ? AND goal_id NOT IN "
+                "(SELECT goal_id FROM robot_goals WHERE robot = ? ORDER BY id DESC LIMIT ?)",
+                (robot, robot, ROBOT_GOALS_KEPT),
+            )
+
+    def robot_goals(self, robot: str) -> list[str]:
+        """The goals (hex ids) hredm sent ``robot`` and has not seen end, the newest first."""
+        rows = self._rows("SELECT goal_id FROM robot_goals WHERE robot = ? ORDER BY id DESC", (robot,))
+        return [r["goal_id"] for r in rows]
+
+    def forget_robot_goals(self, goal_ids: Sequence[str]) -> None:
+        """These goals run no more (ended, or their cancel answered)."""
+        if goal_ids:
+            with self._transaction() as tx:
+                marks = ", ".join("?" * len(goal_ids))
+                tx.execute(f"DELETE FROM robot_goals WHERE goal_id IN ({marks})", tuple(goal_ids))
 
     def _lease_end(self) -> str:
         return (datetime.now(UTC) + timedelta(seconds=self.session_lease)).isoformat(timespec="milliseconds")

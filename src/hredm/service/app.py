@@ -122,6 +122,9 @@ def create_app(settings: Settings | None = None) -> FastAPI:
                 perception=perception,
                 fleet=fleet,
                 robot_microphone=settings.robot_microphone,
+                robot_camera=settings.robot_camera,
+                camera_topics=settings.camera_topics(),
+                max_frame_pixels=settings.max_frame_pixels,
             )
             stack.callback(sessions.stop_all)  # first out: every last interaction is written before the file closes
             voice_takes = PendingTakes(memory)  # voice checks' takes: in this process's memory, never stored

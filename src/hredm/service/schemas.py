@@ -189,6 +189,19 @@ class NewSession(Strict):
         pattern=r"^[A-Za-z](?:_?[A-Za-z0-9])*_?$",
         description="A named robot of the fleet (GET /api/robots); without it a free one is chosen.",
     )
+    camera: Literal["browser", "robot"] = Field(
+        "browser",
+        description="Where a camera session's frames come from: the console's browser (over the WebSocket), or the "
+        "robot's own camera on the bus (the service must run with --robot-camera).",
+    )
+    camera_topic: str | None = Field(
+        None,
+        max_length=200,
+        pattern=r"^[A-Za-z](?:_?[A-Za-z0-9])*_?(?:/[A-Za-z](?:_?[A-Za-z0-9])*_?)*$",
+        description="The robot's camera topic in its namespace (camera: robot); default: the service's for that "
+        "robot, else camera/image_raw/compressed. A name ending in compressed is a sensor_msgs/CompressedImage, any "
+        "other a sensor_msgs/Image.",
+    )
 
 
 # What a study's name may not hold: control characters, and the format characters that make a text read otherwise
@@ -253,6 +266,19 @@ class NewParticipant(Strict):
 class StudySession(Strict):
     mode: Literal["simulation", "camera"] = "simulation"
     robot: str | None = Field(None, max_length=40, pattern=r"^[A-Za-z](?:_?[A-Za-z0-9])*_?$")
+    camera: Literal["browser", "robot"] = Field(
+        "browser",
+        description="Where a camera session's frames come from: the console's browser (over the WebSocket), or the "
+        "robot's own camera on the bus (the service must run with --robot-camera).",
+    )
+    camera_topic: str | None = Field(
+        None,
+        max_length=200,
+        pattern=r"^[A-Za-z](?:_?[A-Za-z0-9])*_?(?:/[A-Za-z](?:_?[A-Za-z0-9])*_?)*$",
+        description="The robot's camera topic in its namespace (camera: robot); default: the service's for that "
+        "robot, else camera/image_raw/compressed. A name ending in compressed is a sensor_msgs/CompressedImage, any "
+        "other a sensor_msgs/Image.",
+    )
 
 
 class AnswerSheet(Strict):
@@ -466,7 +492,9 @@ class SessionOut(BaseModel):
     user_id: str
     catalog: str
     mode: str
-    state: Literal["running", "paused", "stopped", "failed"]
+    state: Literal["running", "paused", "stopping", "stopped", "failed"] = Field(
+        description="stopping: stopped, and the robot has not answered the cancel of its goal yet (still retried)."
+    )
     asking: str | None
     proposal: int | None = None
     proposal_text: str | None = Field(None, description="The open proposal as the user hears it.")
@@ -480,6 +508,12 @@ class SessionOut(BaseModel):
     )
     note: str | None = Field(None, description="Of a pause: why the open proposal was not paused (answered first).")
     checking: bool = Field(False, description="A nod check is under way (no proposal is made meanwhile).")
+    camera: dict[str, Any] | None = Field(
+        None,
+        description="A camera session's frames: source browser or robot; for the robot's camera its topic, state "
+        "(waiting, live, silent, bad), frames received, processed, dropped while perception lagged, and bad frames "
+        "by reason.",
+    )
 
 
 class StepOut(BaseModel):

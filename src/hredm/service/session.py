@@ -1,5 +1,6 @@
-"""One live session: the interaction engine in its own thread, the perception of its camera frames, the voice
-channel's audio, and the answers of its user; and the study run a study session follows."""
+"""One live session: the interaction engine in its own thread, the perception of its camera frames (the browser's,
+or the robot's own camera: ``robot_camera.py``), the voice channel's audio, and the answers of its user; and the
+study run a study session follows."""
 
 from __future__ import annotations
 
@@ -23,6 +24,7 @@ from hredm.emotions import GOAL, Emotion
 from hredm.errors import ConflictError, HredmError, SourceError
 from hredm.execution.bus.keys import face_id
 from hredm.execution.bus.navigator import BusNavigator
+from hredm.execution.images import CameraImage, encode_file
 from hredm.execution.speech import Speaker
 from hredm.interaction.channels import ConsoleUser
 from hredm.interaction.consent import ConsentSettings
@@ -34,6 +36,7 @@ from hredm.perception.pipeline import PerceptionConfig, PerceptionPipeline
 from hredm.perception.sources import Frame, decode_image
 from hredm.recognition.recognizer import EmotionRecognizer
 from hredm.service.events import EventHub
+from hredm.service.robot_camera import RobotCamera
 from hredm.studies.store import StudyStore
 from hredm.voice.hearing import (
     BEHIND_SECONDS,
@@ -58,6 +61,13 @@ CROSS_SKEW_SECONDS = 2.0
 and still be judged together: beyond it, a "not" on one and a "yes" on the other may be taken for a yes."""
 CROSS_HOLD_SECONDS = 3.0
 """How long past that a yes waits for a microphone that is behind before it is unclear."""
+ROBOT_GESTURE_MARGIN = 1.0
+"""Seconds a gesture of the robot's camera must begin after the first frame that arrived after the proposal: the
+detector dates a motion's start only to within about half a second (a nod begun 0.3 s before the proposal was
+dated 0.27 s after it in the robot camera's tests), and the robot says the proposal aloud before anyone answers."""
+MIN_GESTURE_FPS = 10.0
+"""A gesture of the robot's camera answers only if its frames were perceived at least this often (head pose, read on
+every third frame, comes 3.3 times a second then): sparser, its start cannot be dated (the console sends 15)."""
 LAPSED = ("paused", "stopped")  # a proposal no one answered because the caregiver stepped in: not a proposal made
 
 
@@ -126,8 +136,18 @@ class Session:
         study: StudyRun | None = None,
         rng: np.random.Generator | None = None,
         robot_microphone: bool = False,
+        camera_topic: str | None = None,
+        max_frame_pixels: int | None = None,
     ) -> None:
         self.robot_microphone = robot_microphone and navigator is not None
+        self.camera_topic = camera_topic if navigator is not None and mode == "camera" else None
+        """The robot's camera topic this session takes its frames from (``None``: the browser's frames)."""
+        self.max_frame_pixels = max_frame_pixels
+        self.camera: RobotCamera | None = None  # the robot's camera, from start() until the session ends
+        self._camera_lock = threading.Lock()
+        # (stream time, arrival) of the frames perceived lately: a gesture's start on the service's clock
+        self._arrivals: collections.deque[tuple[float, float]] = collections.deque(maxlen=2048)
+        self._gestures_seen: dict[int, tuple[float, float]] = {}  # by face: its last gesture's end and start
         self.user_id, self.catalog, self.mode, self.memory = user_id, catalog, mode, memory
         self.study = study
         self.robot_name = robot_name
@@ -172,6 +192,8 @@ class Session:
         self.frames_processed = 0
         self.frames_dropped = 0  # frames replaced by a newer one before they were perceived (the sockets count)
         self._on_end = on_end
+        self._end_lock = threading.Lock()
+        self._end_state: str | None = None  # what the loop's last state event said (None: not ended yet)
         self._frame_lock = threading.Lock()  # the pipeline is not thread-safe; several sockets may feed one session
         self._check: GestureCheckRun | None = None  # a nod check under way: it reads the gestures, nothing answers
         self._check_lock = threading.Lock()
@@ -208,6 +230,17 @@ class Session:
     def start(self) -> None:
         if self.robot_microphone and self.navigator is not None:  # the robot's own microphone, when allowed
             self.navigator.listen(self._robot_audio)
+        if self.camera_topic is not None and self.navigator is not None:  # the robot's own camera, when chosen
+            with self._camera_lock:
+                self.camera = RobotCamera(
+                    self.navigator.session,
+                    self.navigator.config,
+                    self.camera_topic,
+                    self._robot_frame,
+                    self.events.publish,
+                    self.max_frame_pixels,
+                    self._started,
+                )
         self._thread.start()
 
     def _loop(self) -> None:
@@ -231,9 +264,31 @@ class Session:
             except HredmError as exc:  # the database may still be unavailable: the session row stays open
                 log.warning("session %s: could not record its end: %s", self.id, exc)
             self._close_voice()  # however the loop ended (a finished study, a refusal, a failure)
-            self.events.publish({"type": "state", "state": "failed" if self.failure else "ended"})
+            self._close_camera()
+            self._publish_end()
             if self._on_end is not None:
                 self._on_end(self)
+
+    def _publish_end(self) -> None:
+        """The loop's last state: ``ended`` or ``failed``; ``stopping`` while the robot has not answered the cancel
+        of what it drove (:meth:`robot_stopped` says ``ended`` when it does)."""
+        with self._end_lock:
+            self._end_state = "failed" if self.failure else "stopping" if self.robot_stopping else "ended"
+            self.events.publish({"type": "state", "state": self._end_state})
+
+    @property
+    def robot_stopping(self) -> bool:
+        """Whether the robot has yet to answer the cancel of a goal this session sent it (retried until it does)."""
+        return self.navigator is not None and bool(self.navigator.unstopped())
+
+    def robot_stopped(self, what: str, acknowledged: bool) -> None:
+        """The navigator's word on a cancel (on its thread): told to the console, and the session's end once the
+        robot has answered every cancel after the loop ended."""
+        self.events.publish({"type": "robot_stop", "what": what, "acknowledged": acknowledged})
+        with self._end_lock:
+            if self._end_state == "stopping" and not self.robot_stopping:
+                self._end_state = "ended"
+                self.events.publish({"type": "state", "state": "ended"})
 
     def _count_episode(self, after: str | None) -> None:
         """A study session: one more proposal of the episode under way; an episode ends when the participant is
@@ -445,6 +500,7 @@ class Session:
         self._check_over.set()
         self.channel.close()
         self._close_voice()
+        self._close_camera()
         if wait and self._thread.is_alive() and threading.current_thread() is not self._thread:
             self._thread.join(wait)
 
@@ -453,25 +509,62 @@ class Session:
         return self.engine.stopped.is_set()
 
     def process_frame(self, jpeg: bytes, max_pixels: int | None = None) -> dict[str, Any]:
-        """Perceive one camera frame: faces out as an event; a confident target emotion and nods/shakes in.
+        """Perceive one camera frame of the browser: faces out as an event; a confident target emotion and
+        nods/shakes in.
 
         Raises:
-            SourceError: If the session takes no frames, or the bytes are not an image.
+            SourceError: If the session takes no frames (or takes the robot's), or the bytes are not an image.
         """
         if self.pipeline is None:
             raise SourceError("this session is in simulation mode: it takes emotions, not camera frames")
+        if self.camera_topic is not None:
+            raise SourceError("this session takes its frames from the robot's camera, not the browser's")
         image = decode_image(jpeg, "camera frame", max_pixels=max_pixels)
+        arrived = time.monotonic()
+        return self._perceive(image, arrived - self._started, arrived, "browser", jpeg, jpeg)
+
+    def _robot_frame(self, frame: CameraImage, at: float, arrived: float, payload: bytes) -> None:
+        """A usable frame of the robot's camera (on its thread), at stream time ``at``, arrived at ``arrived``."""
+        if self.ended or self.pipeline is None:
+            return
+        try:
+            stamp = frame.stamp.sec + frame.stamp.nanosec / 1e9
+            self._perceive(frame.image, at, arrived, "robot", payload, frame.jpeg, stamp)
+        except HredmError as exc:  # the memory, say: the camera goes on
+            log.warning("session %s: a frame of the robot's camera: %s", self.id, exc)
+        except Exception:
+            if not self.ended:  # the session ending meanwhile (its robot's publishers going) is no error
+                raise
+
+    def _perceive(
+        self,
+        image: np.ndarray,
+        at: float,
+        arrived: float,
+        source: str,
+        data: bytes,
+        jpeg: bytes | None,
+        stamp: float | None = None,
+    ) -> dict[str, Any]:
+        """The perception of one frame, whichever camera it came from: ``at`` its time in its stream (the
+        pipeline's clock), ``arrived`` when it came (``time.monotonic()``, the service's clock), ``stamp`` the
+        robot's stamp of it (seconds by the robot's clock; shown, never compared with the service's)."""
+        assert self.pipeline is not None
         with self._frame_lock, self._slots:  # one frame of this session at a time, few of all sessions at once
             self.frames_processed += 1
-            frame = Frame(image, time.monotonic() - self._started, self.frames_processed, "browser")
+            frame = Frame(image, at, self.frames_processed, source)
             result = self.pipeline.process(frame)
+            self._arrivals.append((at, arrived))
             target = result.target
             check = self._check
             if check is not None:  # a nod check reads this frame's gestures: they answer nothing
-                check.frame(frame.timestamp, target.track_id is not None)
+                check.frame(arrived - self._started, target.track_id is not None)  # its phases: the service's clock
                 for gesture in result.gestures:
                     check.gesture(gesture)
-        self.memory.store_frame(self.user_id, jpeg)  # kept only when the user enabled it for themselves
+        if jpeg is None and self._keeps_frames():  # a robot's raw or PNG frame, kept as JPEG when the user wants
+            jpeg = encode_file(image)
+        if jpeg is not None:
+            self.memory.store_frame(self.user_id, jpeg)  # kept only when the user enabled it for themselves
         if target.emotion is not None and target.certain:
             self.channel.push_reading(Reading(target.emotion, target.confidence))
             # ROS4HRI, for the robot's side
@@ -481,30 +574,100 @@ class Session:
             self.navigator.show_faces([face_id(f.track_id) for f in result.faces if f.track_id is not None])
         if check is None:
             self._answer_by_gestures(result.gestures)
+        camera = self.camera
         event = {
             "type": "faces",
-            "frame": hashlib.blake2b(jpeg, digest_size=6).hexdigest(),  # which frame this perceives
+            "frame": hashlib.blake2b(data, digest_size=6).hexdigest(),  # which frame this perceives
+            "camera": source,
             "width": int(image.shape[1]),
             "height": int(image.shape[0]),
             "faces": [f.to_dict() for f in result.faces],
             "target": target.to_dict(),
             "gestures": [g.to_dict() for g in result.gestures],
             "processed": self.frames_processed,
-            "dropped": self.frames_dropped,
+            "dropped": self.frames_dropped if camera is None else camera.lagging + sum(camera.bad.values()),
         }
+        if stamp is not None:
+            event["stamp"] = round(stamp, 6)
         self.events.publish(event)
         return event
+
+    def _keeps_frames(self) -> bool:
+        try:
+            return bool(self.memory.user(self.user_id).store_frames)
+        except HredmError:
+            return False
+
+    def _close_camera(self) -> None:
+        """Stop the robot's camera, waiting for a frame being perceived (whichever thread asks: the navigator
+        closes after this)."""
+        with self._camera_lock:
+            camera = self.camera
+        if camera is not None:
+            camera.close()
+
+    def camera_status(self) -> dict[str, Any] | None:
+        """Where the session's frames come from and, for the robot's camera, how it is doing (``None``: a
+        simulation session)."""
+        if self.pipeline is None:
+            return None
+        camera = self.camera
+        if camera is not None:
+            return camera.status()
+        if self.camera_topic is not None:
+            return {"source": "robot", "topic": self.camera_topic, "state": "stopped" if self.ended else "waiting"}
+        return {"source": "browser"}
+
+    def _frame_rate(self, since: float) -> float:
+        """Frames perceived a second since the stream time ``since`` (to the last one)."""
+        arrivals = list(self._arrivals)
+        if not arrivals or arrivals[-1][0] <= since:
+            return 0.0
+        return sum(1 for at, _ in arrivals if at >= since) / (arrivals[-1][0] - since)
+
+    def _shown_in_stream(self) -> float:
+        """When the proposal being asked was shown, in the frames' stream time. The browser's frames are timed by
+        their arrival: the moment itself. The robot's by its stamps: the time of the first frame that *arrived*
+        after it was shown (the service's clock decides; an offset, zero or backwards robot clock cannot move a
+        gesture before the proposal to after it); none yet: nothing can answer."""
+        offered = self.channel.offered_at
+        if self.camera_topic is None:
+            return offered - self._started
+        for at, arrived in list(self._arrivals):
+            if arrived >= offered:
+                return at
+        return math.inf
 
     def _answer_by_gestures(self, gestures: list[GestureEvent]) -> None:
         """A nod or shake answers the proposal being asked only if all of its motion came after the proposal was
         shown (the detector reads a window of motion: a nod begun before must not accept what follows), and only
         when the detector is sure of it (:attr:`GestureEvent.decided`); a weak or ambiguous one is unclear and asks
-        again, as an unclear word does."""
+        again, as an unclear word does.
+
+        One motion, one start: the detector reads a window and starts afresh after each event, so a nod that goes
+        on makes a second event whose start is the first one's end. A gesture that begins within ``max_gap`` of
+        the same face's last event is the same motion, and began when that one did (found by the robot camera's
+        tests: the rest of a nod under way when the proposal was shown was dated 0.66 s after the proposal).
+
+        The robot's camera (:meth:`_shown_in_stream`): a gesture must begin :data:`ROBOT_GESTURE_MARGIN` after the
+        first frame that arrived after the proposal was shown (the detector dates a motion's start only to within
+        about half a second), and its window must have been perceived at :data:`MIN_GESTURE_FPS` frames a second
+        at least: sparser, head pose comes too seldom to date the start, and a nod under way when the proposal was
+        shown, read late, answered it (found by the robot camera's tests under load)."""
         assert self.pipeline is not None
-        shown = self.channel.offered_at - self._started
-        window = self.pipeline.config.gestures.window
+        shown = self._shown_in_stream()
+        config = self.pipeline.config.gestures
+        window = config.window
         for gesture in gestures:
             began = gesture.start if gesture.start is not None else gesture.timestamp - window
+            last = self._gestures_seen.get(gesture.track_id)
+            if last is not None and gesture.start is not None and 0.0 <= gesture.start - last[0] <= config.max_gap:
+                began = min(began, last[1])  # the same motion going on
+            self._gestures_seen[gesture.track_id] = (gesture.timestamp, began)
+            if self.camera_topic is not None:
+                began -= ROBOT_GESTURE_MARGIN
+                if self._frame_rate(gesture.timestamp - window) < MIN_GESTURE_FPS:
+                    began = -math.inf  # seen too seldom to tell when it began
             if self.channel.asking is None or began < shown:
                 continue
             if gesture.decided:
@@ -574,7 +737,7 @@ class Session:
         if self.failure:
             state = "failed"
         elif self.engine.stopped.is_set():
-            state = "stopped"
+            state = "stopping" if self.robot_stopping else "stopped"
         else:
             state = "paused" if self.engine.paused else "running"
         asking = self.channel.asking
@@ -594,4 +757,5 @@ class Session:
             "answering": self.channel.settings.to_dict(),
             "seconds_left": self.channel.seconds_left(),
             "checking": self.checking,
+            "camera": self.camera_status(),
         }

@@ -26,7 +26,8 @@ import numpy as np
 from hredm.catalogs import Catalog, load_catalog
 from hredm.decision.personal import PopulationPrior
 from hredm.decision.qlearning import get_preset
-from hredm.errors import CapacityError, ConflictError, HredmError, NotFoundError
+from hredm.errors import CapacityError, ConfigError, ConflictError, HredmError, NotFoundError
+from hredm.execution.bus.camera import CAMERA_TOPIC, check_topic
 from hredm.execution.bus.navigator import BusNavigator
 from hredm.execution.bus.speaker import BusSpeaker
 from hredm.execution.house import House
@@ -37,7 +38,7 @@ from hredm.memory.store import Memory, RobotBusyError
 from hredm.perception.pipeline import PerceptionConfig
 from hredm.recognition.recognizer import EmotionRecognizer
 from hredm.service.events import QUEUE_SIZE, EventHub
-from hredm.service.robot_fleet import RobotFleet
+from hredm.service.robot_fleet import RobotFleet, RobotGoals
 from hredm.service.session import LAPSED, Robot, Session, StudyRun
 from hredm.studies.conditions import condition_model
 from hredm.studies.store import StudyStore
@@ -63,6 +64,9 @@ class SessionManager:
         perception: Settings of camera sessions' perception (the face detector among them).
         fleet: Named robots behind a Zenoh router: each session drives one of them, chosen or free.
         robot_microphone: Sessions on a robot hear its own microphone (``Settings.robot_microphone``).
+        robot_camera: Camera sessions on a robot may take their frames from its own camera (``Settings.robot_camera``).
+        camera_topics: The camera's topic by robot name (``None``: every robot's, else :data:`CAMERA_TOPIC`).
+        max_frame_pixels: The largest frame of a robot's camera, in pixels (``Settings.max_frame_pixels``).
     """
 
     def __init__(
@@ -78,9 +82,14 @@ class SessionManager:
         perception: PerceptionConfig | None = None,
         fleet: RobotFleet | None = None,
         robot_microphone: bool = False,
+        robot_camera: bool = False,
+        camera_topics: dict[str | None, str] | None = None,
+        max_frame_pixels: int | None = None,
     ) -> None:
         self.memory, self.house, self.config, self.speedup = memory, house, config, speedup
         self.robot_microphone = robot_microphone
+        self.robot_camera, self.max_frame_pixels = robot_camera, max_frame_pixels
+        self.camera_topics = {name: check_topic(topic) for name, topic in (camera_topics or {}).items()}
         self.fleet = fleet
         if fleet is not None:
             fleet.directory.listen(self._robot_changed)
@@ -95,26 +104,63 @@ class SessionManager:
         self._lock = threading.RLock()  # one start or stop at a time
         self._table = threading.Lock()  # the dict only, never held while waiting (a session's end takes it)
         self._renewer: threading.Thread | None = None
+        self._cancelling: list[BusNavigator] = []  # navigators of ended sessions, perhaps still cancelling
         self._closing = threading.Event()
         self._rng = random.Random()
         self.studies = StudyStore(memory)
 
-    def start(self, user_id: str, mode: str, catalog: Catalog, robot_name: str | None = None) -> Session:
+    def start(
+        self,
+        user_id: str,
+        mode: str,
+        catalog: Catalog,
+        robot_name: str | None = None,
+        camera: str = "browser",
+        camera_topic: str | None = None,
+    ) -> Session:
         """A new running session for the user (their previous one is stopped first), driving the fleet's robot
-        ``robot_name``, or a free one.
+        ``robot_name``, or a free one; a camera session takes its frames from the browser, or with ``camera`` =
+        ``robot`` from the robot's own camera (on ``camera_topic``, by default the robot's in ``camera_topics``).
 
         Raises:
             NotFoundError: If there is no such user.
             CapacityError: If ``max_sessions`` sessions are live.
             ConflictError: If the user has not consented to be served; if the robot is offline or driven by
                 another session, or no robot is free; if a robot is named and the service drives no named robots.
-            ConfigError: If the prior is of another catalog.
+            ConfigError: If the prior is of another catalog, or a camera topic is malformed.
+            ConflictError: If the robot's camera is asked for a simulation session, or when the service takes none
+                (``robot_camera`` off) or drives no robot on the bus; if a camera topic is given for the browser's.
         """
         if self.studies.is_participant(user_id):
             raise ConflictError(f"user {user_id} takes part in a study: start their sessions through the study")
-        return self._start(user_id, mode, catalog, robot_name)
+        return self._start(user_id, mode, catalog, robot_name, camera=self._camera(mode, camera, camera_topic))
 
-    def start_condition(self, user_id: str, mode: str, robot_name: str | None = None) -> Session:
+    def _camera(self, mode: str, camera: str, topic: str | None) -> tuple[bool, str | None]:
+        """Whether a session takes the robot's camera, and the topic asked for (checked)."""
+        if camera not in ("browser", "robot"):
+            raise ConfigError(f"camera {camera!r}: expected browser or robot")
+        # Valid fields that do not go together: a conflict, as a named robot of a service without a fleet is (the
+        # schema cannot say it, and a 422 is for what the schema refuses).
+        if camera == "browser":
+            if topic is not None:
+                raise ConflictError("a camera topic is for the robot's camera (camera: robot)")
+            return False, None
+        if mode != "camera":
+            raise ConflictError("the robot's camera is for camera sessions (mode: camera)")
+        if not self.robot_camera:
+            raise ConflictError("this service takes no robot's camera: start it with --robot-camera")
+        if self._navigator is None and self.fleet is None:
+            raise ConflictError("this service drives no robot on the bus: the robot's camera needs one (--robot)")
+        return True, None if topic is None else check_topic(topic)
+
+    def start_condition(
+        self,
+        user_id: str,
+        mode: str,
+        robot_name: str | None = None,
+        camera: str = "browser",
+        camera_topic: str | None = None,
+    ) -> Session:
         """A session of a study participant's current condition (the first of their order not yet answered), with
         a fresh model of that condition; it ends itself after the study's episodes.
 
@@ -123,6 +169,7 @@ class SessionManager:
             ConflictError: If they answered every condition, or the current one ran all its episodes already (its
                 questionnaire comes next); as :meth:`start`.
         """
+        robot_camera = self._camera(mode, camera, camera_topic)
         with self._lock:  # the check and the start at once: two clicks never restart the condition
             participant = self.studies.participant(user_id)
             study = self.studies.study(participant.study_id)
@@ -149,10 +196,16 @@ class SessionManager:
                 study.max_proposals,
                 (study.seed, participant.number, step.position),
             )
-            return self._start(user_id, mode, catalog, robot_name, run)
+            return self._start(user_id, mode, catalog, robot_name, run, robot_camera)
 
     def _start(
-        self, user_id: str, mode: str, catalog: Catalog, robot_name: str | None, study: StudyRun | None = None
+        self,
+        user_id: str,
+        mode: str,
+        catalog: Catalog,
+        robot_name: str | None,
+        study: StudyRun | None = None,
+        camera: tuple[bool, str | None] = (False, None),
     ) -> Session:
         with self._lock:
             self.memory.user(user_id)
@@ -173,7 +226,7 @@ class SessionManager:
             while True:  # an automatic choice that another replica took a moment ago: the next free robot
                 name = self._choose_robot(wanted, tried)
                 try:
-                    session = self._build(user_id, mode, catalog, recognizer, name, study)
+                    session = self._build(user_id, mode, catalog, recognizer, name, study, camera)
                     break
                 except RobotBusyError:
                     if wanted is not None or name is None:
@@ -183,16 +236,29 @@ class SessionManager:
             with self._table:
                 self._sessions[session.id] = session
             if session.navigator is not None:
-                # Only now that the session holds the robot (the database gave it a named one; a single robot is
-                # one session's at a time): cancel whatever it still runs (a goal an earlier session left when it
-                # lost the robot), never a task of a session that holds it. No goal without the session's lease.
-                session.navigator.cancel_any()
-                session.navigator.guard = lambda: session.lease_refusal()
+                self._take_robot(session, session.navigator)
             fleet, name, navigator = self.fleet, session.robot_name, session.navigator
             if fleet is not None and name is not None and navigator is not None and not fleet.directory.is_online(name):
                 navigator.offline(f"robot {name} went offline")  # it left while the session was built
             session.start()
             return session
+
+    def _take_robot(self, session: Session, navigator: BusNavigator) -> None:
+        """Only now that the session holds the robot (the database gave it a named one; a single robot is one
+        session's at a time): cancel what hredm left running on it (the goals an earlier session sent and never saw
+        end, in the memory), never another client's goal nor a task of a session that holds it. Every goal is
+        written down before it is sent; none is sent without the session's lease."""
+        goals = RobotGoals(self.memory, navigator.config.prefix.strip("/"))
+        try:
+            left = goals.left()
+        except HredmError as exc:  # the robot pre-empts an old goal with the session's first one anyway
+            log.warning("session %s: could not read the goals left on the robot: %s", session.id, exc)
+            left = []
+        navigator.journal = goals
+        navigator.on_stop = session.robot_stopped
+        navigator.cancel_goals(left)
+        # Asked while a goal is sent too: a stop ends that wait at once, the goal then cancelled until answered.
+        navigator.guard = lambda: session.lease_refusal() or ("the session was stopped" if session.ended else None)
 
     def _build(
         self,
@@ -202,8 +268,15 @@ class SessionManager:
         recognizer: EmotionRecognizer | None,
         robot_name: str | None,
         study: StudyRun | None = None,
+        camera: tuple[bool, str | None] = (False, None),
     ) -> Session:
         events = EventHub()
+        wants_camera, asked_topic = camera
+        topic = (
+            (asked_topic or self.camera_topics.get(robot_name) or self.camera_topics.get(None) or CAMERA_TOPIC)
+            if wants_camera
+            else None
+        )
         model, rng = None, None
         if study is not None:  # fresh for the condition: nothing learned in another one carries over
             rng = np.random.default_rng(list(study.seed))
@@ -249,6 +322,8 @@ class SessionManager:
                 study=study,
                 rng=rng,
                 robot_microphone=self.robot_microphone,
+                camera_topic=topic,
+                max_frame_pixels=self.max_frame_pixels,
             )
         except BaseException:
             if navigator is not None:
@@ -343,12 +418,13 @@ class SessionManager:
 
     def _ended(self, session: Session) -> None:
         if session.navigator is not None:
-            # Whatever the robot may still drive is cancelled (retried until acknowledged), then its publishers
-            # and subscribers go.
-            session.navigator.on_stop = lambda what, acknowledged: session.events.publish(
-                {"type": "robot_stop", "what": what, "acknowledged": acknowledged}
-            )
-            session.navigator.close()
+            # Whatever the robot may still drive is cancelled, retried until it answers, without waiting for it
+            # here (the session's end is not held up by a robot that does not answer); then its publishers and
+            # subscribers go. A service shutting down waits for it a while (stop_all).
+            session.navigator.close(wait=0.0)
+            with self._table:
+                self._cancelling = [n for n in self._cancelling if n.unstopped() or not n.join(0.0)]
+                self._cancelling.append(session.navigator)
         with self._table:
             if self._sessions.get(session.id) is session:
                 del self._sessions[session.id]
@@ -437,6 +513,19 @@ class SessionManager:
             deadline = time.monotonic() + wait
             for session in sessions:
                 session.stop(wait=max(0.01, deadline - time.monotonic()))
+            self._settle_robots(deadline)
+
+    def _settle_robots(self, deadline: float) -> None:
+        """Before the bus closes: wait for the robots to answer the cancels left (until ``deadline``); what they have
+        not answered by then is given up (each logged as an error), and the navigators' threads are waited for, so
+        that none is inside a Zenoh call when the bus closes."""
+        with self._table:
+            navigators, self._cancelling = self._cancelling, []
+        for navigator in navigators:
+            if not navigator.wait_stopped(max(0.0, deadline - time.monotonic())):
+                navigator.abandon("the service is shutting down")
+        for navigator in navigators:
+            navigator.join(timeout=max(0.5, deadline - time.monotonic()))
 
     def live(self) -> list[Session]:
         with self._table:

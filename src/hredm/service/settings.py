@@ -55,6 +55,12 @@ class Settings(BaseSettings):
     robot_microphone: Hear the robot's own microphone (its ``audio`` topic on the bus) for users who answer by
         voice. Off by default: whoever may publish on the bus could then speak for the user, so give it only on a
         bus where only the robot may publish its ``audio`` (docs/consent.md).
+    robot_camera: Camera sessions on a robot may take their frames from the robot's own camera (``camera: robot``
+        when the session starts) instead of the browser's. Off by default: whoever may publish on the bus could
+        then nod for the user, so give it only on a bus where only the robot may publish its camera.
+    robot_camera_topic: The robot's camera topic, in its namespace: ``TOPIC`` for every robot, ``NAME=TOPIC``
+        for the robot ``NAME`` (repeat for more); default ``camera/image_raw/compressed`` (a name ending in
+        ``compressed`` carries ``sensor_msgs/msg/CompressedImage``, any other ``sensor_msgs/msg/Image``).
     db_busy_timeout: Seconds a write waits for another process's lock on the database before it fails (503).
     session_lease: Seconds a session stays this process's in the database without a renewal (renewed every
         third of it); a replica that dies frees its users after at most this long.
@@ -102,6 +108,8 @@ class Settings(BaseSettings):
     bus_password: SecretStr | None = None
     robot_timeout: Annotated[float, Field(gt=0)] = 5.0
     robot_microphone: bool = False
+    robot_camera: bool = False
+    robot_camera_topic: list[str] = []
     db_busy_timeout: Annotated[float, Field(ge=0, le=600)] = 5.0
     session_lease: Annotated[float, Field(gt=0, le=3600)] = 30.0
     max_sessions: Annotated[int, Field(ge=1, le=1000)] = 32
@@ -132,6 +140,19 @@ class Settings(BaseSettings):
         except ConfigError as exc:
             raise ValueError(str(exc)) from None
 
+    @field_validator("robot_camera_topic")
+    @classmethod
+    def _camera_topics(cls, entries: list[str]) -> list[str]:
+        try:
+            camera_topics(entries)
+        except ConfigError as exc:
+            raise ValueError(exc.public_message()) from None
+        return entries
+
+    def camera_topics(self) -> dict[str | None, str]:
+        """The camera's topic by robot name (``None``: every robot's)."""
+        return camera_topics(self.robot_camera_topic)
+
     @field_validator("api_token")
     @classmethod
     def _long_enough(cls, token: SecretStr | None) -> SecretStr | None:
@@ -146,6 +167,26 @@ class Settings(BaseSettings):
     @property
     def tls(self) -> bool:
         return self.ssl_certfile is not None and self.ssl_keyfile is not None
+
+
+def camera_topics(entries: list[str]) -> dict[str | None, str]:
+    """``TOPIC`` and ``NAME=TOPIC`` entries as topics by robot name (``None``: every robot's).
+
+    Raises:
+        ConfigError: For a malformed robot name or topic, or a robot (or every robot) given twice.
+    """
+    from hredm.execution.bus.camera import check_topic
+    from hredm.execution.bus.keys import robot_prefix
+
+    topics: dict[str | None, str] = {}
+    for entry in entries:
+        name, topic = entry.split("=", 1) if "=" in entry else (None, entry)
+        if name is not None:
+            robot_prefix(name)
+        if name in topics:
+            raise ConfigError(f"camera topic of {'robot ' + name if name else 'every robot'} given twice")
+        topics[name] = check_topic(topic)
+    return topics
 
 
 def is_loopback(host: str) -> bool:

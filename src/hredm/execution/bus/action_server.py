@@ -27,6 +27,7 @@ from hredm.execution.bus.keys import (
     SPEECH,
     STATUS,
     RosLink,
+    action_server_token,
     alive_key,
 )
 from hredm.execution.bus.session import BusConfig
@@ -85,6 +86,8 @@ class RobotServer:
         name: The robot's name on a router network: it holds ``hredm/robots/<name>/alive`` while it runs.
         layout: The NavigateToPose result layout it answers in: ``jazzy`` (error code and message) or ``humble``.
         odom_every: Real seconds between its ``odom`` messages (pose and speed, as a Nav2 robot publishes).
+        announce: With the bridge's keys, hold the liveliness token zenoh-bridge-ros2dds declares for the action
+            server it serves (:func:`~.keys.action_server_token`), as a robot behind the bridge does.
     """
 
     def __init__(
@@ -98,6 +101,7 @@ class RobotServer:
         name: str | None = None,
         layout: str = "jazzy",
         odom_every: float = 0.2,
+        announce: bool = True,
     ) -> None:
         if layout not in messages.LAYOUTS:
             raise ConfigError(f"NavigateToPose layout {layout!r}: expected one of {', '.join(messages.LAYOUTS)}")
@@ -128,6 +132,9 @@ class RobotServer:
                 servers=[SEND_GOAL, CANCEL_GOAL, GET_RESULT],
             )
         )
+        if announce and link.rmw is None:
+            zid = str(session.zid())
+            self._entities.append(session.liveliness().declare_token(action_server_token(config, zid)))
         self._token = None
         if name is not None:  # a named robot: its name must be its own
             holders = [r for r in session.liveliness().get(alive_key(name), timeout=0.5) if r.ok is not None]

@@ -12,13 +12,15 @@ key                                             message (request / reply)       
 ``navigate_to_pose/_action/status``             ``action_msgs/msg/GoalStatusArray``              robot → hredm
 ``odom``                                        ``nav_msgs/msg/Odometry``                        robot → hredm
 ``audio``                                       ``audio_common_msgs/msg/AudioData``              robot → hredm
+``camera/image_raw/compressed`` (configurable)  ``sensor_msgs/msg/CompressedImage`` / Image      robot → hredm
 ``hredm/speech``                                ``std_msgs/msg/String``                          hredm → robot
 ``humans/faces/tracked``                        ``hri_msgs/msg/IdsList`` (ROS4HRI)               hredm → robot
 ``humans/faces/<id>/expression``                ``hri_msgs/msg/Expression`` (ROS4HRI)            hredm → robot
 ==============================================  ==============================================  ===============
 
 :class:`RosLink` turns these names into keys for either transport (the bridge's, or rmw_zenoh's). A named robot
-holds the liveliness token ``hredm/robots/<name>/alive`` (:func:`alive_key`) while it runs.
+holds the liveliness token ``hredm/robots/<name>/alive`` (:func:`alive_key`) while it runs; zenoh-bridge-ros2dds
+announces the action server it serves with a token of its own (:func:`action_server_token`).
 """
 
 from __future__ import annotations
@@ -82,6 +84,19 @@ def alive_key(name: str) -> str:
     return f"{ROBOTS}/{robot_prefix(name)}/{ALIVE}"
 
 
+ACTION_TYPE = "nav2_msgs/action/NavigateToPose"
+BRIDGE_SLASH = "§"  # zenoh-bridge-ros2dds writes a name's slashes so in its liveliness tokens (one key chunk)
+
+
+def action_server_token(config: BusConfig, zid: str = "*") -> str:
+    """The liveliness token zenoh-bridge-ros2dds (1.x) declares while it serves the robot's ``navigate_to_pose``
+    action server (its ``liveliness_mgt.rs``): ``@/<zid>/@ros2_lv/AS/<action key>/<type>``, the action's Zenoh key
+    (``robot1/navigate_to_pose``) and its type with every ``/`` written ``§``. ``zid="*"``: any bridge's (to watch)."""
+    key = config.key(ACTION.removesuffix("/_action")).replace("/", BRIDGE_SLASH)
+    kind = "*" if zid == "*" else ACTION_TYPE.replace("/", BRIDGE_SLASH)
+    return f"@/{zid}/@ros2_lv/AS/{key}/{kind}"
+
+
 def face_id(track_id: int | str) -> str:
     """A tracked face's ROS4HRI id: a valid ROS name token, stable for the track (``face3``)."""
     return f"face{track_id}"
@@ -113,6 +128,10 @@ class RosLink:
         kind = TYPES[name if name in TYPES else EXPRESSION]
         service = "/srv/" in kind or kind.endswith(("_SendGoal", "_GetResult"))
         return self.rmw.service_key(name, kind) if service else self.rmw.topic_key(name, kind)
+
+    def typed_key(self, name: str, type_name: str) -> str:
+        """The key of a topic of any name and message type (a camera's, whose name is configured)."""
+        return self.config.key(name) if self.rmw is None else self.rmw.topic_key(name, type_name)
 
     def expression_key(self, face: str) -> str:
         """The key of a face's ROS4HRI expression (``face``: a ROS name token, or ``*`` for every face)."""

@@ -1,19 +1,20 @@
 """The robot across the bus as a Navigator: Nav2's ``NavigateToPose`` action client, which also speaks and hears.
 
 It has the shape of Nav2's simple commander (``submit``, ``is_complete``, ``feedback``, ``cancel``, ``result``);
-stops are retried by a thread of its own until the robot acknowledges them.
+stops are retried by a thread of its own until the robot answers them.
 """
 
 from __future__ import annotations
 
+import collections
 import contextlib
 import logging
 import math
 import threading
 import time
-from collections.abc import Callable
+from collections.abc import Callable, Iterable
 from dataclasses import dataclass
-from typing import Any
+from typing import Any, Protocol
 
 from hredm.errors import ConfigError
 from hredm.execution import messages
@@ -28,6 +29,7 @@ from hredm.execution.bus.keys import (
     SPEECH,
     STATUS,
     RosLink,
+    action_server_token,
 )
 from hredm.execution.bus.session import BusConfig
 from hredm.execution.bus.speaker import speech_seconds
@@ -36,7 +38,25 @@ from hredm.execution.messages import CancelCode, GoalId, GoalStatus, NavFeedback
 from hredm.execution.tasks import Feedback, TaskResult
 
 log = logging.getLogger("hredm.bus")
+retries = logging.getLogger("hredm.bus.retries")  # a cancel not answered yet (a command line may say it its way)
 DETAILS_GRACE = 1.0  # seconds an abort's status waits for its reason from get_result
+RESULT_TIMEOUT = 600.0
+"""Seconds a get_result query is held open. Neither Zenoh's routers nor zenoh-bridge-ros2dds time a query out
+before the querier's own timeout (the bridge keeps it until the action server answers), so one query serves a goal
+of up to 10 minutes; it is asked again only when it ends without an answer (the link dropped, or a longer goal)."""
+ANSWERED_KEPT = 1024  # goals whose cancel the robot answered, remembered so that none is cancelled twice
+
+
+class GoalJournal(Protocol):
+    """Where a navigator writes down the goals it sends (the service's: the memory), so that a later session cancels
+    what hredm itself left running, and nothing else (not another client's goals)."""
+
+    def sent(self, goal_id: GoalId) -> None:
+        """Called before the goal is sent; an exception keeps it from being sent."""
+
+    def ended(self, goal_ids: list[GoalId]) -> None:
+        """These goals run no more (the robot reported their end, or answered their cancel); from the canceller's
+        thread."""
 
 
 @dataclass
@@ -54,29 +74,39 @@ class _Goal:
     ended_at: float = math.inf
     abandoned: str = ""  # why the client gave up waiting (the robot fell silent or went offline)
     unproven_until: float = 0.0  # a goal sent but never answered: "unknown goal" is no proof before this time
+    stop: str = ""  # the robot's answer to its cancel: "" (none yet), "canceling" or "ending" (it ends anyway)
 
 
 class BusNavigator:
     """A :class:`~hredm.execution.tasks.Navigator` for a robot across the bus: Nav2's NavigateToPose action client.
 
     ``submit`` sends one goal (a fresh UUID) and waits for the robot to accept it; feedback and status are read
-    for that goal only; the result comes from a get_result query renewed for as long as the goal runs. Stopping is
+    for that goal only; the result comes from one get_result query held open for :data:`RESULT_TIMEOUT`. Stopping is
     never a single message: ``cancel`` (and ``close``, and a goal whose outcome is unknown) puts the goal in a set
-    that a thread of its own keeps cancelling until the robot answers the cancel. That thread outlives ``close``
-    while a cancel is unacknowledged (it keeps the navigator's subscribers until then), and retries through the
-    robot's absences: only the Zenoh session's end stops it.
+    that a thread of its own keeps cancelling until the robot answers the cancel, once: a goal whose cancel the
+    robot acknowledged (``ERROR_NONE``) or said was ending anyway (``ERROR_GOAL_TERMINATED``) is never cancelled
+    again, and waits for its result. That thread outlives ``close`` while a cancel is unanswered (it keeps the
+    navigator's subscribers until then), and retries through the robot's absences: only :meth:`abandon` or the
+    Zenoh session's end stops it.
 
     A goal sent without an answer (the robot silent, gone, or a garbled reply) may still have reached the robot, so
-    it is cancelled too; an "unknown goal" answer counts as proof that the robot does not have it only once the
-    goal has had ``answer_timeout`` more to arrive (a cancel may overtake the goal on its way).
+    it is cancelled too, unless nothing on the bus served its send_goal while it was sent; an "unknown goal" answer
+    counts as proof that the robot does not have it only once the goal has had ``answer_timeout`` more to arrive (a
+    cancel may overtake the goal on its way).
+
+    The robot's presence: where zenoh-bridge-ros2dds announces the action server (:func:`~.keys.action_server_token`),
+    from that token: when it goes, a running task fails at once and no goal is sent until it is back; when it comes
+    back, the cancels go at once. Where none is announced (rmw_zenoh, the bridge's older releases, a robot of its
+    own), from the robot's answers and reports: silent for ``answer_timeout`` mid-goal, the task fails; heard again,
+    the cancels go at once.
 
     Args:
         session: An open Zenoh session.
         config: Keys and namespace.
         answer_timeout: Seconds to wait for the robot to answer a request, and between its reports while it works.
         frame_id: The frame of goals.
-        result_timeout: Seconds each get_result query is held open (renewed while the goal runs).
-        cancel_every: Seconds between attempts to cancel what the robot has not acknowledged (up to 1 s while it
+        result_timeout: Seconds each get_result query is held open (asked again only if it ends unanswered).
+        cancel_every: Seconds between attempts to cancel what the robot has not answered (up to 1 s while it
             does not answer).
     """
 
@@ -86,7 +116,7 @@ class BusNavigator:
         config: BusConfig,
         answer_timeout: float = 5.0,
         frame_id: str = "map",
-        result_timeout: float = 10.0,
+        result_timeout: float = RESULT_TIMEOUT,
         cancel_every: float = 0.2,
     ) -> None:
         self.session, self.config, self.answer_timeout, self.frame_id = session, config, answer_timeout, frame_id
@@ -97,22 +127,32 @@ class BusNavigator:
         self.pose: Pose | None = None
         self.odometer = 0.0
         self.stops: list[float] = []
-        """Seconds from each cancel request to the robot's acknowledgement (the latest last; for benchmarks)."""
+        """Seconds from each cancel request to the robot's answer (the latest last; for benchmarks)."""
         self.guard: Callable[[], str | None] | None = None
         """Asked before every goal is sent (and re-sent): a reason not to send it (``None``: send). A lease, say."""
+        self.journal: GoalJournal | None = None
+        """Told of every goal before it is sent, and when it runs no more (``None``: nobody keeps them)."""
         self.on_stop: Callable[[str, bool], None] | None = None
-        """Called with (what, acknowledged) when the robot acknowledges a cancel, and when ``close`` returns with a
-        cancel not yet acknowledged (still being retried)."""
+        """Called with (what, True) when the robot answers a cancel, and once with (what, False) when it has not
+        answered one yet (still retried)."""
         self._lock = threading.Condition()
         self._goals: dict[GoalId, _Goal] = {}  # every goal the robot may still be driving
         self._current: _Goal | None = None
         self._cancels: dict[GoalId, float] = {}  # goals to cancel → when the cancel was asked for
-        self._cancel_every_goal: float | None = None
+        self._answered: collections.OrderedDict[GoalId, None] = collections.OrderedDict()  # never cancelled again
+        self._told: set[GoalId] = set()  # on_stop(…, False) said already
+        self._ended: list[GoalId] = []  # for the journal, written by the canceller (never on Zenoh's thread)
         self._offline: str | None = None
+        self._server_gone: str | None = None
+        self._servers: set[str] = set()  # the bridge's tokens of the action server, while it serves it
+        self._silent = False  # the last cancel attempt went unanswered: the robot's next report retries at once
+        self._heard_at = -math.inf  # the robot's last answer or report (presence where no token is declared)
         self._closed = False
+        self._abandoned = False
         self._finished = False
         self._warned: dict[GoalId, float] = {}
         self._generation, self._pause = 0, cancel_every
+        self._threads: list[threading.Thread] = []
         self._microphone: Any = None  # the subscriber of listen(), while it listens
         self.speaking_until = -math.inf
         """Until when (``time.monotonic``) the robot is, at a guess, still saying what it was last sent (:meth:`say`:
@@ -120,27 +160,46 @@ class BusNavigator:
         self.link = link = RosLink(config)
         self._speech = session.declare_publisher(link.key(SPEECH))
         self._tracked = session.declare_publisher(link.key(FACES_TRACKED))
+        self._goal_route = session.declare_querier(link.key(SEND_GOAL))  # whether anything serves send_goal
         self._subscribers = [
             session.declare_subscriber(link.key(FEEDBACK), self._on_feedback),
             session.declare_subscriber(link.key(STATUS), self._on_status),
         ]
+        if link.rmw is None:  # the bridge's own announcement of the action server
+            watch = session.liveliness().declare_subscriber(
+                action_server_token(config), self._on_server_token, history=True
+            )
+            self._subscribers.append(watch)
         self._tokens = link.declare_node(
             session,
             publishers=[SPEECH, FACES_TRACKED],
             subscribers=[FEEDBACK, STATUS],
             clients=[SEND_GOAL, GET_RESULT, CANCEL_GOAL],
         )
-        self._canceller = threading.Thread(target=self._cancel_loop, name="bus-canceller", daemon=True)
-        self._canceller.start()
+        self._canceller = self._thread(self._cancel_loop, "bus-canceller")
+
+    def _thread(self, target: Callable[..., None], name: str, *args: Any) -> threading.Thread:
+        """A thread of this navigator: :meth:`join` waits for it (none may be in a Zenoh call at the process's end)."""
+        thread = threading.Thread(target=target, args=args, name=name, daemon=True)
+        with self._lock:
+            self._threads = [t for t in self._threads if t.is_alive()] + [thread]
+        thread.start()
+        return thread
 
     # -- requests --------------------------------------------------------------------------------------------
 
     def _query(
-        self, key: str, payload: bytes, timeout: float, interrupted: Callable[[], bool] | None = None
+        self,
+        key: str,
+        payload: bytes,
+        timeout: float,
+        interrupted: Callable[[], bool] | None = None,
+        poll: float = 0.02,
     ) -> tuple[bytes | None, str, bool]:
         """One Zenoh query: (the reply's bytes or ``None``, why not, whether anything received the query).
 
-        ``interrupted``: polled while waiting; when it turns true, the wait ends (``None``, "interrupted").
+        ``interrupted``: polled while waiting, soon at first and then every ``poll`` seconds (an answer is not held
+        up, a long wait costs little); when it turns true, the wait ends (``None``, "interrupted").
         """
         import zenoh
 
@@ -154,6 +213,7 @@ class BusNavigator:
                 consolidation=zenoh.ConsolidationMode.NONE,
                 **options,
             )
+            pause = 0.0002
             while True:
                 if interrupted is None:
                     reply = replies.recv()
@@ -162,9 +222,11 @@ class BusNavigator:
                     if reply is None:
                         if interrupted():
                             return None, "interrupted", True
-                        time.sleep(0.02)
+                        time.sleep(pause)
+                        pause = min(poll, pause * 2)
                         continue
                 if reply.ok is not None:
+                    self._heard()
                     return reply.ok.payload.to_bytes(), "", True
                 why = reply.err.payload.to_string()[:200]
                 return None, "no answer in time" if why.lower() == "timeout" else f"the robot answered {why!r}", True
@@ -173,55 +235,46 @@ class BusNavigator:
                 return None, "the bus is closed", True
         return None, f"nothing on the bus answers {self.link.key(key)!r}", False
 
+    def _routed(self) -> bool:
+        """Whether anything on the bus serves send_goal now (a goal sent while nothing does cannot be anywhere)."""
+        try:
+            return bool(self._goal_route.matching_status.matching)
+        except Exception:  # the session closing: assume the worst (the goal may be out there)
+            return True
+
     def _refusal(self) -> str | None:
         """Why no goal may be sent now (under the lock), or ``None``."""
         if self._closed:
             return "the navigator is closed"
-        return self._offline or (self.guard() if self.guard is not None else None)
+        return self._offline or self._server_gone or (self.guard() if self.guard is not None else None)
+
+    def _refused(self) -> str | None:
+        with self._lock:
+            return self._refusal()
+
+    def _halted(self) -> bool:
+        """Whether a goal's send stops waiting for its answer: a guard's refusal (a stop, the lease) or the robot
+        gone. Not a close: the answer says whether the goal is there to cancel."""
+        with self._lock:
+            guarded = self.guard() if self.guard is not None else None
+            return (self._offline or self._server_gone or guarded) is not None
 
     def submit(self, goal: Pose) -> bool:
         """Send ``goal``; True once the robot accepts it. False with ``last_error`` if it refuses or is silent."""
-        with self._lock:
-            # A cancel of every goal still on its way would cancel this one too: wait for it (bounded).
-            deadline = time.monotonic() + self.answer_timeout
-            while self._cancel_every_goal is not None and not self._closed and time.monotonic() < deadline:
-                self._lock.wait(deadline - time.monotonic())
-            refusal = self._refusal()
-            if refusal is None and self._cancel_every_goal is not None:
-                refusal = "the robot has not confirmed that it stopped what it ran before"
-            if refusal is not None:
-                self._current, self.last_error, self.lost = None, refusal, True
-                return False
-            task = _Goal(messages.new_goal_id(), goal, time.monotonic())
-            self._goals[task.id], self._current, self.last_error, self.lost = task, task, "", False
+        task = self._register(goal)
+        if task is None:
+            return False
         request = messages.send_goal_request(task.id, goal, messages.Stamp.now(), self.frame_id)
-        deadline = time.monotonic() + self.answer_timeout
-        while True:  # re-sent only while nothing received it (the link may still be coming up): never a new goal
-            answer, why, reached = self._query(SEND_GOAL, request, max(0.05, deadline - time.monotonic()))
-            if reached or time.monotonic() >= deadline:
-                break
-            time.sleep(0.05)
-            with self._lock:
-                refusal = self._refusal()  # the lease, a stop, the robot gone: asked again before each re-send
-            if refusal is not None:
-                why = refusal
-                break
-        if not reached and why.startswith("nothing on the bus"):
-            why = f"nothing on the bus answered {self.link.key(SEND_GOAL)!r} within {self.answer_timeout:g} s"
+        answer, why, delivered, halted = self._send(request)
         try:
             accepted = messages.read_send_goal_response(answer)[0] if answer is not None else None
         except ValueError as exc:
             accepted, why = None, f"a malformed answer ({exc})"
         with self._lock:
             if accepted is None or (accepted and self._closed):
-                # It may have reached the robot all the same (a link that dropped before the reply, a garbled
-                # reply, a late one): it is cancelled until the robot says it has not got it.
-                task.phase, task.abandoned = "active", why if accepted is None else "the navigator was closed"
-                task.unproven_until = time.monotonic() + self.answer_timeout
-                self.last_error, self.lost = f"the robot did not answer the goal: {why}", True
-                if accepted:
-                    self.last_error = "the navigator was closed while the goal was sent"
-                self._cancel(task.id)
+                self._unanswered(task, why, delivered, closed=bool(accepted))
+                if halted:  # not the robot's silence: the wait was cut short (a stop, the lease, the robot gone)
+                    self.last_error = why
                 return False
             if not accepted:
                 self._forget(task)
@@ -231,8 +284,74 @@ class BusNavigator:
             task.phase, task.heard = "active", time.monotonic()
             task.unproven_until = task.heard + self.answer_timeout
             self._lock.notify_all()
-        threading.Thread(target=self._await_result, args=(task,), name="bus-result", daemon=True).start()
+        self._thread(self._await_result, "bus-result", task)
         return True
+
+    def _register(self, goal: Pose) -> _Goal | None:
+        """A new goal, written to the journal before anything is sent; ``None`` (with ``last_error``) if refused."""
+        with self._lock:
+            refusal = self._refusal()
+            if refusal is not None:
+                self._current, self.last_error, self.lost = None, refusal, True
+                return None
+        goal_id = messages.new_goal_id()
+        if self.journal is not None:
+            try:
+                self.journal.sent(goal_id)
+            except Exception as exc:  # never sent unless written down: a later session could not cancel it
+                with self._lock:
+                    self._current, self.lost = None, False
+                    self.last_error = f"the goal was not sent: it could not be recorded ({exc})"
+                return None
+        with self._lock:
+            refusal = self._refusal()  # asked again: the journal may have taken a while
+            if refusal is not None:
+                self._current, self.last_error, self.lost = None, refusal, True
+                self._ended.append(goal_id)
+                self._kick()
+                return None
+            task = _Goal(goal_id, goal, time.monotonic())
+            self._goals[task.id], self._current, self.last_error, self.lost = task, task, "", False
+            return task
+
+    def _send(self, request: bytes) -> tuple[bytes | None, str, bool, bool]:
+        """Send a goal's request: (the answer or ``None``, why not, whether it may have reached the robot, whether a
+        refusal cut it short). Re-sent only while nothing received it (the link may still be coming up): never as
+        a new goal."""
+        deadline = time.monotonic() + self.answer_timeout
+        delivered = False
+        while True:
+            delivered = delivered or self._routed()
+            # The wait itself ends on a refusal (a stop, the lease, the robot gone): a stop never waits on a robot
+            # that does not answer.
+            answer, why, reached = self._query(SEND_GOAL, request, max(0.05, deadline - time.monotonic()), self._halted)
+            if why == "interrupted":
+                return None, self._refused() or why, delivered or self._routed(), True
+            delivered = delivered or reached or self._routed()
+            if reached or time.monotonic() >= deadline:
+                break
+            time.sleep(0.05)
+            refusal = self._refused()  # the lease, a stop, the robot gone: asked again before each re-send
+            if refusal is not None:
+                return answer, refusal, delivered, True
+        if not reached and why.startswith("nothing on the bus"):
+            why = f"nothing on the bus answered {self.link.key(SEND_GOAL)!r} within {self.answer_timeout:g} s"
+        return answer, why, delivered, False
+
+    def _unanswered(self, task: _Goal, why: str, delivered: bool, closed: bool) -> None:
+        """A goal sent without an answer (under the lock). Unless nothing on the bus served send_goal while it was
+        sent, it may have reached the robot all the same (a link that dropped before the reply, a garbled reply, a
+        late one): it is cancelled until the robot says it has not got it."""
+        self.last_error, self.lost = f"the robot did not answer the goal: {why}", True
+        if closed:
+            self.last_error = "the navigator was closed while the goal was sent"
+        if not delivered:
+            self._forget(task)
+            self._current = None
+            return
+        task.phase, task.abandoned = "active", "the navigator was closed" if closed else why
+        task.unproven_until = time.monotonic() + self.answer_timeout
+        self._cancel(task.id)
 
     def _await_result(self, task: _Goal) -> None:
         request = messages.get_result_request(task.id)
@@ -243,6 +362,7 @@ class BusNavigator:
                 return task.detailed or self._finished or late or (task.phase == "ended" and task.result is None)
 
         while not over():
+            # Held open for result_timeout: asked again only when it ended without an answer (see RESULT_TIMEOUT).
             answer, _, _ = self._query(GET_RESULT, request, self.result_timeout, interrupted=over)
             if answer is not None:
                 try:
@@ -257,9 +377,18 @@ class BusNavigator:
                     if settled:
                         return
                     # The goal may not be registered yet: asked again below.
-            time.sleep(0.2)  # the query timed out (renewed: a bridge's own timeout is 10 s) or the robot is away
+            time.sleep(0.2)  # the query ended unanswered (the link dropped, or it ran its time) or came too early
 
     # -- what the robot reports ------------------------------------------------------------------------------
+
+    def _heard(self) -> None:
+        """The robot answered or reported: it is there (presence where no token is declared). After a cancel that
+        went unanswered, the cancels are retried now, not at the next (backed-off) attempt."""
+        with self._lock:
+            self._heard_at = time.monotonic()
+            if self._silent and self._cancels:
+                self._silent = False
+                self._kick()
 
     def _on_feedback(self, sample: Any) -> None:
         try:
@@ -267,6 +396,7 @@ class BusNavigator:
         except ValueError as exc:
             log.warning("ignored a malformed feedback message: %s", exc)
             return
+        self._heard()
         with self._lock:
             task = self._goals.get(goal_id)
             if task is None and self._current is not None and self._current.id == goal_id:
@@ -284,6 +414,7 @@ class BusNavigator:
         except ValueError as exc:
             log.warning("ignored a malformed status: %s", exc)
             return
+        self._heard()
         with self._lock:
             for goal_id, status in statuses:
                 task = self._goals.get(goal_id)
@@ -303,10 +434,22 @@ class BusNavigator:
         self._lock.notify_all()
 
     def _forget(self, task: _Goal) -> None:
+        if task.phase == "ended":
+            return
         task.phase = "ended"
         self._goals.pop(task.id, None)
-        self._cancels.pop(task.id, None)
-        self._warned.pop(task.id, None)
+        self._settled(task.id)
+
+    def _settled(self, goal_id: GoalId) -> None:
+        """The goal runs no more, or its cancel was answered (under the lock): never cancelled again."""
+        self._cancels.pop(goal_id, None)
+        self._warned.pop(goal_id, None)
+        self._answered[goal_id] = None
+        while len(self._answered) > ANSWERED_KEPT:
+            self._answered.popitem(last=False)
+        if self.journal is not None:
+            self._ended.append(goal_id)
+            self._kick()
 
     # -- the Navigator interface -----------------------------------------------------------------------------
 
@@ -321,6 +464,10 @@ class BusNavigator:
                 return not waiting or time.monotonic() - task.ended_at > DETAILS_GRACE
             if time.monotonic() - task.heard > self.answer_timeout:
                 task.abandoned = f"the robot stopped reporting for {self.answer_timeout:g} s"
+                if task.stop:  # it answered the cancel: it is not cancelled twice
+                    task.abandoned = (
+                        f"the robot answered the cancel, then reported nothing for {self.answer_timeout:g} s"
+                    )
                 self.last_error, self.lost = task.abandoned, True
                 self._cancel(task.id)  # it may still be driving: stop it
                 return True
@@ -362,33 +509,56 @@ class BusNavigator:
             return TaskResult.FAILED
 
     def cancel(self) -> None:
-        """Stop the running goal: the robot is asked until it acknowledges (returns at once)."""
+        """Stop the running goal: the robot is asked until it answers (returns at once; asking again once it has
+        answered sends nothing)."""
         with self._lock:
             task = self._current
             if task is not None and task.phase != "ended":
                 self._cancel(task.id)
 
-    def cancel_any(self) -> None:
-        """Cancel every goal the robot runs (a session taking it over clears what an earlier one left). No goal is
-        sent until the robot has acknowledged it: a cancel of every goal also cancels one accepted before it
-        arrives."""
+    def cancel_goals(self, goal_ids: Iterable[GoalId]) -> None:
+        """Cancel these goals (sent earlier, by this navigator or another: a journal's), each until the robot
+        answers; never anything else (a robot may serve other clients too). Returns at once."""
         with self._lock:
-            self._cancel_every_goal = self._cancel_every_goal or time.monotonic()
-            self._kick()
+            for goal_id in goal_ids:
+                self._cancel(goal_id)
 
     def _cancel(self, goal_id: GoalId) -> None:
+        """Ask for the goal's cancel (under the lock), unless the robot has answered it, or reported its end."""
+        if goal_id in self._answered or self._abandoned:
+            return
         self._cancels.setdefault(goal_id, time.monotonic())
         self._kick()
 
     def _kick(self) -> None:
-        """Something new to cancel (under the lock): the canceller goes now, not at its next retry."""
+        """Something new to do (under the lock): the canceller goes now, not at its next retry."""
         self._generation += 1
         self._lock.notify_all()
 
     def unstopped(self) -> list[str]:
-        """The goals (hex ids) the robot may still be driving whose cancel it has not acknowledged."""
+        """The goals (hex ids) the robot may still be driving whose cancel it has not answered."""
         with self._lock:
             return [goal_id.hex() for goal_id in self._cancels]
+
+    def wait_stopped(self, timeout: float) -> bool:
+        """Wait up to ``timeout`` seconds for the robot to answer every cancel; whether it has."""
+        deadline = time.monotonic() + timeout
+        with self._lock:
+            while self._cancels and time.monotonic() < deadline:
+                self._lock.wait(max(0.0, deadline - time.monotonic()))
+            return not self._cancels
+
+    def present(self) -> bool | None:
+        """Whether the robot's action server is on the bus: from the bridge's token where one was seen, else from
+        its answers and reports (heard within ``answer_timeout``); ``None`` while neither has said anything."""
+        with self._lock:
+            if self._servers or self._server_gone:
+                return bool(self._servers)
+            if self._heard_at == -math.inf:
+                return None
+            return time.monotonic() - self._heard_at <= self.answer_timeout
+
+    # -- the canceller ---------------------------------------------------------------------------------------
 
     def _cancel_loop(self) -> None:
         pause = self.cancel_every
@@ -403,35 +573,40 @@ class BusNavigator:
         self._finish()
 
     def _cancel_round(self, pause: float) -> bool:
-        """Wait for something to cancel, then ask the robot once for each; False when nothing is left after close."""
+        """Wait for something to do, then ask the robot once for each cancel; False when nothing is left after close."""
         with self._lock:
-            while not self._pending() and not self._closed:
+            while not self._cancels and not self._ended and not self._closed:
                 self._lock.wait()
-            if self._closed and not self._pending():
+            ended, self._ended = self._ended, []
+            if self._closed and not self._cancels and not ended:
                 return False
             # A goal still being sent is cancelled once its send_goal has ended (answered or not): a cancel that
             # overtook the goal would be answered "unknown goal" and the goal then driven.
             wanted = [(g, t) for g, t in self._cancels.items() if self._goals.get(g, _SENT).phase != "sending"]
-            if self._cancel_every_goal is not None:
-                wanted.append((messages.EVERY_GOAL, self._cancel_every_goal))
+        self._write_ended(ended)
         if self.session.is_closed():
             self._give_up("the bus closed")
             return False
         answered = [self._cancel_once(goal_id, asked, min(self.answer_timeout, 1.0)) for goal_id, asked in wanted]
         # Quick retries while the robot answers (or a goal is still on its way), slower while it does not; reports
-        # arriving meanwhile do not hasten them, only something new to cancel does.
+        # arriving meanwhile do not hasten them (a robot back after a silence does), only something new to do.
         self._pause = self.cancel_every if all(answered) else min(1.0, pause * 1.5)
         with self._lock:
+            self._silent = not all(answered)
             generation, until = self._generation, time.monotonic() + self._pause
-            while self._pending() and self._generation == generation and time.monotonic() < until:
+            while self._cancels and self._generation == generation and time.monotonic() < until:
                 self._lock.wait(until - time.monotonic())
         return True
 
-    def _pending(self) -> bool:
-        return bool(self._cancels) or self._cancel_every_goal is not None
+    def _write_ended(self, ended: list[GoalId]) -> None:
+        if ended and self.journal is not None:
+            try:
+                self.journal.ended(ended)
+            except Exception as exc:  # only a later session's courtesy cancel depends on it: logged, not retried
+                log.warning("could not note that %d goal(s) ended: %s", len(ended), exc)
 
     def _cancel_once(self, goal_id: GoalId, asked: float, timeout: float) -> bool:
-        """One cancel request; True when the robot answered (acknowledged, or it will be asked again)."""
+        """One cancel request; True when the robot answered (whatever it said)."""
         answer, why, _ = self._query(CANCEL_GOAL, messages.cancel_request(goal_id), timeout)
         code = None
         if answer is not None:
@@ -439,28 +614,48 @@ class BusNavigator:
                 code = messages.read_cancel_response(answer)[0]
             except ValueError as exc:
                 why = f"a malformed answer ({exc})"
-        what = "every goal" if goal_id == messages.EVERY_GOAL else f"goal {goal_id.hex()[:8]}"
+        what = f"goal {goal_id.hex()[:8]}"
         if code is None or code is CancelCode.REJECTED:
-            self._warn(goal_id, f"cancel of {what} not acknowledged ({why if code is None else 'rejected'}); retrying")
+            self._not_answered(goal_id, what, why if code is None else "the robot rejected it")
             return code is not None
         with self._lock:
-            if goal_id == messages.EVERY_GOAL:
-                if self._cancel_every_goal == asked:
-                    self._cancel_every_goal = None
-            else:
-                task = self._goals.get(goal_id)
-                if code is CancelCode.UNKNOWN_GOAL_ID and task is not None and time.monotonic() < task.unproven_until:
-                    return True  # the goal may still be on its way: asked again
-                self._cancels.pop(goal_id, None)
-                if task is not None and code is not CancelCode.NONE:  # the robot has it no more (or never had)
-                    gone = GoalStatus.UNKNOWN if code is CancelCode.UNKNOWN_GOAL_ID else GoalStatus.ABORTED
-                    self._end(task, task.result or Result(gone))
+            task = self._goals.get(goal_id)
+            if code is CancelCode.UNKNOWN_GOAL_ID and task is not None and time.monotonic() < task.unproven_until:
+                return True  # the goal may still be on its way: asked again
+            if goal_id in self._cancels:  # not when its status said it ended first: then the answer only confirms
+                self._answer(goal_id, task, code)
             self.stops.append(time.monotonic() - asked)
             del self.stops[:-1000]
-            self._lock.notify_all()
-        log.info("cancel of %s acknowledged (%s)", what, code.name)
+        log.info("cancel of %s answered (%s)", what, code.name)
         self._tell(what, True)
         return True
+
+    def _answer(self, goal_id: GoalId, task: _Goal | None, code: CancelCode) -> None:
+        """The robot answered the cancel (under the lock). Acknowledged (canceling) or ending anyway (Nav2's
+        ERROR_GOAL_TERMINATED: a goal that succeeds, aborts or is canceled as the cancel comes): its result follows
+        and is waited for, the cancel is never sent again. An unknown goal (proven): the robot has it no more."""
+        self._settled(goal_id)
+        if task is not None:
+            task.heard = time.monotonic()
+            if code is CancelCode.UNKNOWN_GOAL_ID:
+                self._end(task, task.result or Result(GoalStatus.UNKNOWN))
+            else:
+                task.stop = "canceling" if code is CancelCode.NONE else "ending"
+        self._lock.notify_all()
+
+    def _not_answered(self, goal_id: GoalId, what: str, why: str) -> None:
+        """A cancel the robot did not answer (or refused): asked again, unless the goal ended meanwhile or the bus
+        closed (then nothing is said of retrying)."""
+        with self._lock:
+            pending = goal_id in self._cancels and not self._abandoned
+            first = pending and goal_id not in self._told
+            if first:
+                self._told.add(goal_id)
+        if not pending or why == "the bus is closed":
+            return
+        self._warn(goal_id, f"cancel of {what} not answered ({why}); still cancelling")
+        if first:
+            self._tell(what, False)
 
     def _tell(self, what: str, acknowledged: bool) -> None:
         """``on_stop``, whose errors are logged: they must not stop the canceller."""
@@ -475,19 +670,52 @@ class BusNavigator:
         now = time.monotonic()
         if now - self._warned.get(goal_id, -math.inf) >= 5.0:
             self._warned[goal_id] = now
-            log.warning(message)
+            retries.warning(message)
 
-    def _give_up(self, why: str) -> None:
+    def _give_up(self, why: str) -> list[str]:
+        """Cancel no more (the bus closed, or :meth:`abandon`): each goal left unanswered is logged as an error."""
         with self._lock:
             pending = list(self._cancels)
+            self._cancels.clear()
+            self._abandoned = True
+            self._lock.notify_all()
         for goal_id in pending:
             log.error(
                 "could not stop the robot: its goal %s was never acknowledged as cancelled (%s)", goal_id.hex(), why
             )
             self._tell(f"goal {goal_id.hex()[:8]}", False)
-        self._finish()
+        return [goal_id.hex() for goal_id in pending]
 
     # -- the robot's presence --------------------------------------------------------------------------------
+
+    def _on_server_token(self, sample: Any) -> None:
+        """The bridge announced the action server, or withdrew it (its liveliness token; Zenoh's thread)."""
+        import zenoh
+
+        key = str(sample.key_expr)
+        with self._lock:
+            had = bool(self._servers)
+            if sample.kind == zenoh.SampleKind.DELETE:
+                self._servers.discard(key)
+            else:
+                self._servers.add(key)
+            if had and not self._servers:
+                self._server_gone = "the robot's action server left the bus (its bridge's liveliness token is gone)"
+                self._drop_current(self._server_gone)
+            elif self._servers and not had:
+                self._server_gone = None
+                self._kick()  # back: whatever is to cancel goes now
+        log.info("the robot's action server is %s", "on the bus" if self._servers else "gone")
+
+    def _drop_current(self, reason: str) -> None:
+        """The robot is gone (under the lock): a running task fails now; what it may still drive is cancelled as
+        soon as it answers again."""
+        task = self._current
+        stopping = task is not None and (task.id in self._cancels or bool(task.stop))  # its end is what counts
+        if task is not None and task.phase != "ended" and task.result is None and not stopping:
+            task.abandoned, self.last_error, self.lost = reason, reason, True
+            self._cancel(task.id)
+        self._lock.notify_all()
 
     def offline(self, reason: str = "the robot went offline") -> None:
         """The robot is gone (its liveliness token disappeared): a running task fails now, and no goal is sent
@@ -495,24 +723,20 @@ class BusNavigator:
         are retried through its absence)."""
         with self._lock:
             self._offline = reason
-            task = self._current
-            if task is not None and task.phase != "ended" and task.result is None:
-                task.abandoned, self.last_error, self.lost = reason, reason, True
-                self._cancel(task.id)
-            self._lock.notify_all()
+            self._drop_current(reason)
 
     def online(self) -> None:
-        """The robot is back: its old goals are cancelled, not resumed."""
+        """The robot is back: its old goals are cancelled now (not resumed), and goals may be sent again."""
         with self._lock:
             self._offline = None
-            self._lock.notify_all()
-        self.cancel_any()
+            self._kick()
 
     def close(self, wait: float | None = None) -> None:
         """No more goals; cancel every goal the robot may still drive, waiting up to ``wait`` seconds (by default
-        the answer timeout) for the robot to acknowledge. What it has not acknowledged by then is still retried in
-        the background (``on_stop(what, False)`` says so), until it is or the Zenoh session ends; the publishers
-        and subscribers go when nothing is left to stop."""
+        the answer timeout) for the robot to answer. What it has not answered by then is still retried in the
+        background (``on_stop(what, False)`` says so, once; with ``wait=0`` the canceller does, when a first attempt
+        goes unanswered), until it is, :meth:`abandon` or the Zenoh session's end; the publishers and subscribers go
+        when nothing is left to stop."""
         with self._lock:
             if self._closed:
                 return
@@ -522,20 +746,40 @@ class BusNavigator:
             with contextlib.suppress(Exception):
                 microphone.undeclare()
         with self._lock:
-            # What this navigator sent is cancelled until acknowledged; its cancel of every goal (a courtesy to an
-            # earlier session) is not, or it would cancel the next session's goals: that session sends its own.
-            self._cancel_every_goal = None
             for goal_id, task in self._goals.items():
                 if task.result is None:
                     self._cancel(goal_id)
             self._lock.notify_all()
             deadline = time.monotonic() + (self.answer_timeout if wait is None else wait)
-            while self._pending() and time.monotonic() < deadline:
+            if wait == 0:  # nothing to say yet: the canceller tells of a first cancel the robot does not answer
+                return
+            while self._cancels and time.monotonic() < deadline:
                 self._lock.wait(max(0.0, deadline - time.monotonic()))
-            pending = list(self._cancels)
-        for goal_id in pending:
+            pending = [(goal_id, goal_id not in self._told) for goal_id in self._cancels]
+            self._told.update(self._cancels)
+        for goal_id, untold in pending:
             log.warning("goal %s: the robot has not acknowledged its cancel yet; still trying", goal_id.hex())
-            self._tell(f"goal {goal_id.hex()[:8]}", False)
+            if untold:
+                self._tell(f"goal {goal_id.hex()[:8]}", False)
+
+    def abandon(self, why: str) -> list[str]:
+        """Stop cancelling, and close: what the robot has not answered is left running (each logged as an error,
+        ``on_stop(what, False)``); the goals left (hex ids). For a user who chose to leave it (a second Ctrl-C) or
+        a process that must end now."""
+        left = self._give_up(why)
+        self.close(wait=0.0)
+        return left
+
+    def join(self, timeout: float = 5.0) -> bool:
+        """Wait up to ``timeout`` seconds for this navigator's threads to end (after :meth:`close`, once nothing is
+        left to cancel, or after :meth:`abandon`); whether they have. Before the Zenoh session closes and the
+        process exits: none of them must be inside a Zenoh call then."""
+        deadline = time.monotonic() + timeout
+        with self._lock:
+            threads = list(self._threads)
+        for thread in threads:
+            thread.join(max(0.0, deadline - time.monotonic()))
+        return not any(thread.is_alive() for thread in threads)
 
     def _finish(self) -> None:
         """Undeclare the publishers, subscribers and tokens (once; when nothing is left to stop)."""
@@ -544,7 +788,7 @@ class BusNavigator:
                 return
             self._finished = True
             self._lock.notify_all()
-        for entity in (*self._tokens, *self._subscribers, self._speech, self._tracked):
+        for entity in (*self._tokens, *self._subscribers, self._goal_route, self._speech, self._tracked):
             with contextlib.suppress(Exception):
                 entity.undeclare()
 

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import contextlib
+import logging
 from collections.abc import Iterator
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -11,6 +12,7 @@ from typing import Any
 from hredm.errors import BusError, ConfigError
 from hredm.execution.bus.keys import PREFIX, ROS_TRANSPORTS
 
+log = logging.getLogger("hredm.bus")
 DEFAULT_ENDPOINT = "tcp/127.0.0.1:7447"
 
 
@@ -131,4 +133,17 @@ def open_session(config: BusConfig) -> Iterator[Any]:
     try:
         yield session
     finally:
+        close_session(session)
+
+
+def close_session(session: Any) -> bool:
+    """Close a Zenoh session; whether it closed cleanly. A peer that does not answer (a frozen robot) can make
+    Zenoh's close time out: that is said in one line (a warning), never raised, for every way out ends here."""
+    import zenoh
+
+    try:
         session.close()
+    except zenoh.ZError as exc:
+        log.warning("the bus did not close cleanly: %s", exc)
+        return False
+    return True

@@ -61,7 +61,9 @@ socket_router = APIRouter(tags=["sessions"])  # outside the token check: the soc
 
 @router.post("/sessions", status_code=201, responses=error_responses(409))
 def start_session(body: NewSession, services: ServicesDep) -> SessionOut:
-    session = services.sessions.start(body.user_id, body.mode, services.catalog(body.catalog), body.robot)
+    session = services.sessions.start(
+        body.user_id, body.mode, services.catalog(body.catalog), body.robot, body.camera, body.camera_topic
+    )
     return SessionOut(**session.state())
 
 

@@ -128,7 +128,8 @@ def delete_participant(study_id: UserId, user_id: UserId, services: ServicesDep)
 def start_condition(study_id: UserId, user_id: UserId, body: StudySession, services: ServicesDep) -> SessionOut:
     """A session of the participant's current condition; it ends itself after the study's episodes."""
     _own(services, study_id, user_id)
-    return SessionOut(**services.sessions.start_condition(user_id, body.mode, body.robot).state())
+    session = services.sessions.start_condition(user_id, body.mode, body.robot, body.camera, body.camera_topic)
+    return SessionOut(**session.state())
 
 
 @router.post("/studies/{study_id}/participants/{user_id}/answers", status_code=201, responses=error_responses(409, 422))

@@ -413,15 +413,24 @@ async function startSession() {
   if (!state.user) { setStatus("choose or create a user first"); return; }
   if (state.studyRun) { setStatus("a study condition is running: stop it first"); return; }
   try {
-    const mode = $("mode").value;
-    const session = await api("POST", "/api/sessions", { user_id: state.user, mode });
+    const body = sessionBody($("mode").value);
+    const session = await api("POST", "/api/sessions", { user_id: state.user, ...body });
     state.studyRun = null;
-    await driveSession(session, mode);
-    setStatus(`session ${session.id} (${mode}) running`);
+    await driveSession(session, session.mode);
+    setStatus(`session ${session.id} (${session.mode}) running`);
   } catch (error) { setStatus(error.message); }
 }
 
-/** The session view follows a started session: its socket, the controls, the camera's frames. */
+/** A mode menu's choice as a session's fields: "camera on the robot" is a camera session taking the robot's own
+ * camera (on the topic typed, or the service's default for that robot). */
+function sessionBody(choice) {
+  if (choice !== "robot-camera") return { mode: choice };
+  const topic = $("camera-topic").value.trim();
+  return { mode: "camera", camera: "robot", ...(topic ? { camera_topic: topic } : {}) };
+}
+
+/** The session view follows a started session: its socket, the controls, the camera's frames (the browser's,
+ * unless the session takes the robot's). */
 async function driveSession(session, mode) {
   state.session = session;
   await openSocket(session.id);
@@ -430,7 +439,24 @@ async function driveSession(session, mode) {
   sessionControls(session.state === "paused" ? "paused" : "running");
   $("camera").hidden = mode !== "camera";
   $("nod-check").disabled = mode !== "camera";
-  if (mode === "camera") await startCamera();
+  showCamera(session.camera);
+  if (mode === "camera" && session.camera?.source !== "robot") await startCamera();
+}
+
+/** How the robot's camera is doing (a session's ``camera``, or a ``camera`` event): silent, bad frames, live. */
+function showCamera(camera) {
+  const line = $("camera-state");
+  if (!camera || camera.source !== "robot") { line.textContent = ""; return; }
+  const bad = Object.entries(camera.bad ?? {}).map(([why, n]) => `${n} ${why.replaceAll("_", " ")}`).join(", ");
+  const says = {
+    waiting: "waiting for its first frame",
+    live: "live",
+    silent: `silent: nothing for ${Math.round(camera.silent_seconds ?? 0)} s (is the robot's camera running?)`,
+    bad: `sending frames that cannot be used${camera.last_bad ? ` (${camera.last_bad})` : ""}`,
+    stopped: "stopped",
+  }[camera.state] ?? camera.state;
+  line.textContent = `robot camera ${camera.topic}: ${says}${bad ? `; dropped as bad: ${bad}` : ""}`;
+  line.className = camera.state === "silent" || camera.state === "bad" ? "error" : "";
 }
 
 /** Pause while running, Resume while paused, Stop while either (off, not disabled: the focus stays on them). */
@@ -490,8 +516,9 @@ function handle(event) {
     case "heard": if (event.kind !== "ignored") setStatus(`heard: ${event.answer ?? event.reason}`); break;
     case "after": askFeelingNow(); break;
     case "robot": state.robot = event; drawHouse(); break;
-    case "robot_stop":
-      if (!event.acknowledged) setStatus(`the robot did not confirm it stopped (${event.what}): check it`);
+    case "robot_stop":  // the robot's answer to a cancel, or (once) that it has not answered yet: still cancelling
+      setStatus(event.acknowledged ? `the robot confirmed it stopped (${event.what})`
+        : `stopping: the robot has not confirmed it stopped (${event.what}); still cancelling`);
       break;
     case "outcome": {
       const said = `${behaviorName(event.behavior)}: ${event.result}${event.place ? ` at ${event.place.replaceAll("_", " ")}` : ""}`;
@@ -504,6 +531,7 @@ function handle(event) {
     case "interaction": addLogRow(event); drawRewards(); break;
     case "model": refreshModel(); break;
     case "faces": drawFaces(event); break;
+    case "camera": showCamera(event); break;
     case "observation": if (event.emotion) drawBars(event); break;
     case "waiting": setStatus(`waiting: ${event.reason}`); break;
     case "goal": if (Answering.proposal === null) setStatus("the user is happy: nothing to propose"); break;
@@ -516,6 +544,7 @@ function handle(event) {
 /** What the socket's first message says: the session as it stands, the open proposal and its time included. */
 function rebuild(event) {
   if (event.robot) { state.robot = event.robot; drawHouse(); }
+  showCamera(event.camera);
   Answering.setSettings(event.answering ?? null);
   sessionState(event);
   if (event.checking) {  // a nod check runs (started before a reload, or from another console)
@@ -538,12 +567,14 @@ function sessionState(event) {
   if (now === "paused" || now === "running") {
     sessionControls(now);
     Answering.setPaused(now === "paused");
-  } else if (["stopped", "ended", "failed"].includes(now)) {
+  } else if (["stopped", "ended", "failed", "stopping"].includes(now)) {
     endControls();
     Answering.setPaused(false);
     if (Answering.proposal !== null) Answering.hide("the session ended: nothing is asked");
   }
-  setStatus(`session ${now}${event.note ? ` (${event.note})` : ""}`);
+  // stopping: the session has ended, the robot has yet to confirm the cancel (retried until it does)
+  if (now === "stopping") setStatus("stopping: the robot has not confirmed it stopped; still cancelling");
+  else setStatus(`session ${now}${event.note ? ` (${event.note})` : ""}`);
 }
 
 function consentText(event) {
@@ -590,7 +621,12 @@ async function control(action) {
   }
   try {
     const now = await api("POST", `/api/sessions/${session.id}/control`, { action }, 5000);
-    if (action === "stop") { endControls(); setStatus("stopped: the session has ended"); return; }
+    if (action === "stop") {  // answered at once: a robot that has not confirmed yet is still being cancelled
+      endControls();
+      setStatus(now.state === "stopping" ? "stopping: the robot has not confirmed it stopped; still cancelling"
+        : "stopped: the session has ended");
+      return;
+    }
     sessionState(now);
   } catch (error) {
     if (action === "stop" && error.message.startsWith("404")) { endControls(); return; }
@@ -776,6 +812,12 @@ window.addEventListener("DOMContentLoaded", () => {
   $("create-user").onclick = createUser;
   $("user-select").onchange = (e) => selectUser(e.target.value);
   $("start").onclick = startSession;
+  const cameraChoice = () => {
+    const robot = $("mode").value === "robot-camera" || $("study-mode").value === "robot-camera";
+    document.querySelector(".robot-camera-topic").hidden = !robot;
+  };
+  $("mode").onchange = cameraChoice;
+  $("study-mode").onchange = cameraChoice;
   Answering.attach(send);  // the console never takes the focus to a proposal: it offers the way there (F2, a link)
   $("answer-now").onclick = (event) => { event.preventDefault(); Answering.goToProposal(); };
   $("accept").onclick = () => Answering.reply(true);

@@ -139,11 +139,12 @@ async function deleteParticipant(participant) {
 
 async function runCondition(participant) {
   if (state.starting) return;  // a second click while the first start is on its way
-  const mode = $("study-mode").value, studyId = state.study.id;
+  const body = sessionBody($("study-mode").value), studyId = state.study.id;
   state.starting = true;
   for (const button of document.querySelectorAll("[data-testid^='run-']")) button.disabled = true;
   try {
-    const session = await api("POST", `/api/studies/${studyId}/participants/${participant.user_id}/session`, { mode });
+    const session = await api("POST", `/api/studies/${studyId}/participants/${participant.user_id}/session`, body);
+    const mode = session.mode;
     state.studyRun = { ...session.study, userId: participant.user_id, studyId };
     hideQuestionnaire();
     // Blinded: no model is shown (its values would tell the conditions apart), and the log starts afresh.
