@@ -152,7 +152,8 @@ def test_a_robot_killed_mid_task_fails_safe_and_is_reported_offline(fleet):
         link = until("robot_link")
         assert link["robot"] == name and link["online"] is False
         outcome = until("outcome")
-        assert outcome["result"] in ("failed", "unknown") and "offline" in outcome["reason"]
+        assert outcome["result"] in ("failed", "unknown")
+        assert "offline" in outcome["reason"] or "left the bus" in outcome["reason"]  # its token may go first
     listed = {r["name"]: r for r in request(f"{one}/api/robots", fleet.token)[1]}
     assert listed[name]["online"] is False
     request(f"{one}/api/sessions/{session['id']}/control", fleet.token, "POST", {"action": "stop"})

@@ -624,7 +624,9 @@ def test_a_robot_that_dies_mid_task_fails_safe_and_the_session_recovers_when_it_
                 outcome, _ = until(ws, "outcome")
                 ws.send_json({"type": "emotion", "emotion": "anger"})  # still angry afterwards
                 record, _ = until(ws, "interaction")
-                assert outcome["result"] == "unknown" and "stopped reporting" in outcome["reason"]
+                assert outcome["result"] == "unknown" and (
+                    "stopped reporting" in outcome["reason"] or "left the bus" in outcome["reason"]
+                )  # its reports stopped, or (first) the bridge's liveliness token of its action server went
                 assert not record["executed"] and record["outcome"] == "unknown" and record["reward"] is None
                 process = robot()  # a robot is back on the same endpoint
                 for _ in range(5):  # each try starts from a new reading, as a person's would
