@@ -179,6 +179,25 @@ class UserChange(Strict):
     answering: Answering | None = None
 
 
+CameraSource = Annotated[
+    Literal["browser", "robot"],
+    Field(
+        description="Where a camera session's frames come from: the console's browser (over the WebSocket), or the "
+        "robot's own camera on the bus (the service must run with --robot-camera).",
+    ),
+]
+CameraTopic = Annotated[
+    str | None,
+    Field(
+        max_length=200,
+        pattern=r"^[A-Za-z](?:_?[A-Za-z0-9])*_?(?:/[A-Za-z](?:_?[A-Za-z0-9])*_?)*$",
+        description="The robot's camera topic in its namespace (camera: robot); default: the service's for that "
+        "robot, else camera/image_raw/compressed. A name ending in compressed is a sensor_msgs/CompressedImage, any "
+        "other a sensor_msgs/Image.",
+    ),
+]
+
+
 class NewSession(Strict):
     user_id: str = Field(min_length=1, max_length=40)
     mode: Literal["simulation", "camera"] = "simulation"
@@ -189,19 +208,8 @@ class NewSession(Strict):
         pattern=r"^[A-Za-z](?:_?[A-Za-z0-9])*_?$",
         description="A named robot of the fleet (GET /api/robots); without it a free one is chosen.",
     )
-    camera: Literal["browser", "robot"] = Field(
-        "browser",
-        description="Where a camera session's frames come from: the console's browser (over the WebSocket), or the "
-        "robot's own camera on the bus (the service must run with --robot-camera).",
-    )
-    camera_topic: str | None = Field(
-        None,
-        max_length=200,
-        pattern=r"^[A-Za-z](?:_?[A-Za-z0-9])*_?(?:/[A-Za-z](?:_?[A-Za-z0-9])*_?)*$",
-        description="The robot's camera topic in its namespace (camera: robot); default: the service's for that "
-        "robot, else camera/image_raw/compressed. A name ending in compressed is a sensor_msgs/CompressedImage, any "
-        "other a sensor_msgs/Image.",
-    )
+    camera: CameraSource = "browser"
+    camera_topic: CameraTopic = None
 
 
 # What a study's name may not hold: control characters, and the format characters that make a text read otherwise
@@ -266,19 +274,8 @@ class NewParticipant(Strict):
 class StudySession(Strict):
     mode: Literal["simulation", "camera"] = "simulation"
     robot: str | None = Field(None, max_length=40, pattern=r"^[A-Za-z](?:_?[A-Za-z0-9])*_?$")
-    camera: Literal["browser", "robot"] = Field(
-        "browser",
-        description="Where a camera session's frames come from: the console's browser (over the WebSocket), or the "
-        "robot's own camera on the bus (the service must run with --robot-camera).",
-    )
-    camera_topic: str | None = Field(
-        None,
-        max_length=200,
-        pattern=r"^[A-Za-z](?:_?[A-Za-z0-9])*_?(?:/[A-Za-z](?:_?[A-Za-z0-9])*_?)*$",
-        description="The robot's camera topic in its namespace (camera: robot); default: the service's for that "
-        "robot, else camera/image_raw/compressed. A name ending in compressed is a sensor_msgs/CompressedImage, any "
-        "other a sensor_msgs/Image.",
-    )
+    camera: CameraSource = "browser"
+    camera_topic: CameraTopic = None
 
 
 class AnswerSheet(Strict):
