@@ -166,6 +166,11 @@ def goto(
             code = _drive(navigator, goal, place, stop)
         finally:
             _shut(navigator)
+            # The goal has ended or was left: a signal now changes nothing. Ignored, not handled: at exit Python
+            # puts its own handlers back to the default, and a second Ctrl-C then killed goto (status 130) while
+            # it closed (the hostile review of 2026-12-23); an ignored signal stays ignored.
+            for sig in (signal.SIGINT, signal.SIGTERM):
+                signal.signal(sig, signal.SIG_IGN)
     raise typer.Exit(code)
 
 
