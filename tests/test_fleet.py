@@ -149,9 +149,16 @@ def test_a_robot_killed_mid_task_fails_safe_and_is_reported_offline(fleet):
         ws.send(json.dumps({"type": "consent", "accept": True, "proposal": proposal["id"]}))
         until("robot")  # it has started driving
         fleet.kill_robot(name)
-        link = until("robot_link")
+        # Two tokens go, each in its own time: the robot's own (the console hears robot_link) and its action
+        # server's (the task fails at once): the events come in either order.
+        seen: dict[str, dict] = {}
+        deadline = time.monotonic() + 30
+        while not {"robot_link", "outcome"} <= seen.keys():
+            assert time.monotonic() < deadline, f"only {sorted(seen)} within 30 s"
+            event = json.loads(ws.recv(timeout=30))
+            seen.setdefault(event["type"], event)
+        link, outcome = seen["robot_link"], seen["outcome"]
         assert link["robot"] == name and link["online"] is False
-        outcome = until("outcome")
         assert outcome["result"] in ("failed", "unknown")
         assert "offline" in outcome["reason"] or "left the bus" in outcome["reason"]  # its token may go first
     listed = {r["name"]: r for r in request(f"{one}/api/robots", fleet.token)[1]}

@@ -80,10 +80,12 @@ def test_a_robot_that_goes_offline_mid_task_fails_its_task_and_the_session_is_to
             ws.send_json({"type": "consent", "accept": True, "proposal": proposal["id"]})
             until(ws, "robot")  # it drives (slowly)
         # The robot's thread stopped and withdrew its token: offline at once, while the task was running.
-        link, _ = until(ws, "robot_link")
+        # Its action server's token goes too, maybe first: the task's outcome may come before robot_link.
+        link, before = until(ws, "robot_link")
         assert link == {"session": session["id"], "type": "robot_link", "robot": "slow", "online": False}
-        outcome, _ = until(ws, "outcome")
-        assert outcome["result"] != "succeeded" and "offline" in outcome["reason"]
+        outcome = next((e for e in before if e["type"] == "outcome"), None) or until(ws, "outcome")[0]
+        assert outcome["result"] != "succeeded"
+        assert "offline" in outcome["reason"] or "action server left the bus" in outcome["reason"]
         ws.send_json({"type": "emotion", "emotion": "anger"})
         ws.__exit__(None, None, None)
         assert c.get("/api/robots", headers=AUTH).json() == [

@@ -629,7 +629,11 @@ def test_a_robot_that_dies_mid_task_fails_safe_and_the_session_recovers_when_it_
                 )  # its reports stopped, or (first) the bridge's liveliness token of its action server went
                 assert not record["executed"] and record["outcome"] == "unknown" and record["reward"] is None
                 process = robot()  # a robot is back on the same endpoint
-                for _ in range(5):  # each try starts from a new reading, as a person's would
+                # Each try starts from a new reading, as a person's would. Until the service's session has
+                # reconnected (Zenoh retries every second or two) and seen the action server's token again, a goal
+                # is refused at once: so the tries go on for a while, not a fixed number of times.
+                deadline = time.monotonic() + 60
+                while time.monotonic() < deadline:
                     ws.send_json({"type": "emotion", "emotion": "anger"})
                     proposal, _ = until(ws, "proposal")
                     ws.send_json({"type": "consent", "accept": True, "proposal": proposal["id"]})
@@ -638,7 +642,8 @@ def test_a_robot_that_dies_mid_task_fails_safe_and_the_session_recovers_when_it_
                     until(ws, "interaction")
                     if outcome["result"] == "succeeded":
                         break
-                assert outcome["result"] == "succeeded", outcome
+                    time.sleep(0.5)
+                assert outcome["result"] == "succeeded", outcome["reason"]
             executed = [i["executed"] for i in client.get("/api/interactions", headers=AUTH).json()]
             assert executed[0] is False
     finally:
