@@ -129,7 +129,7 @@ def test_a_version_1_file_is_migrated_and_keeps_its_data(tmp_path):
     raw.commit()
     raw.close()
     memory = Memory(path)
-    assert memory.schema_version == SCHEMA_VERSION == 9
+    assert memory.schema_version == SCHEMA_VERSION == 10
     user = memory.user("u-0000000001")
     assert user.display_name == "Ann" and user.learner == "paper_q"
     assert user.answering == ConsentSettings()  # a user from before answering settings existed: the defaults
@@ -296,3 +296,35 @@ def test_goals_sent_to_a_robot_are_kept_until_they_end_and_only_the_newest(memor
     assert len(kept) == ROBOT_GOALS_KEPT and f"{ROBOT_GOALS_KEPT + 3:032x}" in kept and f"{0:032x}" not in kept
     with pytest.raises(ConflictError):
         memory.add_robot_goal("robot1", kept[0])  # a goal id names one goal
+
+
+def test_a_robots_camera_topic_is_set_replaced_and_cleared(memory):
+    assert memory.robot_camera_topics() == {}
+    memory.set_robot_camera_topic("r1", "head/image_raw/compressed")
+    memory.set_robot_camera_topic("r2", "eyes/image_raw")
+    memory.set_robot_camera_topic("r1", "front/image_raw/compressed")  # replaced, not a second row
+    assert memory.robot_camera_topics() == {"r1": "front/image_raw/compressed", "r2": "eyes/image_raw"}
+    memory.set_robot_camera_topic("r2", None)
+    memory.set_robot_camera_topic("r3", None)  # clearing what was never set is no error
+    assert memory.robot_camera_topics() == {"r1": "front/image_raw/compressed"}
+
+
+def test_a_version_9_file_gets_robot_settings_and_keeps_its_data(tmp_path):
+    from hredm.memory.backends import SQLITE_MIGRATIONS as MIGRATIONS
+
+    path = tmp_path / "v9.db"
+    raw = sqlite3.connect(path)
+    scripts = " ".join(MIGRATIONS[v] for v in range(1, 10))
+    raw.executescript(f"PRAGMA foreign_keys = OFF; BEGIN; {scripts} PRAGMA user_version = 9; COMMIT;")
+    raw.execute("INSERT INTO users (id, display_name, created) VALUES ('u-0000000001', 'Ann', '2026-01-01T00:00')")
+    raw.execute("INSERT INTO robot_goals (goal_id, robot, sent) VALUES ('ab', 'r1', '2026-01-01T00:00')")
+    raw.commit()
+    raw.close()
+    memory = Memory(path)
+    try:
+        assert memory.schema_version == SCHEMA_VERSION == 10
+        assert memory.user("u-0000000001").display_name == "Ann" and memory.robot_goals("r1") == ["ab"]
+        memory.set_robot_camera_topic("r1", "head/image_raw")
+        assert memory.robot_camera_topics() == {"r1": "head/image_raw"}
+    finally:
+        memory.close()

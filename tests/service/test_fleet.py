@@ -6,6 +6,7 @@ import pytest
 from fastapi.testclient import TestClient
 
 from hredm.execution.house import load_house
+from hredm.memory.store import Memory
 from hredm.service.app import create_app
 from tests.execution.test_router import named_robot, router, wait_for
 from tests.service.conftest import AUTH, ws_url
@@ -42,9 +43,10 @@ def service_with_two_robots(settings, house):
 def test_sessions_drive_one_named_robot_each_chosen_or_free(settings, house):
     with service_with_two_robots(settings, house) as client:
         listed = client.get("/api/robots", headers=AUTH).json()
+        default = {"camera_topic": "camera/image_raw/compressed", "camera_topic_set": False}
         assert listed == [
-            {"name": "r1", "online": True, "session_id": None},
-            {"name": "r2", "online": True, "session_id": None},
+            {"name": "r1", "online": True, "session_id": None, **default},
+            {"name": "r2", "online": True, "session_id": None, **default},
         ]
         ann, bob, cy = users(client, "Ann", "Bob", "Cy")
         first = start(client, ann, "r2").json()
@@ -89,10 +91,68 @@ def test_a_robot_that_goes_offline_mid_task_fails_its_task_and_the_session_is_to
         ws.send_json({"type": "emotion", "emotion": "anger"})
         ws.__exit__(None, None, None)
         assert c.get("/api/robots", headers=AUTH).json() == [
-            {"name": "slow", "online": False, "session_id": session["id"]}
+            {
+                "name": "slow",
+                "online": False,
+                "session_id": session["id"],
+                "camera_topic": "camera/image_raw/compressed",
+                "camera_topic_set": False,
+            }
         ]
         later = start(c, ann)
         assert later.status_code == 409 and "no robot is free: 0 online" in later.json()["detail"]
+
+
+def test_each_robots_camera_topic_is_set_over_the_api_kept_in_the_memory_and_taken_by_its_camera_sessions(
+    settings, house
+):
+    settings = settings.model_copy(update={"robot_camera": True, "robot_camera_topic": ["r2=eyes/compressed"]})
+    topic = "head_camera/image_raw/compressed"
+    with service_with_two_robots(settings, house) as client:
+        put = client.put("/api/robots/r1/camera", json={"topic": topic}, headers=AUTH)
+        assert put.status_code == 200, put.text
+        assert put.json() == {
+            "name": "r1",
+            "online": True,
+            "session_id": None,
+            "camera_topic": topic,
+            "camera_topic_set": True,
+        }
+        later = client.put("/api/robots/r9/camera", json={"topic": "cam/image_raw"}, headers=AUTH)  # not here yet
+        assert later.status_code == 200 and later.json()["online"] is False
+        for bad in ({"topic": "/absolute"}, {"topic": "a b"}, {"topic": "x" * 201}, {"topic": 3}, {}, {"t": "a"}):
+            refused = client.put("/api/robots/r1/camera", json=bad, headers=AUTH)
+            assert refused.status_code == 422, bad
+        assert client.put("/api/robots/r-1/camera", json={"topic": "a"}, headers=AUTH).status_code == 422
+        assert client.put("/api/robots/r1/camera", json={"topic": "a"}).status_code == 401
+        listed = {r["name"]: r for r in client.get("/api/robots", headers=AUTH).json()}
+        assert listed["r1"]["camera_topic"] == topic  # the refusals changed nothing
+        assert listed["r2"] == {  # the service's own, per robot (--robot-camera-topic r2=…)
+            "name": "r2",
+            "online": True,
+            "session_id": None,
+            "camera_topic": "eyes/compressed",
+            "camera_topic_set": False,
+        }
+        assert listed["r9"]["online"] is False and listed["r9"]["camera_topic"] == "cam/image_raw"
+        (ann, bob) = users(client, "Ann", "Bob")
+        body = {"user_id": ann, "robot": "r1", "mode": "camera", "camera": "robot"}
+        session = client.post("/api/sessions", json=body, headers=AUTH).json()
+        assert session["camera"]["topic"] == topic
+        asked = {**body, "user_id": bob, "robot": "r2", "camera_topic": "other/image_raw"}  # a session's own wins
+        assert client.post("/api/sessions", json=asked, headers=AUTH).json()["camera"]["topic"] == "other/image_raw"
+        cleared = client.put("/api/robots/r1/camera", json={"topic": None}, headers=AUTH).json()
+        assert cleared["camera_topic"] == "camera/image_raw/compressed" and cleared["camera_topic_set"] is False
+        assert client.get(f"/api/sessions/{session['id']}", headers=AUTH).json()["camera"]["topic"] == topic
+    with TestClient(create_app(settings.model_copy(update={"robot_router": None}))) as client:
+        assert client.get("/api/robots", headers=AUTH).json() == []
+        refused = client.put("/api/robots/r1/camera", json={"topic": topic}, headers=AUTH)
+        assert refused.status_code == 409 and "drives no named robots" in refused.json()["detail"]
+    memory = Memory(settings.db)
+    try:
+        assert memory.robot_camera_topics() == {"r9": "cam/image_raw"}  # kept in the file; r1's was cleared
+    finally:
+        memory.close()
 
 
 def test_a_named_robot_without_a_fleet_is_a_clear_error(client):

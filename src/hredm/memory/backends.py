@@ -21,7 +21,7 @@ from typing import Any, Protocol
 
 from hredm.errors import ConflictError, DataFileError, StorageError
 
-SCHEMA_VERSION = 9
+SCHEMA_VERSION = 10
 # A session is held by one service process (``owner``) until ``lease_until`` (ISO time), which that process
 # renews while the session lives: a session whose lease ran out was left by a process that is gone.
 LEASE_COLUMNS = """
@@ -77,6 +77,11 @@ ROBOT_GOAL_TABLE = """
     CREATE TABLE robot_goals (id {auto}, goal_id TEXT NOT NULL UNIQUE, robot TEXT NOT NULL, sent TEXT NOT NULL);
     CREATE INDEX robot_goals_by_robot ON robot_goals (robot);
     """
+# Settings of a named robot (a fleet's, by name), set over the API and kept for every replica: the topic of its
+# camera (``camera_topic``; NULL: the service's own default for it). No user's data.
+ROBOT_SETTINGS_TABLE = """
+    CREATE TABLE robot_settings (robot TEXT PRIMARY KEY, camera_topic TEXT, updated TEXT NOT NULL);
+    """
 SQLITE_MIGRATIONS: dict[int, str] = {
     1: """
     CREATE TABLE users (
@@ -124,6 +129,7 @@ SQLITE_MIGRATIONS: dict[int, str] = {
     8: GESTURE_CHECK_COLUMN,
     9: VOICE_CHECK_TABLES.format(auto="INTEGER PRIMARY KEY AUTOINCREMENT", blob="BLOB")
     + ROBOT_GOAL_TABLE.format(auto="INTEGER PRIMARY KEY AUTOINCREMENT"),
+    10: ROBOT_SETTINGS_TABLE,
 }
 NO_FOREIGN_KEYS = {3}  # SQLite migrations that rebuild a table another one refers to
 
@@ -165,6 +171,7 @@ POSTGRES_MIGRATIONS: dict[int, str] = {
     8: GESTURE_CHECK_COLUMN,
     9: VOICE_CHECK_TABLES.format(auto="BIGINT GENERATED ALWAYS AS IDENTITY PRIMARY KEY", blob="BYTEA")
     + ROBOT_GOAL_TABLE.format(auto="BIGINT GENERATED ALWAYS AS IDENTITY PRIMARY KEY"),
+    10: ROBOT_SETTINGS_TABLE,
 }
 MIGRATION_LOCK = 0x68_72_65_64_6D  # "hredm": the advisory lock replicas that start together migrate under
 

@@ -26,6 +26,8 @@ migrations bring an older database up to date)::
     robot_goals(id, goal_id, robot, sent)                                goals sent to a robot (its namespace)
                                                                          not seen to end, written before each is
                                                                          sent (version 9)
+    robot_settings(robot, camera_topic, updated)                         a named robot's settings over the API:
+                                                                         its camera's topic (version 10)
     studies, participants, answers                                       since version 6 (``hredm.studies.store``)
 
 Each interaction and the model version it produced are committed in one transaction (SQLite: WAL journal, full
@@ -423,6 +425,22 @@ class Memory:
             with self._transaction() as tx:
                 marks = ", ".join("?" * len(goal_ids))
                 tx.execute(f"DELETE FROM robot_goals WHERE goal_id IN ({marks})", tuple(goal_ids))
+
+    # -- robots' settings ------------------------------------------------------------------------------------
+
+    def robot_camera_topics(self) -> dict[str, str]:
+        """The camera topic set for each named robot over the API (robots with none set are not listed)."""
+        rows = self._rows("SELECT robot, camera_topic FROM robot_settings WHERE camera_topic IS NOT NULL")
+        return {r["robot"]: r["camera_topic"] for r in rows}
+
+    def set_robot_camera_topic(self, robot: str, topic: str | None) -> None:
+        """Set (``None``: clear) the camera topic of the named robot ``robot``, for every later session on it."""
+        with self._transaction() as tx:
+            tx.execute(
+                "INSERT INTO robot_settings (robot, camera_topic, updated) VALUES (?, ?, ?) "
+                "ON CONFLICT (robot) DO UPDATE SET camera_topic = excluded.camera_topic, updated = excluded.updated",
+                (robot, topic, now()),
+            )
 
     def _lease_end(self) -> str:
         return (datetime.now(UTC) + timedelta(seconds=self.session_lease)).isoformat(timespec="milliseconds")

@@ -82,6 +82,9 @@ SwitchKey = Annotated[str, Field(min_length=1, max_length=12, pattern=KEY.patter
 
 
 UserId = Annotated[str, Path(min_length=1, max_length=40)]
+ROBOT_NAME = r"^[A-Za-z](?:_?[A-Za-z0-9])*_?$"
+"""A named robot: a ROS 2 name token (its namespace, ``hredm/robots/<name>``)."""
+RobotName = Annotated[str, Path(max_length=40, pattern=ROBOT_NAME, description="A named robot of the fleet.")]
 
 
 class Strict(BaseModel):
@@ -205,7 +208,7 @@ class NewSession(Strict):
     robot: str | None = Field(
         None,
         max_length=40,
-        pattern=r"^[A-Za-z](?:_?[A-Za-z0-9])*_?$",
+        pattern=ROBOT_NAME,
         description="A named robot of the fleet (GET /api/robots); without it a free one is chosen.",
     )
     camera: CameraSource = "browser"
@@ -273,7 +276,7 @@ class NewParticipant(Strict):
 
 class StudySession(Strict):
     mode: Literal["simulation", "camera"] = "simulation"
-    robot: str | None = Field(None, max_length=40, pattern=r"^[A-Za-z](?:_?[A-Za-z0-9])*_?$")
+    robot: str | None = Field(None, max_length=40, pattern=ROBOT_NAME)
     camera: CameraSource = "browser"
     camera_topic: CameraTopic = None
 
@@ -553,6 +556,18 @@ class RobotOut(BaseModel):
     name: str
     online: bool
     session_id: int | None = None
+    camera_topic: str = Field(
+        description="The topic a camera session on it takes (camera: robot) unless it asks for another: the one set "
+        "for it (PUT /api/robots/{name}/camera), else the service's (--robot-camera-topic), else "
+        "camera/image_raw/compressed."
+    )
+    camera_topic_set: bool = Field(description="Whether camera_topic was set for this robot over the API.")
+
+
+class RobotCamera(Strict):
+    """A named robot's camera: the topic its camera sessions take by default (``null``: the service's again)."""
+
+    topic: CameraTopic
 
 
 class TicketOut(BaseModel):

@@ -18,7 +18,7 @@ import os
 import random
 import threading
 import time
-from collections.abc import Callable
+from collections.abc import Callable, Mapping
 from typing import Any
 
 import numpy as np
@@ -134,6 +134,30 @@ class SessionManager:
         if self.studies.is_participant(user_id):
             raise ConflictError(f"user {user_id} takes part in a study: start their sessions through the study")
         return self._start(user_id, mode, catalog, robot_name, camera=self._camera(mode, camera, camera_topic))
+
+    def camera_topic(self, robot_name: str | None, saved: Mapping[str, str] | None = None) -> str:
+        """The topic a camera session on this robot takes unless it asks for another: the one set for the named
+        robot over the API (kept in the memory; ``saved``: those already read), else the service's for it
+        (``camera_topics``), else :data:`CAMERA_TOPIC`."""
+        if robot_name is not None:
+            topic = (self.memory.robot_camera_topics() if saved is None else saved).get(robot_name)
+            if topic is not None:
+                return topic
+        return self.camera_topics.get(robot_name) or self.camera_topics.get(None) or CAMERA_TOPIC
+
+    def set_camera_topic(self, robot_name: str, topic: str | None) -> None:
+        """Set (``None``: clear) the named robot's camera topic for its later camera sessions (fleet-wide).
+
+        Raises:
+            ConflictError: If the service drives no named robots.
+            ConfigError: If the topic is malformed.
+        """
+        if self.fleet is None:
+            raise ConflictError(
+                f"robot {robot_name!r}: this service drives no named robots (start it with --robot-router); "
+                "its one robot's camera topic is set with --robot-camera-topic, or per session"
+            )
+        self.memory.set_robot_camera_topic(robot_name, None if topic is None else check_topic(topic))
 
     def _camera(self, mode: str, camera: str, topic: str | None) -> tuple[bool, str | None]:
         """Whether a session takes the robot's camera, and the topic asked for (checked)."""
@@ -272,11 +296,7 @@ class SessionManager:
     ) -> Session:
         events = EventHub()
         wants_camera, asked_topic = camera
-        topic = (
-            (asked_topic or self.camera_topics.get(robot_name) or self.camera_topics.get(None) or CAMERA_TOPIC)
-            if wants_camera
-            else None
-        )
+        topic = (asked_topic or self.camera_topic(robot_name)) if wants_camera else None
         model, rng = None, None
         if study is not None:  # fresh for the condition: nothing learned in another one carries over
             rng = np.random.default_rng(list(study.seed))

@@ -1,25 +1,52 @@
-"""``/api/robots``: the named robots behind the Zenoh router (``--robot-router``), live or driven."""
+"""``/api/robots``: the named robots behind the Zenoh router (``--robot-router``), live or driven, and their
+settings (kept in the memory, for every replica)."""
 
 from __future__ import annotations
 
 from fastapi import APIRouter
+from fastapi.concurrency import run_in_threadpool
 
 from hredm.service.deps import ServicesDep
-from hredm.service.schemas import RobotOut
+from hredm.service.schemas import RobotCamera, RobotName, RobotOut, error_responses
 
 router = APIRouter(tags=["robots"])
 
 
 @router.get("/robots")
 def list_robots(services: ServicesDep) -> list[RobotOut]:
-    """Every robot online now, and every robot an open session drives (fleet-wide, from the memory): online or
-    not, and the session driving it. Empty when the service drives no named robots."""
-    fleet = services.sessions.fleet
-    if fleet is None:
+    """Every robot online now, every robot an open session drives (fleet-wide, from the memory) and every robot
+    with settings of its own: online or not, the session driving it, and its camera's topic. Empty when the
+    service drives no named robots."""
+    sessions = services.sessions
+    if sessions.fleet is None:
         return []
-    online = fleet.directory.online()
+    online = sessions.fleet.directory.online()
     driven = services.memory.robot_sessions()
+    saved = services.memory.robot_camera_topics()
     return [
-        RobotOut(name=name, online=name in online, session_id=driven.get(name))
-        for name in sorted(set(online) | set(driven))
+        RobotOut(
+            name=name,
+            online=name in online,
+            session_id=driven.get(name),
+            camera_topic=sessions.camera_topic(name, saved),
+            camera_topic_set=name in saved,
+        )
+        for name in sorted(set(online) | set(driven) | set(saved))
     ]
+
+
+@router.put("/robots/{name}/camera", responses=error_responses(409, 422))
+async def set_camera(name: RobotName, body: RobotCamera, services: ServicesDep) -> RobotOut:
+    """Set the topic of the robot's camera that its later camera sessions take (``topic: null``: the service's
+    default again). A robot not online yet may be set up before it comes. A session running on it keeps the topic
+    it started with."""
+    sessions = services.sessions
+    await run_in_threadpool(sessions.set_camera_topic, name, body.topic)
+    assert sessions.fleet is not None  # set_camera_topic refused otherwise
+    return RobotOut(
+        name=name,
+        online=name in sessions.fleet.directory.online(),
+        session_id=services.memory.robot_sessions().get(name),
+        camera_topic=sessions.camera_topic(name),
+        camera_topic_set=body.topic is not None,
+    )

@@ -48,7 +48,7 @@ async function connect() {
   try {
     await loadBehaviorNames();
     await loadUsers();
-    await Promise.all([loadConditions(), loadStudies()]);
+    await Promise.all([loadConditions(), loadStudies(), loadRobots()]);
     state.house = await api("GET", "/api/house");
     const png = await fetch("/api/house.png", { headers: { "Authorization": `Bearer ${state.token}` } });
     state.houseImage = await createImageBitmap(await png.blob());
@@ -834,6 +834,7 @@ window.addEventListener("DOMContentLoaded", () => {
   $("pause").onclick = () => control("pause");
   $("resume").onclick = () => control("resume");
   $("stop").onclick = () => control("stop");
+  $("robots-refresh").onclick = () => loadRobots().catch((error) => robotsMessage(error.message, true));
   $("study-create").onclick = createStudy;
   $("study-select").onchange = (e) => selectStudy(e.target.value).catch((error) => studyMessage(error.message));
   $("study-enroll").onclick = enroll;

@@ -1,0 +1,89 @@
+"""The console's robots panel, in Debian's Chromium driven by Playwright: ``hredm serve --robot-router`` in a
+process of its own, a Zenoh router in this one, and ``hredm robot serve --name r1`` behind it. The panel lists the
+robot; a caregiver sets its camera topic (kept, and shown again after a reload), a malformed one is refused with
+the service's reason and the saved one stays, and an empty one puts the service's default back.
+
+Skipped where Chromium or Playwright is missing.
+"""
+
+import os
+import subprocess
+import sys
+import time
+import urllib.request
+
+import pytest
+
+from tests.execution.helpers import free_port
+from tests.execution.test_router import router
+from tests.service.test_console_browser import CHROMIUM, launch, wait_for, write_y4m
+
+TOKEN = "browser-test-token"
+HREDM = [sys.executable, "-c", "from hredm.cli.main import run; run()"]
+
+pytestmark = pytest.mark.skipif(CHROMIUM is None, reason="Chromium is not installed (apt-get install chromium)")
+
+
+@pytest.fixture
+def fleet_service(tmp_path):
+    port = free_port()
+    log = open(tmp_path / "processes.log", "w")  # noqa: SIM115 - closed at the end
+    with router() as endpoint:
+        robot = subprocess.Popen([*HREDM, "robot", "serve", "--connect", endpoint, "--name", "r1"], stderr=log)
+        env = {**os.environ, "HREDM_API_TOKEN": TOKEN}
+        command = [*HREDM, "serve", "--port", str(port), "--db", str(tmp_path / "memory.db")]
+        service = subprocess.Popen([*command, "--robot-router", endpoint, "--robot-camera"], env=env, stderr=log)
+        url = f"http://127.0.0.1:{port}"
+        deadline = time.monotonic() + 30
+        while True:
+            try:
+                request = urllib.request.Request(f"{url}/api/robots", headers={"Authorization": f"Bearer {TOKEN}"})
+                if b'"r1"' in urllib.request.urlopen(request, timeout=1).read():
+                    break
+            except OSError:
+                pass
+            assert time.monotonic() < deadline, (tmp_path / "processes.log").read_text()
+            time.sleep(0.2)
+        try:
+            yield url
+        finally:
+            for process in (service, robot):
+                process.terminate()
+                process.wait(15)
+            log.close()
+
+
+def test_the_console_sets_a_robots_camera_topic(fleet_service, tmp_path):
+    sync_api = pytest.importorskip("playwright.sync_api")
+    url = fleet_service
+    row = "#robots tr[data-robot='r1']"
+    with sync_api.sync_playwright() as playwright:
+        browser = launch(playwright, write_y4m(tmp_path / "unused.y4m", seconds=0.5))
+        try:
+            page = browser.new_page(viewport={"width": 1400, "height": 1100})
+            page.goto(f"{url}/#token={TOKEN}")
+            wait_for(page, "document.getElementById('status').textContent === 'connected'")
+            assert page.is_visible("#robots-panel")
+            assert page.text_content(f"{row} td:nth-child(2)") == "online"
+            field = f"{row} input"
+            assert page.input_value(field) == "" and page.get_attribute(field, "placeholder") == (
+                "camera/image_raw/compressed"
+            )
+            page.fill(field, "head_camera/image_raw/compressed")
+            page.press(field, "Enter")
+            wait_for(page, "document.getElementById('robots-message').textContent.includes('head_camera')")
+            assert page.evaluate("() => document.activeElement.dataset.robot") == "r1"  # the focus stays
+            page.fill(field, "/not a topic")
+            page.click(f"{row} button")
+            wait_for(page, "document.getElementById('robots-message').textContent.includes('not saved')")
+            assert "422" in page.text_content("#robots-message")
+            assert page.get_attribute("#robots-message", "class") == "error"
+            page.reload()  # what the service kept, not what the page last showed
+            wait_for(page, "document.getElementById('status').textContent === 'connected'")
+            assert page.input_value(field) == "head_camera/image_raw/compressed"
+            page.fill(field, "")
+            page.click(f"{row} button")
+            wait_for(page, "document.getElementById('robots-message').textContent.includes(\"service's default\")")
+            assert page.input_value(field) == ""
+        finally:
+            browser.close()
