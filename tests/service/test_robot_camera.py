@@ -27,7 +27,7 @@ from hredm.execution.messages import Stamp
 from hredm.interaction.engine import Reading
 from hredm.service import robot_camera
 from hredm.service.app import create_app
-from hredm.service.robot_camera import JUMP_SECONDS, StreamClock
+from hredm.service.robot_camera import BEHIND_RUN, JUMP_SECONDS, StreamClock
 from tests.execution.helpers import free_port
 from tests.execution.test_router import client, router, served_robot, wait_for
 from tests.perception.videos import head_frames, write_video
@@ -366,6 +366,23 @@ def test_the_stream_clock_orders_by_stamp_and_never_trusts_the_robots_clock():
     assert clock.place(0, 102.0) == pytest.approx(2.0)
     assert clock.place(base + 3600 * second + second, 102.1) == pytest.approx(2.1)  # stamped again: anchored anew
     assert JUMP_SECONDS <= 1.0
+
+
+def test_one_frame_stamped_ahead_of_the_stream_costs_only_the_frames_of_a_short_run():
+    clock = StreamClock(origin=0.0)
+    ms = 1_000_000
+    times = [clock.place(1000 * ms + k * 33 * ms, 1.0 + k * 0.033) for k in range(5)]
+    assert all(t is not None for t in times)
+    stray = clock.place(1000 * ms + 5 * 33 * ms + 800 * ms, 1.0 + 5 * 0.033)  # one stamp 0.8 s ahead: taken
+    assert stray is not None
+    after = [clock.place(1000 * ms + k * 33 * ms, 1.0 + k * 0.033) for k in range(6, 40)]
+    assert after[: BEHIND_RUN - 1] == [None] * (BEHIND_RUN - 1)  # behind the stray one: out of order, at first
+    assert all(t is not None for t in after[BEHIND_RUN - 1 :])  # then re-anchored: not 0.8 s of frames lost
+    placed = [t for t in after if t is not None]
+    assert placed == sorted(placed) and placed[0] > stray and clock.jumps == 1
+    assert placed[-1] - placed[0] == pytest.approx((len(placed) - 1) * 0.033)  # timed by their stamps again
+    repeated = clock.place(1000 * ms + 39 * 33 * ms, 2.4)  # one repeat alone is still dropped
+    assert repeated is None and clock.jumps == 1
 
 
 CLOCKS = {

@@ -16,7 +16,8 @@ frames for the perception layer (a gesture's speed is measured on the camera's o
 jitter): a frame stamped before the last one taken is dropped (``out_of_order``). The robot's clock is never
 compared with the service's: the stream's times are anchored to the service's clock when a stream starts and
 re-anchored when its stamps jump (backwards by more than :data:`JUMP_SECONDS`, or ahead of the time that passed
-by more than that); a robot that stamps nothing (zero) is timed by arrival. Whether a gesture began after a
+by more than that, or :data:`BEHIND_RUN` frames in a row behind the last one taken: a stray stamp ahead of the
+stream); a robot that stamps nothing (zero) is timed by arrival. Whether a gesture began after a
 proposal was shown is decided on the service's clock alone: it must have begun no earlier than the first frame
 that *arrived* after the proposal was shown (:meth:`Session._answer_by_gestures`), so that an offset, zero or
 backwards robot clock can never let an earlier nod answer.
@@ -44,6 +45,10 @@ JUMP_SECONDS = 1.0
 """A stamp this far behind the last (or this far ahead of the time that passed) is a clock that jumped: the stream
 is re-anchored. A stamp less far behind is a frame out of order: dropped."""
 MIN_STEP = 1e-3  # seconds between two frames' stream times, at least (the stream's times only increase)
+BEHIND_RUN = 3
+"""This many frames in a row stamped behind the last one taken (by less than a jump) are not out of order: the
+frame before them was stamped ahead of the stream (one stray stamp), and the stream is re-anchored at the last of
+them. Without it, every frame until the robot's clock caught up with the stray stamp (up to a second) was lost."""
 
 
 class StreamClock:
@@ -59,6 +64,7 @@ class StreamClock:
         self._anchor: float | None = None  # stream time minus stamp (seconds)
         self._last_stamp: int | None = None  # ns
         self._last: tuple[float, float] | None = None  # (stream time, arrival) of the last frame placed
+        self._behind = 0  # frames dropped in a row as out of order
         self.jumps = 0
 
     def place(self, stamp_ns: int, received: float) -> float | None:
@@ -71,10 +77,12 @@ class StreamClock:
             return self._anchor_at(seconds, stamp_ns, arrived, received)
         behind = (self._last_stamp - stamp_ns) / 1e9
         if behind >= 0:  # the same stamp again, or an earlier one
-            if behind < JUMP_SECONDS:
+            self._behind += 1
+            if behind < JUMP_SECONDS and self._behind < BEHIND_RUN:
                 return None  # a frame out of order (or repeated)
-            self.jumps += 1
+            self.jumps += 1  # the clock went back, or the frame before these was stamped ahead of the stream
             return self._anchor_at(seconds, stamp_ns, arrived, received)
+        self._behind = 0
         at = seconds + self._anchor
         passed = received - self._last[1]
         if at - self._last[0] > passed + JUMP_SECONDS:  # further ahead than the time that passed: a jump
@@ -84,6 +92,7 @@ class StreamClock:
         return self._take(at, received)
 
     def _anchor_at(self, seconds: float, stamp_ns: int, arrived: float, received: float) -> float:
+        self._behind = 0
         at = self._take(arrived, received)
         self._anchor, self._last_stamp = at - seconds, stamp_ns
         return at
