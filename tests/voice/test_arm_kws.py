@@ -84,8 +84,11 @@ def test_silence_is_silence(kws: ArmKws) -> None:
 def test_refuses_other_rates_and_other_files(kws: ArmKws, tmp_path: Path) -> None:
     with pytest.raises(ValueError, match="16000 Hz"):
         kws.features(np.zeros(8000, np.float32), rate=8000)
-    with pytest.raises(DataFileError):
+    with pytest.raises(DataFileError, match="the ARM keyword-spotting model not found"):
         ArmKws(tmp_path / "missing.onnx")
+    (tmp_path / "junk.onnx").write_bytes(b"not a model")
+    with pytest.raises(DataFileError, match="not a readable ONNX model"):
+        ArmKws(tmp_path / "junk.onnx")
 
 
 def test_decode_wav_like_decodewav() -> None:

@@ -47,7 +47,7 @@ def test_the_shipped_model_loads_offline_with_its_thresholds():
 
 
 def test_a_missing_or_foreign_model_gets_a_clear_error(tmp_path):
-    with pytest.raises(DataFileError, match="missing"):
+    with pytest.raises(DataFileError, match="the voice channel's word model not found"):  # (tmp_path says missing)
         WordNet(tmp_path / "none.onnx")
     (tmp_path / "junk.onnx").write_bytes(b"not a model")
     with pytest.raises(DataFileError, match="not a readable ONNX model"):

@@ -18,6 +18,7 @@ from pathlib import Path
 import numpy as np
 
 from hredm.errors import DataFileError
+from hredm.onnx_session import open_session
 from hredm.voice.tf_mfcc import FrontEnd
 
 WEIGHTS = Path(__file__).with_name("weights") / "kws_arm_ds_cnn_l.onnx"
@@ -37,18 +38,8 @@ class ArmKws:
     """
 
     def __init__(self, path: str | Path = WEIGHTS) -> None:
-        import onnxruntime as ort
-
         path = Path(path)
-        if not path.is_file():
-            raise DataFileError(str(path), "the ARM keyword-spotting model is missing (reinstall hredm)")
-        options = ort.SessionOptions()
-        options.intra_op_num_threads = 1
-        options.inter_op_num_threads = 1
-        try:
-            self._session = ort.InferenceSession(str(path), options, providers=["CPUExecutionProvider"])
-        except Exception as exc:  # onnxruntime raises its own untyped errors for a file it cannot read
-            raise DataFileError(str(path), f"not a readable ONNX model ({exc})") from exc
+        self._session = open_session(path, "the ARM keyword-spotting model", threads=1)
         meta = self._session.get_modelmeta().custom_metadata_map
         try:
             self.classes = tuple(str(c) for c in json.loads(meta["classes"]))

@@ -22,6 +22,7 @@ from pathlib import Path
 import numpy as np
 
 from hredm.errors import DataFileError
+from hredm.onnx_session import open_session
 
 RATE = 16_000
 CLASSES = ("yes", "no", "other", "noise")
@@ -144,18 +145,9 @@ class WordNet:
     """
 
     def __init__(self, path: str | Path = WEIGHTS) -> None:
-        import onnxruntime as ort
-
         path = Path(path)
-        if not path.is_file():
-            raise DataFileError(str(path), "the voice channel's word model is missing (reinstall hredm)")
-        options = ort.SessionOptions()
-        options.intra_op_num_threads = 1  # one utterance at a time, beside the session loop
-        options.inter_op_num_threads = 1
-        try:
-            self._session = ort.InferenceSession(str(path), options, providers=["CPUExecutionProvider"])
-        except Exception as exc:  # onnxruntime raises its own untyped errors for a file it cannot read
-            raise DataFileError(str(path), f"not a readable ONNX model ({exc})") from exc
+        # one utterance at a time, beside the session loop: one thread
+        self._session = open_session(path, "the voice channel's word model", threads=1)
         meta = self._session.get_modelmeta().custom_metadata_map
         try:
             info = json.loads(meta["hredm_yesno"])
