@@ -309,6 +309,22 @@ def test_a_robots_camera_topic_is_set_replaced_and_cleared(memory):
     assert memory.robot_camera_topics() == {"r1": "front/image_raw/compressed"}
 
 
+def test_robots_with_settings_are_capped_and_a_cleared_one_makes_room(memory, monkeypatch):
+    from hredm.errors import CapacityError
+    from hredm.memory import store
+
+    monkeypatch.setattr(store, "ROBOT_SETTINGS_KEPT", 2)
+    memory.set_robot_camera_topic("r1", "a/image_raw")
+    memory.set_robot_camera_topic("r2", "b/image_raw")
+    with pytest.raises(CapacityError, match="2 robots have settings already"):
+        memory.set_robot_camera_topic("r3", "c/image_raw")
+    memory.set_robot_camera_topic("r2", "b2/image_raw")  # one already there may change
+    assert memory.robot_camera_topics() == {"r1": "a/image_raw", "r2": "b2/image_raw"}  # nothing of r3 written
+    memory.set_robot_camera_topic("r1", None)  # cleared: forgotten, so there is room again
+    memory.set_robot_camera_topic("r3", "c/image_raw")
+    assert memory.robot_camera_topics() == {"r2": "b2/image_raw", "r3": "c/image_raw"}
+
+
 def test_a_version_9_file_gets_robot_settings_and_keeps_its_data(tmp_path):
     from hredm.memory.backends import SQLITE_MIGRATIONS as MIGRATIONS
 

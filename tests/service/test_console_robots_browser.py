@@ -74,10 +74,12 @@ def test_the_console_sets_a_robots_camera_topic(fleet_service, tmp_path):
             wait_for(page, "document.getElementById('robots-message').textContent.includes('head_camera')")
             assert page.evaluate("() => document.activeElement.dataset.robot") == "r1"  # the focus stays
             page.fill(field, "/not a topic")
-            page.click(f"{row} button")
+            page.focus(f"{row} button")
+            page.keyboard.press("Enter")  # from the keyboard: the focus stays on the button through the request
             wait_for(page, "document.getElementById('robots-message').textContent.includes('not saved')")
             assert "422" in page.text_content("#robots-message")
             assert page.get_attribute("#robots-message", "class") == "error"
+            assert page.evaluate("() => document.activeElement.tagName") == "BUTTON"
             page.reload()  # what the service kept, not what the page last showed
             wait_for(page, "document.getElementById('status').textContent === 'connected'")
             assert page.input_value(field) == "head_camera/image_raw/compressed"
@@ -85,5 +87,9 @@ def test_the_console_sets_a_robots_camera_topic(fleet_service, tmp_path):
             page.click(f"{row} button")
             wait_for(page, "document.getElementById('robots-message').textContent.includes(\"service's default\")")
             assert page.input_value(field) == ""
+            page.focus("#robots-refresh")
+            page.keyboard.press("Enter")
+            wait_for(page, "document.getElementById('robots-message').textContent === '1 robot(s)'")
+            assert page.evaluate("() => document.activeElement.id") == "robots-refresh"
         finally:
             browser.close()

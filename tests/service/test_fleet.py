@@ -36,7 +36,9 @@ def service_with_two_robots(settings, house):
         named_robot(house, endpoint, "r2"),
         TestClient(create_app(settings.model_copy(update={"robot_router": endpoint}))) as client,
     ):
-        wait_for(lambda: len(client.get("/api/robots", headers=AUTH).json()) == 2)
+        wait_for(
+            lambda: {r["name"] for r in client.get("/api/robots", headers=AUTH).json() if r["online"]} == {"r1", "r2"}
+        )
         yield client
 
 
@@ -153,6 +155,11 @@ def test_each_robots_camera_topic_is_set_over_the_api_kept_in_the_memory_and_tak
         assert memory.robot_camera_topics() == {"r9": "cam/image_raw"}  # kept in the file; r1's was cleared
     finally:
         memory.close()
+    with service_with_two_robots(settings.model_copy(update={"robot_camera": False}), house) as client:
+        refused = client.put("/api/robots/r1/camera", json={"topic": topic}, headers=AUTH)
+        assert refused.status_code == 409 and "--robot-camera" in refused.json()["detail"]
+        assert client.put("/api/robots/r9/camera", json={"topic": None}, headers=AUTH).status_code == 200
+        assert client.get("/api/robots", headers=AUTH).json()[-1]["name"] == "r2"  # r9 forgotten
 
 
 def test_a_named_robot_without_a_fleet_is_a_clear_error(client):

@@ -119,3 +119,8 @@ def test_cors_is_closed_unless_configured(settings):
     with TestClient(create_app(settings.model_copy(update={"cors_origins": ["https://ward.example"]}))) as client:
         answer = client.options("/api/users", headers=preflight)
         assert answer.headers["access-control-allow-origin"] == "https://ward.example"
+        for method in ("POST", "PUT", "PATCH", "DELETE"):  # every method the API has (a robot's camera is a PUT)
+            asked = client.options(
+                "/api/robots/r1/camera", headers={**preflight, "Access-Control-Request-Method": method}
+            )
+            assert asked.status_code == 200, method

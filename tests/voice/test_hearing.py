@@ -100,6 +100,11 @@ def test_malformed_audio_gets_a_clear_error(tmp_path, recognizer):
         read_wav(tmp_path / "junk.wav")
     with pytest.raises(DataFileError, match="no such file"):
         read_wav(tmp_path / "missing.wav")
+    whole = write_wav(tmp_path / "whole.wav", np.ones(RATE, np.int16)).read_bytes()
+    (tmp_path / "cut.wav").write_bytes(whole[: len(whole) // 2])  # a recording never finished
+    with pytest.raises(DataFileError, match="cut short: its header says 16000 samples, it holds 7989 "):
+        read_wav(tmp_path / "cut.wav")
+    assert (tmp_path / "cut.wav").read_bytes() == whole[: len(whole) // 2]  # read, never changed
     silence = recognizer.hear(np.zeros(RATE, np.int16))
     assert silence.answer is None and silence.kind == "ignored"
 

@@ -69,6 +69,7 @@ from hredm.voice.check import VoiceCheck
 log = logging.getLogger(__name__)
 FRAMES_PER_USER = 500  # stored frames kept per user (the oldest go first)
 ROBOT_GOALS_KEPT = 16  # goals kept per robot that hredm has not seen end (the oldest go first)
+ROBOT_SETTINGS_KEPT = 1000  # robots with settings of their own at most (as many as a directory tracks)
 
 
 @dataclass(frozen=True)
@@ -434,13 +435,26 @@ class Memory:
         return {r["robot"]: r["camera_topic"] for r in rows}
 
     def set_robot_camera_topic(self, robot: str, topic: str | None) -> None:
-        """Set (``None``: clear) the camera topic of the named robot ``robot``, for every later session on it."""
+        """Set (``None``: clear, and forget the robot's settings) the camera topic of the named robot ``robot``, for
+        every later session on it.
+
+        Raises:
+            CapacityError: If :data:`ROBOT_SETTINGS_KEPT` robots have settings already (a new one is refused).
+        """
         with self._transaction() as tx:
+            if topic is None:
+                tx.execute("DELETE FROM robot_settings WHERE robot = ?", (robot,))
+                return
             tx.execute(
                 "INSERT INTO robot_settings (robot, camera_topic, updated) VALUES (?, ?, ?) "
                 "ON CONFLICT (robot) DO UPDATE SET camera_topic = excluded.camera_topic, updated = excluded.updated",
                 (robot, topic, now()),
             )
+            count = tx.execute("SELECT COUNT(*) AS n FROM robot_settings").fetchone()
+            if int(count["n"]) > ROBOT_SETTINGS_KEPT:  # rolled back: nothing written
+                raise CapacityError(
+                    f"robot {robot}: {ROBOT_SETTINGS_KEPT} robots have settings already; clear one first"
+                )
 
     def _lease_end(self) -> str:
         return (datetime.now(UTC) + timedelta(seconds=self.session_lease)).isoformat(timespec="milliseconds")

@@ -149,14 +149,17 @@ class SessionManager:
         """Set (``None``: clear) the named robot's camera topic for its later camera sessions (fleet-wide).
 
         Raises:
-            ConflictError: If the service drives no named robots.
+            ConflictError: If the service drives no named robots, or takes no robot's camera.
             ConfigError: If the topic is malformed.
+            CapacityError: If as many robots as the memory keeps have settings already.
         """
         if self.fleet is None:
             raise ConflictError(
                 f"robot {robot_name!r}: this service drives no named robots (start it with --robot-router); "
                 "its one robot's camera topic is set with --robot-camera-topic, or per session"
             )
+        if not self.robot_camera and topic is not None:
+            raise ConflictError("this service takes no robot's camera: start it with --robot-camera")
         self.memory.set_robot_camera_topic(robot_name, None if topic is None else check_topic(topic))
 
     def _camera(self, mode: str, camera: str, topic: str | None) -> tuple[bool, str | None]:

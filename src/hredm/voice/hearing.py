@@ -518,7 +518,8 @@ def read_wav(path: str | Path) -> np.ndarray:
     """A WAV file's samples: 16 kHz, mono, 16-bit.
 
     Raises:
-        DataFileError: If it is missing, not a WAV file, or another format.
+        DataFileError: If it is missing, not a WAV file, another format, or cut short (its header promises more
+            samples than it holds: a recording that was never finished).
     """
     path = Path(path)
     try:
@@ -533,6 +534,9 @@ def read_wav(path: str | Path) -> np.ndarray:
         raise DataFileError(
             str(path), f"expected 16 kHz mono 16-bit audio, got {rate} Hz, {channels} channel(s), {8 * width}-bit"
         )
+    if len(data) < n * width * channels:
+        held = len(data) // 2
+        raise DataFileError(str(path), f"cut short: its header says {n} samples, it holds {held} (never finished?)")
     return np.frombuffer(data, dtype="<i2").astype(np.int16)
 
 

@@ -4,7 +4,6 @@ settings (kept in the memory, for every replica)."""
 from __future__ import annotations
 
 from fastapi import APIRouter
-from fastapi.concurrency import run_in_threadpool
 
 from hredm.service.deps import ServicesDep
 from hredm.service.schemas import RobotCamera, RobotName, RobotOut, error_responses
@@ -35,18 +34,20 @@ def list_robots(services: ServicesDep) -> list[RobotOut]:
     ]
 
 
-@router.put("/robots/{name}/camera", responses=error_responses(409, 422))
-async def set_camera(name: RobotName, body: RobotCamera, services: ServicesDep) -> RobotOut:
+@router.put("/robots/{name}/camera", responses=error_responses(409, 422, 503))
+def set_camera(name: RobotName, body: RobotCamera, services: ServicesDep) -> RobotOut:
     """Set the topic of the robot's camera that its later camera sessions take (``topic: null``: the service's
-    default again). A robot not online yet may be set up before it comes. A session running on it keeps the topic
-    it started with."""
+    default again, and the robot's settings forgotten). A robot not online yet may be set up before it comes; at
+    most 1,000 robots have settings. A session running on it keeps the topic it started with. 409 where the service
+    drives no named robots or takes no robot's camera (``--robot-camera``)."""
     sessions = services.sessions
-    await run_in_threadpool(sessions.set_camera_topic, name, body.topic)
+    sessions.set_camera_topic(name, body.topic)
     assert sessions.fleet is not None  # set_camera_topic refused otherwise
+    saved = services.memory.robot_camera_topics()  # read after the write: what every replica sees now
     return RobotOut(
         name=name,
         online=name in sessions.fleet.directory.online(),
         session_id=services.memory.robot_sessions().get(name),
-        camera_topic=sessions.camera_topic(name),
-        camera_topic_set=body.topic is not None,
+        camera_topic=sessions.camera_topic(name, saved),
+        camera_topic_set=name in saved,
     )

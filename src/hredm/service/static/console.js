@@ -48,7 +48,7 @@ async function connect() {
   try {
     await loadBehaviorNames();
     await loadUsers();
-    await Promise.all([loadConditions(), loadStudies(), loadRobots()]);
+    await Promise.all([loadConditions(), loadStudies(), loadRobots(true)]);
     state.house = await api("GET", "/api/house");
     const png = await fetch("/api/house.png", { headers: { "Authorization": `Bearer ${state.token}` } });
     state.houseImage = await createImageBitmap(await png.blob());
