@@ -27,7 +27,7 @@ from hredm.execution.messages import Stamp
 from hredm.interaction.engine import Reading
 from hredm.service import robot_camera
 from hredm.service.app import create_app
-from hredm.service.robot_camera import BEHIND_RUN, JUMP_SECONDS, StreamClock
+from hredm.service.robot_camera import BEHIND_RUN, JUMP_SECONDS, RATE_SECONDS, StreamClock
 from tests.execution.helpers import free_port
 from tests.execution.test_router import client, router, served_robot, wait_for
 from tests.perception.videos import head_frames, write_video
@@ -366,6 +366,27 @@ def test_the_stream_clock_orders_by_stamp_and_never_trusts_the_robots_clock():
     assert clock.place(0, 102.0) == pytest.approx(2.0)
     assert clock.place(base + 3600 * second + second, 102.1) == pytest.approx(2.1)  # stamped again: anchored anew
     assert JUMP_SECONDS <= 1.0
+
+
+@pytest.mark.parametrize("rate", [3.0, 0.3])
+def test_a_robot_clock_at_another_rate_does_not_time_the_stream(rate):
+    clock = StreamClock(origin=0.0)
+    arrivals = [k / 30 for k in range(150)]  # 5 s at 30 frames a second
+    times = [clock.place(round(1e9 * (50.0 + rate * t)), t) for t in arrivals]
+    assert clock.by_arrival and all(t is not None for t in times)
+    assert times == sorted(times)
+    late = [t - a for t, a in zip(times, arrivals, strict=True) if a >= RATE_SECONDS + 0.1]
+    assert max(late) - min(late) < 1e-9  # by arrival (plus where the times had got to), not by the stamps' seconds
+
+
+def test_a_robot_clock_at_the_services_rate_times_the_stream_despite_jittered_arrivals():
+    clock = StreamClock(origin=0.0)
+    jitter = np.random.default_rng(4).uniform(0.0, 0.08, 300)  # 0-80 ms on the way, frame by frame
+    jitter[0] = 0.3  # the first frame (the anchor) was held up longest
+    stamps = [k / 30 for k in range(300)]
+    times = [clock.place(round(1e9 * (7.0 + s)), s + j) for s, j in zip(stamps, jitter, strict=True)]
+    assert not clock.by_arrival and clock.jumps == 0
+    assert times[-1] - times[1] == pytest.approx(stamps[-1] - stamps[1])  # timed by the stamps
 
 
 def test_one_frame_stamped_ahead_of_the_stream_costs_only_the_frames_of_a_short_run():

@@ -17,7 +17,8 @@ jitter): a frame stamped before the last one taken is dropped (``out_of_order``)
 compared with the service's: the stream's times are anchored to the service's clock when a stream starts and
 re-anchored when its stamps jump (backwards by more than :data:`JUMP_SECONDS`, or ahead of the time that passed
 by more than that, or :data:`BEHIND_RUN` frames in a row behind the last one taken: a stray stamp ahead of the
-stream); a robot that stamps nothing (zero) is timed by arrival. Whether a gesture began after a
+stream); a robot that stamps nothing (zero) is timed by arrival, and so is one whose clock runs at another rate
+than the service's (:data:`MAX_RATE`: its stamps then only order the frames). Whether a gesture began after a
 proposal was shown is decided on the service's clock alone: it must have begun no earlier than the first frame
 that *arrived* after the proposal was shown (:meth:`Session._answer_by_gestures`), so that an offset, zero or
 backwards robot clock can never let an earlier nod answer.
@@ -50,13 +51,22 @@ BEHIND_RUN = 3
 frame before them was stamped ahead of the stream (one stray stamp), and the stream is re-anchored at the last of
 them. Without it, every frame until the robot's clock caught up with the stray stamp (up to a second) was lost."""
 
+RATE_SECONDS = 2.0
+"""After this many seconds (on the service's clock) of a stream timed by its stamps, the stamps' rate is checked."""
+MAX_RATE = 1.25
+"""A robot clock running more than this much faster or slower than the service's (its stamps' seconds per second
+of arrivals, or the inverse) does not time the stream: its frames are timed by arrival, the stamps only order them.
+Timed by such stamps a slow look down and up would seem a quick nod (a clock running slow), or every nod too slow to
+read (one running fast)."""
+
 
 class StreamClock:
     """The stream times of a camera's frames (seconds on the service's clock, from ``origin``), from their stamps.
 
     ``place(stamp_ns, received)`` gives a frame's time, or ``None`` for a frame out of order. Times only increase;
     the first frame of a stream (and the first after a jump) is placed at its arrival, the next ones by their
-    stamps' differences; a zero stamp (a robot that stamps nothing) at its arrival.
+    stamps' differences; a zero stamp (a robot that stamps nothing) at its arrival. A stream whose stamps run at
+    another rate than the service's clock (:data:`MAX_RATE`) is timed by arrival from then on (``by_arrival``).
     """
 
     def __init__(self, origin: float) -> None:
@@ -65,13 +75,17 @@ class StreamClock:
         self._last_stamp: int | None = None  # ns
         self._last: tuple[float, float] | None = None  # (stream time, arrival) of the last frame placed
         self._behind = 0  # frames dropped in a row as out of order
+        self._since: tuple[float, float] = (0.0, 0.0)  # (stream time, arrival) where it was last anchored
+        self._shift = 0.0  # added to arrivals once timed by them (stream times never go back)
         self.jumps = 0
+        self.by_arrival = False
+        """Whether the stamps ran at another rate than the service's clock: frames are timed by arrival."""
 
     def place(self, stamp_ns: int, received: float) -> float | None:
         arrived = received - self.origin
         if stamp_ns == 0:
             self._anchor, self._last_stamp = None, None
-            return self._take(arrived, received)
+            return self._take(arrived + self._shift, received)
         seconds = stamp_ns / 1e9
         if self._anchor is None or self._last is None or self._last_stamp is None:
             return self._anchor_at(seconds, stamp_ns, arrived, received)
@@ -83,18 +97,27 @@ class StreamClock:
             self.jumps += 1  # the clock went back, or the frame before these was stamped ahead of the stream
             return self._anchor_at(seconds, stamp_ns, arrived, received)
         self._behind = 0
+        if self.by_arrival:  # the stamps only order the frames
+            self._last_stamp = stamp_ns
+            return self._take(arrived + self._shift, received)
         at = seconds + self._anchor
         passed = received - self._last[1]
         if at - self._last[0] > passed + JUMP_SECONDS:  # further ahead than the time that passed: a jump
             self.jumps += 1
             return self._anchor_at(seconds, stamp_ns, arrived, received)
         self._last_stamp = stamp_ns
-        return self._take(at, received)
+        if not self.by_arrival and received - self._since[1] >= RATE_SECONDS:
+            rate = (at - self._since[0]) / (received - self._since[1])
+            if not 1 / MAX_RATE <= rate <= MAX_RATE:
+                self.by_arrival = True
+                self._shift = max(0.0, self._last[0] + MIN_STEP - arrived)  # times go on from where they were
+                log.warning("the robot's camera stamps %.2f s a second: its frames are timed by arrival", rate)
+        return self._take(arrived + self._shift if self.by_arrival else at, received)
 
     def _anchor_at(self, seconds: float, stamp_ns: int, arrived: float, received: float) -> float:
         self._behind = 0
-        at = self._take(arrived, received)
-        self._anchor, self._last_stamp = at - seconds, stamp_ns
+        at = self._take(arrived + self._shift, received)
+        self._anchor, self._last_stamp, self._since = at - seconds, stamp_ns, (at, received)
         return at
 
     def _take(self, at: float, received: float) -> float:
