@@ -6,7 +6,7 @@ import json
 import pytest
 from scipy.stats import PermutationMethod, wilcoxon
 
-from hredm.memory.store import Interaction, Memory
+from hredm.memory.store import SCHEMA_VERSION, Interaction, Memory
 from hredm.studies.report import FILES, build_report, episodes_of, write_report
 from hredm.studies.store import StudyStore
 from tests.conftest import snapshot
@@ -174,7 +174,7 @@ def test_the_commands_never_change_a_file_that_is_not_an_up_to_date_memory(cli, 
         "BEGIN; " + " ".join(SQLITE_MIGRATIONS[v] for v in range(1, 6)) + " PRAGMA user_version = 5; COMMIT;"
     )
     raw.close()
-    for path, message in ((other, "not an hredm database"), (old, "schema version 5, older than 9")):
+    for path, message in ((other, "not an hredm database"), (old, f"schema version 5, older than {SCHEMA_VERSION}")):
         before = path.read_bytes()
         for args in (["report", "--study", "s-00000000", "--out", tmp_path / "out"], ["list"]):
             result = cli("study", *args[:1], "--db", path, *args[1:])
