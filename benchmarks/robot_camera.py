@@ -8,7 +8,7 @@ clock as this process's) to the ``faces`` event carrying that frame's emotion, p
 perceived a second at 640×480, p95 < 150 ms.
 
 Usage: .venv/bin/python benchmarks/robot_camera.py [--seconds 20] [--fps 30] [--zooms 1,1.08,1.16 1]
-       [--transport bridge rmw_zenoh]
+       [--recognitions 15 0] [--transport bridge rmw_zenoh]
 """
 
 from __future__ import annotations
@@ -68,7 +68,9 @@ def robot(video: Path, fps: float, transport: str) -> Iterator[str]:
         process.wait(15)
 
 
-def measure(video: Path, fps: float, zooms: str, transport: str, seconds: float, warmup: float) -> dict[str, Any]:
+def measure(
+    video: Path, fps: float, zooms: str, rate: float, transport: str, seconds: float, warmup: float
+) -> dict[str, Any]:
     from fastapi.testclient import TestClient
 
     from hredm.service.app import create_app
@@ -83,6 +85,7 @@ def measure(video: Path, fps: float, zooms: str, transport: str, seconds: float,
             robot_transport=transport,  # type: ignore[arg-type]
             robot_camera=True,
             zooms=zooms,
+            recognitions_per_second=rate,
         )
         with TestClient(create_app(settings)) as api:
             user = api.post("/api/users", json={"display_name": "Bench"}, headers=auth).json()
@@ -129,6 +132,13 @@ def main() -> None:
     parser.add_argument("--warmup", type=float, default=3.0)
     parser.add_argument("--fps", type=float, default=30.0, help="the robot camera's rate")
     parser.add_argument("--zooms", nargs="+", default=["1,1.08,1.16", "1"], help="HREDM_ZOOMS settings to run")
+    parser.add_argument(
+        "--recognitions",
+        nargs="+",
+        type=float,
+        default=[15.0],
+        help="HREDM_RECOGNITIONS_PER_SECOND settings to run (0: every frame)",
+    )
     parser.add_argument("--transport", nargs="+", default=["bridge", "rmw_zenoh"], choices=["bridge", "rmw_zenoh"])
     args = parser.parse_args()
     from tests.perception.videos import head_frames, write_video
@@ -137,10 +147,11 @@ def main() -> None:
     with tempfile.TemporaryDirectory() as folder:
         video = Path(write_video(str(Path(folder) / "face.avi"), head_frames("still", seconds=4.0)))
         for transport in args.transport:
-            for zooms in args.zooms:
-                r = measure(video, args.fps, zooms, transport, args.seconds, args.warmup)
+            for zooms, rate in ((z, r) for z in args.zooms for r in args.recognitions):
+                r = measure(video, args.fps, zooms, rate, transport, args.seconds, args.warmup)
                 print(
-                    f"{transport:9s} zooms {zooms:12s} received {r['received']:5.1f}/s, perceived "
+                    f"{transport:9s} zooms {zooms:12s} recognitions/s {rate or 'all':4} "
+                    f"received {r['received']:5.1f}/s, perceived "
                     f"{r['processed']:5.1f} frames/s, dropped while lagging {r['lagging']}, bad {r['bad']}; "
                     f"frame → emotion event ({r['emotions']} events) p50 {r['p50']:.1f} ms, p95 {r['p95']:.1f} ms, "
                     f"p99 {r['p99']:.1f} ms",

@@ -75,6 +75,12 @@ def serve(
         "--zooms",
         help="Crops per face, their readings averaged (default: 1,1.08,1.16, or HREDM_ZOOMS); 1: one crop.",
     ),
+    recognitions_per_second: float | None = typer.Option(
+        None,
+        "--recognitions-per-second",
+        help="How often a camera session recognises each face, at most (default 15, or "
+        "HREDM_RECOGNITIONS_PER_SECOND); 0: on every frame.",
+    ),
     emotion_model: Path | None = typer.Option(
         None,
         "--emotion-model",
@@ -117,6 +123,7 @@ def serve(
         "detector": detector,
         "detect_width": detect_width,
         "zooms": zooms,
+        "recognitions_per_second": recognitions_per_second,
         "emotion_model": emotion_model,
         "questionnaires": questionnaires or None,
     }

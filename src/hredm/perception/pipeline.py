@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import math
 import time
 from collections import defaultdict
 from dataclasses import dataclass, field
@@ -18,6 +19,10 @@ from hredm.perception.tracking import FaceTracker, Track, select_target
 from hredm.recognition.recognizer import EmotionRecognizer
 
 DEFAULT_THRESHOLD = 0.45  # for a model without calibration
+RATE_SLACK = 0.75
+"""A face is recognised again once this share of ``recognise_interval`` has passed: a camera's frames come with
+jitter, and a frame a millisecond early would otherwise wait for the next one (a 30-frame/s camera at 1/15 s:
+every second frame, not every second or third)."""
 
 
 @dataclass(frozen=True)
@@ -35,6 +40,9 @@ class PerceptionConfig:
         max_missed: Frames a face may be unseen (occlusion) before its track ends.
         recognise_every: Recognise each face on every n-th frame (and on the first frame it is seen); in between
             its estimate stays the smoothed one (an expression lasts far longer than a frame).
+        recognise_interval: Recognise each face about once in this many seconds of the stream (again on the first
+            frame after :data:`RATE_SLACK` of it; ``0``: on every frame): a camera's rate no longer sets the
+            recogniser's cost (the service's camera sessions: 1/15 s).
         smoothing_window: Recognitions averaged per face.
         confidence_threshold: Below it an emotion is ``uncertain``; ``None``: the recogniser's calibrated threshold
             (:attr:`EmotionRecognizer.threshold`, derived from its calibrated probabilities), else 0.45.
@@ -54,6 +62,7 @@ class PerceptionConfig:
     scan_every: int = 15
     max_missed: int = 15
     recognise_every: int = 1
+    recognise_interval: float = 0.0
     smoothing_window: int = 5
     confidence_threshold: float | None = None
     crop_margin: float = -0.05
@@ -113,6 +122,7 @@ class PerceptionPipeline:
         self.smoother = EmotionSmoother(self.config.smoothing_window, threshold)
         self.gestures = HeadGestureDetector(self.config.gestures)
         self.target_id: int | None = None
+        self._recognised: dict[int, float] = {}  # each face's last recognition (stream time)
         self.totals: dict[str, float] = defaultdict(float)
         self.frames = 0
 
@@ -122,6 +132,7 @@ class PerceptionPipeline:
         self.smoother.reset()
         self.gestures.reset()
         self.target_id = None
+        self._recognised.clear()
 
     def process(self, frame: Frame) -> PerceptionResult:
         """Run the layer on one frame."""
@@ -133,12 +144,16 @@ class PerceptionPipeline:
         clock = _lap(timings, "detect+track", clock)
         visible = [t for t in tracks if t.visible]
         by_id = {}
-        if self.frames % max(1, self.config.recognise_every):
-            for track in visible:
+        skipped = bool(self.frames % max(1, self.config.recognise_every))
+        for track in visible:
+            since = frame.timestamp - self._recognised.get(track.id, -math.inf)
+            if skipped or 0.0 <= since < RATE_SLACK * self.config.recognise_interval:
                 estimate = self.smoother.current(track.id, track.box, frame.timestamp)
                 if estimate is not None:
                     by_id[track.id] = estimate
         due = [t for t in visible if t.id not in by_id]
+        self._recognised = {t.id: self._recognised[t.id] for t in tracks if t.id in self._recognised}
+        self._recognised.update((t.id, frame.timestamp) for t in due)
         crops = [self._crops(gray, t) for t in due]
         readings = self.recognizer.predict([crop for face in crops for crop in face])
         ends = np.cumsum([len(face) for face in crops])

@@ -107,8 +107,12 @@ def create_app(settings: Settings | None = None) -> FastAPI:
             prior = PopulationPrior.load(settings.prior) if settings.prior is not None else None
             config = LoopConfig(consent_timeout=settings.consent_timeout, observe_timeout=1.0, after_timeout=120.0)
             framing = AlignedFraming(zooms=parse_zooms(settings.zooms))
+            rate = settings.recognitions_per_second
             perception = PerceptionConfig(
-                detector=settings.detector, detect_width=settings.detect_width, framing=framing
+                detector=settings.detector,
+                detect_width=settings.detect_width,
+                framing=framing,
+                recognise_interval=1 / rate if rate > 0 else 0.0,
             )
             sessions = SessionManager(
                 memory,

@@ -80,6 +80,8 @@ class Settings(BaseSettings):
     detect_width: Width of the frame the detector scans (``None``: the detector's own, 960 or 400 pixels).
     zooms: Crops per face with landmarks, their readings averaged, as numbers separated by commas (``"1"``: one
         crop, faster; docs/perception.md).
+    recognitions_per_second: How often a camera session recognises each face, at most (``0``: on every frame); in
+        between its estimate is the smoothed one. 15 a second: a 30-frame/s camera costs half the recogniser.
     emotion_model: The emotion model of camera sessions, an ONNX file exported by ``hredm emotion export``
         (``None``: the shipped one); a file given is loaded at start-up (a bad one is a start-up error).
     questionnaires: Questionnaire files (YAML, docs/study.md) a study may name, beside the shipped one; read at
@@ -126,6 +128,7 @@ class Settings(BaseSettings):
     detector: Literal["retinaface", "haar"] = "retinaface"
     detect_width: Annotated[int, Field(ge=32, le=4096)] | None = None
     zooms: str = "1,1.08,1.16"
+    recognitions_per_second: Annotated[float, Field(ge=0, le=1000)] = 15.0
     emotion_model: Path | None = None
     questionnaires: list[Path] = []
 
