@@ -423,9 +423,11 @@ def test_a_nod_begun_before_the_proposal_never_answers_it_whatever_the_robots_cl
     nod = head_frames("nod", lead=4.0)  # 4 s still, then 2 s of nodding
     still = head_frames("still", seconds=3.0)
     lead = len(still) + round(4.0 * rate)  # 3 s for the session to settle, then the clip's 4 s still
-    # the earlier nod; then two chances for a later one (a nod read at a low confidence is unclear: asked again)
+    # the earlier nod; then three chances for a later one (a nod read at a low confidence is unclear: asked again;
+    # with two, 1 run in 12 of the backwards clock had one later nod unread and the other unclear)
     frames = [*still, *nod, *still[: round(2 * rate)], *nod[-round(2 * rate) :], *still[: round(1.5 * rate)]]
-    frames += [*nod[-round(2 * rate) :], *still[: round(0.5 * rate)]]
+    frames += [*nod[-round(2 * rate) :], *still[: round(1.5 * rate)], *nod[-round(2 * rate) :]]
+    frames += still[: round(0.5 * rate)]
     later = len(still) + len(nod) + round(2 * rate)  # where the first nod after the proposal begins
     proposed_at = lead + round(0.3 * rate)  # the proposal is shown 0.3 s into the earlier nod
     with robot_with_a_camera(settings) as (api, camera):
