@@ -361,7 +361,8 @@ def test_the_nod_check_from_the_console(service, browser):
     wait_for(page, "document.getElementById('nod-check-result').textContent.startsWith('Nod check')", 20_000)
     kept = api(service, "GET", f"/api/users/{user['id']}")["gesture_check"]
     assert kept is not None and kept["reliable"] is False  # the fake camera's face never nods
-    assert "not reliable" in page.text_content("#user-channels")  # shown beside the user's channels
+    # shown beside the user's channels (the console asks for the user again once the result comes: not at once)
+    wait_for(page, "document.getElementById('user-channels').textContent.includes('not reliable')", 10_000)
     assert log_of(service, user) == []  # it answered nothing
     page.click("#stop")
 
