@@ -8,7 +8,6 @@ Skipped where Chromium or Playwright is missing.
 
 import os
 import subprocess
-import sys
 import time
 import urllib.request
 
@@ -17,9 +16,7 @@ import pytest
 from tests.execution.helpers import free_port
 from tests.execution.test_router import router
 from tests.service.test_console_browser import CHROMIUM, launch, wait_for, write_y4m
-
-TOKEN = "browser-test-token"
-HREDM = [sys.executable, "-c", "from hredm.cli.main import run; run()"]
+from tests.service.test_console_robot_camera_browser import HREDM, TOKEN
 
 pytestmark = pytest.mark.skipif(CHROMIUM is None, reason="Chromium is not installed (apt-get install chromium)")
 
