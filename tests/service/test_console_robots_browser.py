@@ -90,3 +90,34 @@ def test_the_console_sets_a_robots_camera_topic(fleet_service, tmp_path):
             assert page.evaluate("() => document.activeElement.id") == "robots-refresh"
         finally:
             browser.close()
+
+
+def test_typing_and_pressing_keys_in_the_robots_panel_never_answers_a_proposal(fleet_service, tmp_path):
+    from tests.service.test_console_a11y import api
+
+    sync_api = pytest.importorskip("playwright.sync_api")
+    url = fleet_service
+    user = api(url, "POST", "/api/users", {"display_name": "Ann", "answering": {"channels": ["switch", "buttons"]}})
+    session = api(url, "POST", "/api/sessions", {"user_id": user["id"]})  # driving r1
+    with sync_api.sync_playwright() as playwright:
+        browser = launch(playwright, write_y4m(tmp_path / "unused.y4m", seconds=0.5))
+        try:
+            page = browser.new_page(viewport={"width": 1400, "height": 1100})
+            page.goto(f"{url}/#token={TOKEN}")
+            wait_for(page, "document.getElementById('stop').ariaDisabled !== 'true'")
+            api(url, "POST", f"/api/sessions/{session['id']}/emotion", {"emotion": "sadness"})
+            wait_for(page, "document.getElementById('accept').ariaDisabled !== 'true'", timeout=20_000)
+            field, save = "#robots tr[data-robot='r1'] input", "#robots tr[data-robot='r1'] button"
+            page.click(field)
+            page.keyboard.type("yes y n  Y")  # a caregiver typing while the proposal is open
+            page.keyboard.press("Enter")  # saves the topic (refused: not a topic), answers nothing
+            for control in (save, "#robots-refresh"):
+                page.focus(control)
+                for key in ("Enter", " ", "y", "Enter"):  # a switch user's presses on every control
+                    page.keyboard.press(key)
+            time.sleep(1.0)
+            now = api(url, "GET", f"/api/sessions/{session['id']}")
+            assert now["asking"] is not None and now["proposal"] is not None  # still open: nobody said yes
+            assert api(url, "GET", f"/api/interactions?user_id={user['id']}") == []
+        finally:
+            browser.close()
