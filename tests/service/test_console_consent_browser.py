@@ -7,6 +7,7 @@ Debian's Chromium through Playwright (skipped where either is missing), against 
 its own; proposals are raised through the session's emotion API, as the camera would.
 """
 
+import itertools
 import time
 
 import pytest
@@ -264,13 +265,16 @@ def test_the_consoles_time_warning_status_and_controls(service, browser):
     user = user_with(service, "Flo", channels=["voice", "buttons"], answer_seconds=10)
     page = browser.new_page(viewport=VIEWPORTS["desktop"])
     session = follow(page, service, user)
-    # the status line is written only when it changes (it is a live region)
+    # the status line is written only when it changes (it is a live region): never the same text twice in a row,
+    # and not over and over while nothing happens (the connection's last words may still land in the first moment)
     page.evaluate(
-        "() => { window.writes = 0; new MutationObserver(() => window.writes++)"
-        ".observe(document.getElementById('status'), { childList: true, characterData: true, subtree: true }); }"
+        "() => { const status = document.getElementById('status'); window.texts = [];"
+        " new MutationObserver(() => window.texts.push(status.textContent))"
+        ".observe(status, { childList: true, characterData: true, subtree: true }); }"
     )
     time.sleep(3)
-    assert page.evaluate("() => window.writes") <= 1
+    texts = page.evaluate("() => window.texts")
+    assert len(texts) <= 2 and all(a != b for a, b in itertools.pairwise(texts)), texts
     assert page.is_hidden("#camera")  # no black camera box in simulation mode
     for selector in ("#more-time", "#mic", "#pause", "#resume", "#stop", "#accept", "#decline"):
         width, height = box(page, selector)
